@@ -1,0 +1,155 @@
+"""Phases on diffrax: the pinned swing and the free flight, each integrated up to
+an exactly located event (a root finder refines the event time, so the event
+time is differentiable by the implicit function theorem)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import diffrax
+import equinox as eqx
+import optimistix as optx
+
+from ._model import Chain
+
+
+class Integrator(eqx.Module):
+    """How phases are integrated.
+
+    Arguments:
+        solver: a diffrax solver (default Dopri8).
+        rtol, atol: step-size controller tolerances.
+        max_steps: integrator step cap per phase.
+        t_max: longest time a phase may take before its event (s); an event not
+            reached by then is reported as such.
+        event_tol: tolerance of the Newton that locates event times.
+        adjoint: diffrax adjoint; `ForwardMode` for `jacfwd` (the default),
+            `RecursiveCheckpointAdjoint` for `jacrev`.  (`DirectAdjoint` gives
+            wrong reverse-mode derivatives here and is refused.)
+    """
+
+    solver: diffrax.AbstractSolver = diffrax.Dopri8()
+    rtol: float = 1e-12
+    atol: float = 1e-12
+    max_steps: int = eqx.field(static=True, default=4096)
+    t_max: float = 4.0
+    event_tol: float = 1e-14
+    adjoint: diffrax.AbstractAdjoint = diffrax.ForwardMode()
+
+    def __check_init__(self):
+        if isinstance(self.adjoint, diffrax.DirectAdjoint):
+            raise ValueError(
+                "DirectAdjoint gives wrong reverse-mode derivatives through these phases; "
+                "use ForwardMode (jacfwd) or RecursiveCheckpointAdjoint (jacrev)"
+            )
+
+
+def _field(free: bool):
+    def f(t, y, args):
+        model, _ = args
+        return model.vector_field(free)(t, y, None)
+
+    return f
+
+
+def run_to_event(
+    model: Chain,
+    free: bool,
+    y0,
+    t0,
+    cond_fn: Callable,
+    direction: bool | None,
+    integ: Integrator,
+    extra=None,
+    saveat: diffrax.SaveAt | None = None,
+):
+    """Integrate one phase from (t0, y0) until `cond_fn(t, y, args)` crosses zero.
+
+    `args` seen by `cond_fn` is `(model, extra)`.
+
+    Returns:
+        (t_event, y_event, reached, sol): `reached` is a bool array, False when the
+        event did not happen before `t0 + integ.t_max` or the integrator failed.
+    """
+    event = diffrax.Event(
+        cond_fn,
+        root_finder=optx.Newton(rtol=integ.event_tol, atol=integ.event_tol),
+        direction=direction,
+    )
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(_field(free)),
+        integ.solver,
+        t0,
+        t0 + integ.t_max,
+        None,
+        y0,
+        args=(model, extra),
+        saveat=saveat if saveat is not None else diffrax.SaveAt(t1=True),
+        stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
+        event=event,
+        max_steps=integ.max_steps,
+        adjoint=integ.adjoint,
+        throw=False,
+    )
+    reached = sol.result == diffrax.RESULTS.event_occurred
+    if saveat is None:
+        return sol.ts[-1], sol.ys[-1], reached, sol
+    return None, None, reached, sol
+
+
+def run_to_time(model: Chain, free: bool, y0, t0, t1, integ: Integrator, saveat=None):
+    """Integrate one phase over a fixed interval (verification and pictures)."""
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(_field(free)),
+        integ.solver,
+        t0,
+        t1,
+        None,
+        y0,
+        args=(model, None),
+        saveat=saveat if saveat is not None else diffrax.SaveAt(t1=True),
+        stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
+        max_steps=integ.max_steps,
+        adjoint=integ.adjoint,
+        throw=False,
+    )
+    return sol
+
+
+# --- event functions (`t, y, args` by those names, as diffrax requires) -------
+
+
+def cond_release(t, y, args, **kwargs):
+    """theta_1 - theta_rel: zero at release (upcrossing)."""
+    model, release = args
+    return y[0] - release
+
+
+def cond_rate1(t, y, args, **kwargs):
+    """sign * dtheta_1 (downcrossing at the next zero of dtheta_1)."""
+    model, sign = args
+    return sign * y[model.n]
+
+
+def cond_shoulder_vy_pinned(t, y, args, **kwargs):
+    """sign * vertical shoulder velocity in the pinned swing."""
+    model, sign = args
+    return sign * model.shoulder(y)[1][1]
+
+
+def cond_apex(t, y, args, **kwargs):
+    """Vertical velocity of the shoulder in flight (downcrossing at the apex)."""
+    model, _ = args
+    return y[model.n + 3]
+
+
+def cond_hand_vy(t, y, args, **kwargs):
+    """Vertical velocity of the swing hand in flight (downcrossing: its highest point)."""
+    model, _ = args
+    return model.point_velocity(y, "swing hand", free=True)[1]
+
+
+def cond_y0_angle(t, y, args, **kwargs):
+    """sign * theta_1 (the next time the support link passes the vertical)."""
+    model, sign = args
+    return sign * y[0]

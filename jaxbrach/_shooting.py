@@ -1,0 +1,105 @@
+"""The shooting map: mid-swing rates (and release angle) -> symmetry residual at the section."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from . import _phases as ph
+from ._model import Chain
+from ._symmetry import continuous_section_uses_rate, fix_conditions
+
+GAITS = ("continuous", "ricochet")
+
+
+class Gait(eqx.Module):
+    """A symmetric gait: `continuous` contact or `ricochet` (with flight).
+
+    Arguments:
+        kind: "continuous" or "ricochet".
+        crossing: continuous contact only: the section is the `crossing`-th zero of
+            the section scalar (theta_1 rate for one-link support arms, else the
+            shoulder's vertical velocity) after t = 0.
+    """
+
+    kind: str = eqx.field(static=True)
+    crossing: int = eqx.field(static=True, default=1)
+
+    def __check_init__(self):
+        if self.kind not in GAITS:
+            raise ValueError(f"unknown gait {self.kind!r}; known gaits: {', '.join(GAITS)}")
+        if not isinstance(self.crossing, int) or self.crossing < 1:
+            raise ValueError(f"crossing must be an integer >= 1, got {self.crossing!r}")
+
+    @property
+    def ricochet(self) -> bool:
+        return self.kind == "ricochet"
+
+    def n_params(self, model: Chain) -> int:
+        """Rates plus (ricochet) the release angle."""
+        return model.n + (1 if self.ricochet else 0)
+
+
+class HalfStride(eqx.Module):
+    """The half stride from the mid-swing symmetric state to the section."""
+
+    t_release: jnp.ndarray
+    y_release: jnp.ndarray  # pinned state at release (= section state for continuous)
+    t_section: jnp.ndarray
+    y_section: jnp.ndarray  # free state (ricochet) or pinned state (continuous)
+    status: jnp.ndarray  # 0 ok, 1 release not reached, 2 section not reached
+
+
+STATUS_OK, STATUS_NO_RELEASE, STATUS_NO_SECTION = 0, 1, 2
+
+
+def initial_state(model: Chain, rates):
+    return jnp.concatenate([jnp.zeros(model.n), rates])
+
+
+def half_stride(model: Chain, gait: Gait, params, integ: ph.Integrator) -> HalfStride:
+    """Integrate from the symmetric mid-swing state (all angles 0) to the section.
+
+    `params` = (rates..., theta_rel in rad for ricochet).
+    """
+    n = model.n
+    rates = params[:n]
+    y = initial_state(model, rates)
+    t = jnp.asarray(0.0)
+    if gait.ricochet:
+        t_rel, y_rel, ok_rel, _ = ph.run_to_event(
+            model, False, y, t, ph.cond_release, True, integ, extra=params[n]
+        )
+        yf = model.release(y_rel)
+        t_sec, y_sec, ok_sec, _ = ph.run_to_event(
+            model, True, yf, t_rel, ph.cond_apex, False, integ
+        )
+    else:
+        use_rate = continuous_section_uses_rate(model)
+        cond = ph.cond_rate1 if use_rate else ph.cond_shoulder_vy_pinned
+        s0 = jnp.where(rates[0] < 0, -1.0, 1.0) if use_rate else jnp.asarray(1.0)
+        ok_sec = jnp.asarray(True)
+        for c in range(gait.crossing):
+            sign = s0 * (-1.0) ** c
+            t, y, ok, _ = ph.run_to_event(model, False, y, t, cond, False, integ, extra=sign)
+            ok_sec = ok_sec & ok
+        t_rel, y_rel, ok_rel = t, y, jnp.asarray(True)
+        t_sec, y_sec = t, y
+    status = jnp.where(ok_rel, jnp.where(ok_sec, STATUS_OK, STATUS_NO_SECTION), STATUS_NO_RELEASE)
+    return HalfStride(t_rel, y_rel, t_sec, y_sec, status)
+
+
+def section_residual(model: Chain, gait: Gait, y_section):
+    """Fix(S o M) conditions at the section state."""
+    n = model.n
+    if gait.ricochet:
+        theta, dtheta = y_section[2 : n + 2], y_section[n + 4 :]
+    else:
+        theta, dtheta = y_section[:n], y_section[n:]
+    return fix_conditions(model, theta, dtheta)
+
+
+def residual(model: Chain, gait: Gait, params, integ: ph.Integrator):
+    """The shooting residual and the half stride it came from."""
+    hs = half_stride(model, gait, params, integ)
+    return section_residual(model, gait, hs.y_section), hs

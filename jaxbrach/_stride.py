@@ -1,0 +1,230 @@
+"""Stride reconstruction and verification.
+
+A solved half stride (mid-swing -> section at time t_s) gives the whole stride
+by symmetry: the catch comes at t_s (continuous contact) or at 2 t_s - t_rel
+(ricochet, the mirror of the release), and one stride lasts 2 t_s.  Here the
+stride is *simulated forward* through those phases, the hands are swapped at
+the catch and the next stride starts from the simulated state, so that energy,
+catch speed, ceiling clearance and periodicity are measured, not assumed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import diffrax
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from ._model import Chain
+from ._phases import Integrator, run_to_time
+from ._shooting import Gait, initial_state
+from ._symmetry import swap_pairs, wrap
+
+PINNED, FLIGHT = 0, 1
+
+
+@eqx.filter_jit
+def _segment(model: Chain, free: bool, y0, t0, t1, integ: Integrator, nsave: int):
+    ts = jnp.linspace(t0, t1, nsave)
+    sol = run_to_time(model, free, y0, t0, t1, integ, diffrax.SaveAt(ts=ts))
+    ys = sol.ys
+    energy = eqx.filter_vmap(lambda y: model.energy(y, free))(ys)
+    pts = eqx.filter_vmap(lambda y: model.points(y, free))(ys)
+    ok = sol.result == diffrax.RESULTS.successful
+    return ts, ys, energy, pts, ok
+
+
+def hand_swap(model: Chain, y_pinned_or_free, free: bool, hold_x: float):
+    """Catch with the swing hand and relabel: returns (new pinned state, new hold x,
+    catch speed, catch height).
+
+    Rates carry over (a zero-speed catch changes no velocity); the speed the hand
+    had is returned as the catch speed.  For a massless swing arm the new support
+    arm is placed from the shoulder forward to the ceiling.
+    """
+    n = model.n
+    y = np.asarray(y_pinned_or_free)
+    if free:
+        theta, dtheta = y[2 : n + 2], y[n + 4 :]
+    else:
+        theta, dtheta = y[:n], y[n:]
+    pts = {k: np.asarray(v) for k, v in model.points(jnp.asarray(y), free).items()}
+    offset = np.array([hold_x, 0.0]) if not free else np.zeros(2)
+    new_theta = theta.copy()
+    new_rate = dtheta.copy()
+    if model.has_swing_arm:
+        hand = pts["swing hand"] + offset
+        v = np.asarray(model.point_velocity(jnp.asarray(y), "swing hand", free))
+        speed = float(np.hypot(*v))
+        height = float(hand[1])
+        for a, b in swap_pairs(model):
+            new_theta[a], new_theta[b] = theta[b] + np.pi, theta[a] + np.pi
+            new_rate[a], new_rate[b] = dtheta[b], dtheta[a]
+        new_hold = float(hand[0])
+    else:
+        sh = pts["shoulder"] + offset
+        vsh = np.asarray(model.shoulder(jnp.asarray(y), free)[1])
+        reach = float(model.arm_reach)
+        dx = np.sqrt(max(reach**2 - sh[1] ** 2, 0.0))
+        new_hold = float(sh[0] + dx)
+        th = np.arctan2(sh[0] - new_hold, -sh[1])  # u(th) points hand -> shoulder
+        et = np.array([np.cos(th), np.sin(th)])
+        ur = np.array([np.sin(th), -np.cos(th)])
+        new_theta[0] = th
+        new_rate[0] = float(vsh @ et) / reach
+        speed = abs(float(vsh @ ur))
+        height = float(np.hypot(*(sh - np.array([new_hold, 0.0]))) - reach)
+    new_theta = np.asarray(wrap(jnp.asarray(new_theta)))
+    return np.concatenate([new_theta, new_rate]), new_hold, speed, height
+
+
+@dataclasses.dataclass
+class StrideRecord:
+    """Samples and measurements of simulated strides (NumPy arrays, world frame).
+
+    times: (N,), phase: (N,) 0 pinned / 1 flight, stride: (N,) stride index,
+    energy: (N,), points: name -> (N, 2) world positions, holds: handhold x positions,
+    plus the metrics of `metrics()`.
+    """
+
+    times: np.ndarray
+    phase: np.ndarray
+    stride: np.ndarray
+    energy: np.ndarray
+    points: dict
+    holds: list
+    t_release: float
+    t_section: float
+    t_catch: float
+    stride_period: float
+    stride_length: float
+    energy0: float
+    energy_drift: float
+    catch_speed: float
+    catch_height: float
+    periodicity_error: float
+    max_hand_height: float
+    integration_ok: bool
+    state_errors: list = dataclasses.field(default_factory=list)
+
+    def metrics(self) -> dict:
+        return {
+            "section_time": self.t_section,
+            "stride_period": self.stride_period,
+            "stride_length": self.stride_length,
+            "energy": self.energy0,
+            "energy_drift": self.energy_drift,
+            "catch_speed": self.catch_speed,
+            "catch_height": self.catch_height,
+            "periodicity_error": self.periodicity_error,
+            "max_hand_height": self.max_hand_height,
+        }
+
+
+def simulate_strides(
+    model: Chain,
+    gait: Gait,
+    params,
+    t_release: float,
+    t_section: float,
+    strides: int = 3,
+    integ: Integrator | None = None,
+    samples: int = 65,
+) -> StrideRecord:
+    """Simulate `strides` strides from the mid-swing state of a solved gait.
+
+    Arguments:
+        params: (rates..., theta_rel) of the solution.
+        t_release, t_section: from the solution's half stride.
+        samples: samples per phase (for energy, ceiling clearance and pictures).
+    """
+    if integ is None:
+        integ = Integrator(rtol=1e-13, atol=1e-13, max_steps=16384)
+    n = model.n
+    params = np.asarray(params, float)
+    y0 = np.asarray(initial_state(model, jnp.asarray(params[:n])))
+    t_s, t_r = float(t_section), float(t_release)
+    period = 2 * t_s
+    t_catch = 2 * t_s - t_r if gait.ricochet else t_s
+    recs = {"t": [], "phase": [], "stride": [], "E": [], "pts": []}
+    hold = 0.0
+    holds = [hold]
+    y = y0.copy()
+    catch_speeds, catch_heights, errors = [], [], []
+    ok_all = True
+
+    def add(ts, E, pts, phase, k, shift):
+        recs["t"].append(np.asarray(ts) + k * period)
+        recs["phase"].append(np.full(len(ts), phase))
+        recs["stride"].append(np.full(len(ts), k))
+        recs["E"].append(np.asarray(E))
+        recs["pts"].append({nm: np.asarray(v) + np.array([shift, 0.0]) for nm, v in pts.items()})
+
+    for k in range(strides):
+        if gait.ricochet:
+            ts, ys, E, pts, ok = _segment(model, False, jnp.asarray(y), 0.0, t_r, integ, samples)
+            add(ts, E, pts, PINNED, k, hold)
+            yf = np.asarray(model.release(ys[-1]))
+            ts, ys, E, pts, ok2 = _segment(
+                model, True, jnp.asarray(yf), t_r, t_catch, integ, samples
+            )
+            add(ts, E, pts, FLIGHT, k, hold)
+            ok_all &= bool(ok) & bool(ok2)
+            y_catch, free = np.asarray(ys[-1]), True
+            offset = hold
+        else:
+            ts, ys, E, pts, ok = _segment(
+                model, False, jnp.asarray(y), 0.0, t_catch, integ, samples
+            )
+            add(ts, E, pts, PINNED, k, hold)
+            ok_all &= bool(ok)
+            y_catch, free = np.asarray(ys[-1]), False
+            offset = hold
+        if free:  # flight state is relative to the current hold: shift to world x
+            y_catch = y_catch.copy()
+            y_catch[0] += offset
+        y_new, new_hold, speed, height = hand_swap(model, y_catch, free, offset)
+        catch_speeds.append(speed)
+        catch_heights.append(height)
+        ts, ys, E, pts, ok = _segment(
+            model, False, jnp.asarray(y_new), t_catch, period, integ, samples
+        )
+        add(ts, E, pts, PINNED, k, new_hold)
+        ok_all &= bool(ok)
+        y = np.asarray(ys[-1])
+        dth = np.asarray(wrap(jnp.asarray(y[:n] - y0[:n])))
+        err = float(np.max(np.abs(np.concatenate([dth, y[n:] - y0[n:]]))))
+        errors.append(err)
+        hold = new_hold
+        holds.append(hold)
+
+    times = np.concatenate(recs["t"])
+    energy = np.concatenate(recs["E"])
+    points = {nm: np.concatenate([p[nm] for p in recs["pts"]]) for nm in recs["pts"][0]}
+    E0 = float(model.energy(jnp.asarray(y0)))
+    drift = float(np.max(np.abs(energy - E0)) / max(abs(E0), 1e-300))
+    hand_names = [nm for nm in points if nm.endswith("hand")]
+    max_h = float(max(np.max(points[nm][:, 1]) for nm in hand_names))
+    return StrideRecord(
+        times=times,
+        phase=np.concatenate(recs["phase"]),
+        stride=np.concatenate(recs["stride"]),
+        energy=energy,
+        points=points,
+        holds=holds,
+        t_release=t_r,
+        t_section=t_s,
+        t_catch=t_catch,
+        stride_period=period,
+        stride_length=float(holds[1] - holds[0]),
+        energy0=E0,
+        energy_drift=drift,
+        catch_speed=float(max(catch_speeds)),
+        catch_height=float(max(abs(h) for h in catch_heights)),
+        periodicity_error=float(errors[0]),
+        max_hand_height=max_h,
+        integration_ok=ok_all,
+        state_errors=errors,
+    )
