@@ -1,0 +1,596 @@
+"""Benchmark: one Newton solve with jaxbrach against "the scipy way".
+
+What is compared
+----------------
+1. In-process solves of two published gaits from the same guesses:
+
+   * two-link continuous contact, guess (1.55, 11.7), section at the first
+     downward zero of theta1_dot;
+   * five-link ricochet, release 22.3 deg, guess (13.7, -2.48, 7.93, -1.70, -5.64),
+     section at the flight apex.
+
+   jaxbrach: `jaxbrach._solve.solve` (diffrax Dopri8 at rtol = atol = 1e-12, events
+   located by Newton, optimistix Newton with forward-mode autodiff Jacobians, all
+   jit-compiled).  The first call traces and compiles; warm calls are timed with
+   `jax.block_until_ready` and the median of --repeats is reported.  "Compile" is the
+   first call minus the warm median.  No persistent compilation cache is used here.
+
+   The scipy way, written below in plain numpy: the closed-form equations of motion
+   of MODELS.md (K = A^T diag(m) A, b = A^T m, M_jk = K_jk cos(th_j - th_k) + delta_jk I_j,
+   f = -(K o sin(th_j - th_k)) thd^2 - g b o sin th; free flight with the shoulder as
+   base), `scipy.integrate.solve_ivp(method="DOP853", rtol=atol=1e-12)` with terminal
+   events, and `scipy.optimize.root(method="hybr")` (MINPACK, finite-difference
+   Jacobian, Broyden updates) with xtol = 1e-12.  Lever matrices, masses, inertias and
+   g are taken from the jaxbrach model, so both solve exactly the same problem.  The
+   median of --repeats solves is reported.
+
+   Both roots are compared (max |difference| of the rates) and both residuals are
+   reported, plus the scipy residual evaluated at the jax root (an independent check
+   of the jax dynamics, events and residuals).
+
+2. Whole-process timings (skip with --skip-cli):
+
+   * `jaxbrach solve five-link --gait ricochet --release 22.3 --guess ... --json`, run
+     twice with JAXBRACH_CACHE_DIR set to a fresh temporary directory: cold cache,
+     then warm cache;
+   * this script's own scipy solve in a fresh process
+     (`python benchmarks/bench_solve.py --scipy-only five-link --model-json FILE`),
+     imports included.  The model parameters travel in a small JSON file so that the
+     scipy process never imports jax.
+
+Usage: python benchmarks/bench_solve.py [--json OUT] [--repeats N] [--skip-cli]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy
+from scipy.integrate import solve_ivp
+from scipy.optimize import root
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_JSON = HERE / "bench_solve.json"
+RTOL = ATOL = 1e-12  # integrator tolerances, the same as jaxbrach's defaults
+XTOL = 1e-12  # scipy.optimize.root(method="hybr") step tolerance
+T_MAX = 4.0  # longest phase before its event (s), as jaxbrach's Integrator.t_max
+FAIL = 1e3  # residual returned by the scipy shooting when an event is missed
+TARGET_WARM_SPEEDUP = 10.0  # five-link: scipy solve / jax warm solve
+TARGET_CLI_RATIO = 2.0  # warm-cache CLI process / scipy process
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One gait to solve: model, gait, guess of the mid-swing rates, release (deg)."""
+
+    model: str
+    gait: str
+    guess: tuple[float, ...]
+    release_deg: float | None = None
+
+    @property
+    def name(self) -> str:
+        return f"{self.model} {self.gait}"
+
+
+CASES = (
+    Case("two-link", "continuous", (1.55, 11.7)),
+    Case("five-link", "ricochet", (13.7, -2.48, 7.93, -1.70, -5.64), 22.3),
+)
+CLI_CASE = CASES[1]
+
+
+# ---------------------------------------------------------------- scipy way
+
+
+@dataclasses.dataclass(frozen=True)
+class NumpyChain:
+    """The generic planar chain of MODELS.md in plain numpy.
+
+    Fields: pinned levers `A` (bodies x links, from the support hand), body masses `m`,
+    the shoulder's lever `shoulder`, link inertias, total mass and gravity.
+    """
+
+    A: np.ndarray
+    m: np.ndarray
+    shoulder: np.ndarray
+    inertias: np.ndarray
+    total_mass: float
+    g: float
+
+    @classmethod
+    def from_model(cls, model) -> NumpyChain:
+        """Copy the parameters of a jaxbrach `Chain`."""
+        A, m = model.body_levers()
+        return cls(
+            A=np.asarray(A, dtype=float),
+            m=np.asarray(m, dtype=float),
+            shoulder=np.asarray(model.shoulder_lever(), dtype=float),
+            inertias=np.asarray(model.inertias, dtype=float),
+            total_mass=float(model.total_mass),
+            g=float(model.g),
+        )
+
+    @classmethod
+    def from_dict(cls, d: dict) -> NumpyChain:
+        arrays = {k: np.asarray(d[k], dtype=float) for k in ("A", "m", "shoulder", "inertias")}
+        return cls(**arrays, total_mass=float(d["total_mass"]), g=float(d["g"]))
+
+    def to_dict(self) -> dict:
+        return {
+            "A": self.A.tolist(),
+            "m": self.m.tolist(),
+            "shoulder": self.shoulder.tolist(),
+            "inertias": self.inertias.tolist(),
+            "total_mass": self.total_mass,
+            "g": self.g,
+        }
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[1]
+
+    def frame(self, free: bool) -> tuple[np.ndarray, np.ndarray]:
+        """K = L^T diag(m) L and b = L^T m, L the levers from the hand (pinned) or
+        from the shoulder (free flight)."""
+        L = self.A - self.shoulder[None, :] if free else self.A
+        return L.T @ (self.m[:, None] * L), L.T @ self.m
+
+    def pinned_field(self):
+        """f(t, y) of the pinned swing, y = (theta, theta_dot)."""
+        K, b = self.frame(free=False)
+        n, inertia, g = self.n, np.diag(self.inertias), self.g
+
+        def f(t, y):
+            th, thd = y[:n], y[n:]
+            d = th[:, None] - th[None, :]
+            M = K * np.cos(d) + inertia
+            rhs = -(K * np.sin(d)) @ thd**2 - g * b * np.sin(th)
+            return np.concatenate([thd, np.linalg.solve(M, rhs)])
+
+        return f
+
+    def free_field(self):
+        """f(t, y) of the free flight, y = (x, y, theta, x_dot, y_dot, theta_dot),
+        (x, y) the shoulder."""
+        K, b = self.frame(free=True)
+        n, inertia, g, mt = self.n, np.diag(self.inertias), self.g, self.total_mass
+        M = np.zeros((n + 2, n + 2))
+        M[0, 0] = M[1, 1] = mt
+
+        def f(t, y):
+            th, qd, thd = y[2 : n + 2], y[n + 2 :], y[n + 4 :]
+            s, c = np.sin(th), np.cos(th)
+            d = th[:, None] - th[None, :]
+            M[0, 2:] = M[2:, 0] = b * c
+            M[1, 2:] = M[2:, 1] = b * s
+            M[2:, 2:] = K * np.cos(d) + inertia
+            rhs = np.empty(n + 2)
+            rhs[0] = np.sum(b * s * thd**2)
+            rhs[1] = -np.sum(b * c * thd**2) - mt * g
+            rhs[2:] = -(K * np.sin(d)) @ thd**2 - g * b * s
+            return np.concatenate([qd, np.linalg.solve(M, rhs)])
+
+        return f
+
+    def release(self, y: np.ndarray) -> np.ndarray:
+        """Pinned -> free state: the shoulder becomes the base, angles and rates carry over."""
+        n = self.n
+        th, thd = y[:n], y[n:]
+        pos = [self.shoulder @ np.sin(th), -(self.shoulder @ np.cos(th))]
+        vel = [self.shoulder @ (np.cos(th) * thd), self.shoulder @ (np.sin(th) * thd)]
+        return np.concatenate([pos, th, vel, thd])
+
+
+def wrap(angle):
+    """Angle to (-pi, pi]: the angle conditions hold modulo 2 pi."""
+    return angle - 2 * np.pi * np.round(angle / (2 * np.pi))
+
+
+def terminal_event(fn, direction: float):
+    """A terminal solve_ivp event of the given crossing direction."""
+
+    def event(t, y):
+        return fn(y)
+
+    event.terminal = True
+    event.direction = direction
+    return event
+
+
+def integrate_to_event(field, y0, t0: float, event):
+    """Integrate until `event` fires; (t, y) at the event, or None if it does not."""
+    sol = solve_ivp(
+        field,
+        (t0, t0 + T_MAX),
+        y0,
+        method="DOP853",
+        rtol=RTOL,
+        atol=ATOL,
+        events=event,
+    )
+    if sol.status != 1 or sol.t_events[0].size == 0:
+        return None
+    return sol.t_events[0][0], sol.y_events[0][0]
+
+
+def continuous_residual(chain: NumpyChain, rates: np.ndarray):
+    """Two-link continuous contact: [theta1 + theta2 - pi, theta2_dot] at the first
+    downward zero of theta1_dot; also returns the section time."""
+    n = chain.n
+    y0 = np.concatenate([np.zeros(n), rates])
+    hit = integrate_to_event(chain.pinned_field(), y0, 0.0, terminal_event(lambda y: y[n], -1))
+    if hit is None:
+        return np.full(2, FAIL), math.nan
+    t, y = hit
+    return np.array([wrap(y[0] + y[1] - np.pi), y[n + 1]]), t
+
+
+def ricochet_residual(chain: NumpyChain, rates: np.ndarray, theta_rel: float):
+    """Five-link ricochet: pinned swing to theta1 = theta_rel (upward), release, flight
+    to the apex (shoulder y_dot downward through zero); then
+    [th1 + th4 - pi, th2 + th3 - pi, thd1 - thd4, thd2 - thd3, th5] and the section time."""
+    n = chain.n
+    y0 = np.concatenate([np.zeros(n), rates])
+    rel = integrate_to_event(
+        chain.pinned_field(), y0, 0.0, terminal_event(lambda y: y[0] - theta_rel, +1)
+    )
+    if rel is None:
+        return np.full(5, FAIL), math.nan
+    apex = integrate_to_event(
+        chain.free_field(), chain.release(rel[1]), rel[0], terminal_event(lambda y: y[n + 3], -1)
+    )
+    if apex is None:
+        return np.full(5, FAIL), math.nan
+    t, y = apex
+    th, thd = y[2 : n + 2], y[n + 4 :]
+    res = np.array(
+        [
+            wrap(th[0] + th[3] - np.pi),
+            wrap(th[1] + th[2] - np.pi),
+            thd[0] - thd[3],
+            thd[1] - thd[2],
+            wrap(th[4]),
+        ]
+    )
+    return res, t
+
+
+def scipy_residual(chain: NumpyChain, case: Case, rates):
+    """The shooting residual of `case` and its section time."""
+    rates = np.asarray(rates, dtype=float)
+    if case.gait == "continuous":
+        return continuous_residual(chain, rates)
+    return ricochet_residual(chain, rates, math.radians(case.release_deg))
+
+
+def scipy_solve(chain: NumpyChain, case: Case) -> dict:
+    """scipy.optimize.root(hybr) on the numpy shooting residual, timed."""
+    t0 = time.perf_counter()
+    sol = root(
+        lambda x: scipy_residual(chain, case, x)[0],
+        np.asarray(case.guess, dtype=float),
+        method="hybr",
+        options={"xtol": XTOL},
+    )
+    elapsed = time.perf_counter() - t0
+    res, t_section = scipy_residual(chain, case, sol.x)
+    return {
+        "seconds": elapsed,
+        "rates": sol.x.tolist(),
+        "success": bool(sol.success),
+        "message": str(sol.message),
+        "nfev": int(sol.nfev),
+        "residual_max": float(np.max(np.abs(res))),
+        "section_time": float(t_section),
+    }
+
+
+def bench_scipy(chain: NumpyChain, case: Case, repeats: int) -> dict:
+    runs = [scipy_solve(chain, case) for _ in range(repeats)]
+    out = dict(runs[-1])
+    del out["seconds"]
+    times = [r["seconds"] for r in runs]
+    out.update(solve_s_median=statistics.median(times), solve_s_all=times)
+    return out
+
+
+# ---------------------------------------------------------------- jaxbrach
+
+
+def bench_jax(case: Case, repeats: int) -> tuple[dict, object]:
+    """First (compiling) call and `repeats` warm calls of jaxbrach's solve."""
+    import jax
+
+    import jaxbrach as jb
+    from jaxbrach._solve import RESULTS, solve
+
+    model = jb.get_model(case.model)
+
+    def call():
+        t0 = time.perf_counter()
+        s = solve(model, case.gait, list(case.guess), release_deg=case.release_deg)
+        jax.block_until_ready(s.params)
+        return s, time.perf_counter() - t0
+
+    s, first = call()
+    warm = [call()[1] for _ in range(repeats)]
+    median = statistics.median(warm)
+    params = np.asarray(s.params)
+    out = {
+        "first_call_s": first,
+        "warm_s_median": median,
+        "warm_s_all": warm,
+        "compile_s": first - median,
+        "rates": params[: model.n].tolist(),
+        "release_rad": float(params[model.n]) if case.release_deg is not None else None,
+        "converged": bool(s.converged),
+        "result": RESULTS[s.result],
+        "iterations": int(s.iterations),
+        "residual_max": float(s.residual_max),
+        "section_time": float(s.half.t_section),
+    }
+    return out, model
+
+
+def bench_case(case: Case, repeats: int) -> dict:
+    """jax and scipy on one gait, and how their roots compare."""
+    jx, model = bench_jax(case, repeats)
+    chain = NumpyChain.from_model(model)
+    sp = bench_scipy(chain, case, repeats)
+    res_at_jax, _ = scipy_residual(chain, case, jx["rates"])
+    return {
+        "case": case.name,
+        "model": case.model,
+        "gait": case.gait,
+        "release_deg": case.release_deg,
+        "guess": list(case.guess),
+        "jax": jx,
+        "scipy": sp,
+        "ratio_scipy_over_jax": sp["solve_s_median"] / jx["warm_s_median"],
+        "root_max_abs_diff": float(np.max(np.abs(np.subtract(jx["rates"], sp["rates"])))),
+        "section_time_diff": abs(jx["section_time"] - sp["section_time"]),
+        "scipy_residual_at_jax_root": float(np.max(np.abs(res_at_jax))),
+    }
+
+
+# ------------------------------------------------------------ whole process
+
+
+def jaxbrach_command() -> list[str] | None:
+    """The `jaxbrach` entry point of this interpreter's environment, else on PATH."""
+    beside = Path(sys.executable).parent / "jaxbrach"
+    if beside.exists():
+        return [str(beside)]
+    found = shutil.which("jaxbrach")
+    return [found] if found else None
+
+
+def timed_run(cmd: list[str], env: dict | None = None, timeout: float = 600.0) -> dict:
+    """Run a command, return wall time, exit code, stderr tail and parsed JSON stdout."""
+    t0 = time.perf_counter()
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return {"seconds": time.perf_counter() - t0, "rc": None, "error": str(exc)}
+    out = {"seconds": time.perf_counter() - t0, "rc": p.returncode}
+    try:
+        out["json"] = json.loads(p.stdout)
+    except json.JSONDecodeError:
+        out["stdout_tail"] = p.stdout[-500:]
+    if p.returncode != 0:
+        out["stderr_tail"] = p.stderr[-1500:]
+    return out
+
+
+def cli_ok(run: dict) -> bool:
+    return run.get("rc") in (0, 1) and isinstance(run.get("json"), dict)
+
+
+def bench_processes(case: Case, chain: NumpyChain) -> dict:
+    """Cold- and warm-cache `jaxbrach solve` processes against the scipy process."""
+    out: dict = {"command": None, "notes": []}
+    with tempfile.TemporaryDirectory(prefix="bench_solve_") as tmp:
+        params_file = Path(tmp) / "model.json"
+        params_file.write_text(json.dumps(chain.to_dict()))
+        scipy_cmd = [sys.executable, str(Path(__file__).resolve()), "--scipy-only", case.model]
+        scipy_run = timed_run(scipy_cmd + ["--model-json", str(params_file)])
+        out["scipy_process"] = scipy_run
+        if scipy_run.get("rc") != 0:
+            out["notes"].append("the scipy-only subprocess failed")
+
+        exe = jaxbrach_command()
+        if exe is None:
+            out["notes"].append("no `jaxbrach` executable found: CLI timings skipped")
+            return out
+        cmd = exe + ["solve", case.model, "--gait", case.gait]
+        if case.release_deg is not None:
+            cmd += ["--release", str(case.release_deg)]
+        cmd += ["--guess", ",".join(str(r) for r in case.guess), "--json"]
+        out["command"] = " ".join(cmd[1:])
+        cache = Path(tmp) / "jax-cache"
+        env = dict(os.environ, JAXBRACH_CACHE_DIR=str(cache))
+        cold = timed_run(cmd, env)
+        warm = timed_run(cmd, env)
+        out.update(cli_cold=cold, cli_warm=warm)
+        out["cache_files"] = (
+            sum(1 for p in cache.rglob("*") if p.is_file()) if cache.exists() else 0
+        )
+    if not (cli_ok(cold) and cli_ok(warm)):
+        tail = (cold.get("stderr_tail") or cold.get("error") or "").strip().splitlines()
+        last = tail[-1] if tail else "?"
+        out["notes"].append(f"`jaxbrach solve` failed (rc={cold.get('rc')}): {last}")
+        return out
+    if out["cache_files"] == 0:
+        out["notes"].append("JAXBRACH_CACHE_DIR stayed empty: the CLI did not use the cache")
+    out["cli_rates"] = warm["json"].get("rates")
+    if scipy_run.get("rc") == 0:
+        out["ratio_warm_cli_over_scipy"] = warm["seconds"] / scipy_run["seconds"]
+        sp_rates = scipy_run["json"]["rates"]
+        if out["cli_rates"] is not None:
+            diff = np.max(np.abs(np.subtract(out["cli_rates"], sp_rates)))
+            out["cli_root_max_abs_diff_vs_scipy"] = float(diff)
+    return out
+
+
+# ----------------------------------------------------------------- reporting
+
+
+def machine_info() -> dict:
+    info = {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+    }
+    try:
+        import jax
+
+        info.update(jax=jax.__version__, jax_devices=[str(d) for d in jax.devices()])
+    except Exception as exc:  # informational only
+        info["jax"] = f"unavailable: {exc}"
+    return info
+
+
+def print_solve_table(rows: list[dict]) -> None:
+    head = (
+        f"{'gait':<22}{'jax compile s':>14}{'jax warm ms':>13}{'scipy ms':>11}"
+        f"{'scipy/jax':>11}{'|d rates|':>11}{'jax res':>10}{'scipy res':>11}"
+        f"{'jax it':>8}{'scipy nfev':>12}"
+    )
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        jx, sp = r["jax"], r["scipy"]
+        print(
+            f"{r['case']:<22}{jx['compile_s']:>14.2f}{1e3 * jx['warm_s_median']:>13.1f}"
+            f"{1e3 * sp['solve_s_median']:>11.1f}{r['ratio_scipy_over_jax']:>11.1f}"
+            f"{r['root_max_abs_diff']:>11.1e}{jx['residual_max']:>10.1e}"
+            f"{sp['residual_max']:>11.1e}{jx['iterations']:>8d}{sp['nfev']:>12d}"
+        )
+    for r in rows:
+        jx, sp = r["jax"], r["scipy"]
+        print(
+            f"  {r['case']}: jax {jx['result']!r}, scipy success={sp['success']} "
+            f"({sp['message']}); scipy residual at the jax root "
+            f"{r['scipy_residual_at_jax_root']:.1e}; section time diff "
+            f"{r['section_time_diff']:.1e} s"
+        )
+    five = next((r for r in rows if r["model"] == "five-link"), None)
+    if five is not None:
+        ratio = five["ratio_scipy_over_jax"]
+        verdict = "met" if ratio >= TARGET_WARM_SPEEDUP else "NOT met"
+        print(
+            f"  target five-link warm speed-up >= {TARGET_WARM_SPEEDUP:g}x: {ratio:.1f}x, {verdict}"
+        )
+
+
+def print_process_table(proc: dict) -> None:
+    print()
+    print(f"whole process, {CLI_CASE.name} (release {CLI_CASE.release_deg} deg)")
+    sp = proc.get("scipy_process", {})
+    if sp.get("rc") == 0:
+        print(f"  scipy process            {sp['seconds']:8.2f} s")
+    for key, label in (
+        ("cli_cold", "jaxbrach CLI, cold cache"),
+        ("cli_warm", "jaxbrach CLI, warm cache"),
+    ):
+        run = proc.get(key)
+        if run is not None and cli_ok(run):
+            print(f"  {label:<24} {run['seconds']:8.2f} s  (rc {run['rc']})")
+    if "ratio_warm_cli_over_scipy" in proc:
+        ratio = proc["ratio_warm_cli_over_scipy"]
+        verdict = "met" if ratio <= TARGET_CLI_RATIO else "NOT met"
+        print(
+            f"  warm-cache CLI / scipy process: {ratio:.2f} "
+            f"(target <= {TARGET_CLI_RATIO:g}: {verdict})"
+        )
+    if "cli_root_max_abs_diff_vs_scipy" in proc:
+        print(
+            f"  CLI root vs scipy root: max |d rates| {proc['cli_root_max_abs_diff_vs_scipy']:.1e}"
+        )
+    for note in proc.get("notes", []):
+        print(f"  note: {note}")
+
+
+# ----------------------------------------------------------------------- main
+
+
+def scipy_only(model_name: str, model_json: str | None) -> int:
+    """Solve one case the scipy way and print its result as JSON (for process timing)."""
+    case = next(c for c in CASES if c.model == model_name)
+    if model_json:
+        chain = NumpyChain.from_dict(json.loads(Path(model_json).read_text()))
+    else:  # parameters from jaxbrach: this imports jax as well
+        import jaxbrach as jb
+
+        chain = NumpyChain.from_model(jb.get_model(model_name))
+    out = scipy_solve(chain, case)
+    print(json.dumps(out))
+    return 0 if out["success"] else 1
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--json", default=str(DEFAULT_JSON), help="output JSON (default: %(default)s)")
+    p.add_argument("--repeats", type=int, default=5, help="timed warm repeats (default 5)")
+    p.add_argument("--skip-cli", action="store_true", help="skip the whole-process timings")
+    p.add_argument(
+        "--scipy-only",
+        choices=sorted({c.model for c in CASES}),
+        help="internal: run only the scipy solve of that model's case and print JSON",
+    )
+    p.add_argument("--model-json", help="internal: model parameters for --scipy-only")
+    args = p.parse_args(argv)
+    if args.repeats < 1:
+        p.error("--repeats must be >= 1")
+    return args
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.scipy_only:
+        return scipy_only(args.scipy_only, args.model_json)
+
+    rows = [bench_case(case, args.repeats) for case in CASES]
+    report: dict = {
+        "machine": machine_info(),
+        "repeats": args.repeats,
+        "settings": {"rtol": RTOL, "atol": ATOL, "scipy_xtol": XTOL, "t_max": T_MAX},
+        "targets": {
+            "five_link_warm_speedup_min": TARGET_WARM_SPEEDUP,
+            "warm_cli_over_scipy_process_max": TARGET_CLI_RATIO,
+        },
+        "solves": rows,
+    }
+    print_solve_table(rows)
+    if args.skip_cli:
+        report["processes"] = {"skipped": True}
+    else:
+        import jaxbrach as jb
+
+        chain = NumpyChain.from_model(jb.get_model(CLI_CASE.model))
+        report["processes"] = bench_processes(CLI_CASE, chain)
+        print_process_table(report["processes"])
+
+    Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+    print(f"\nwrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
