@@ -1,27 +1,68 @@
-"""jaxbrach: collisionless periodic brachiation gaits by differentiable shooting in JAX."""
+"""jaxbrach: collisionless periodic brachiation gaits by differentiable shooting in JAX.
+
+Importing jaxbrach switches JAX to float64 (`jax_enable_x64`).  The public names
+below are loaded lazily, so that `jaxbrach --help` is quick and the command line
+can configure equinox before it is imported.
+"""
+
+import importlib
 
 import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from ._builders import MODELS as MODELS  # noqa: E402
-from ._builders import arm_link as arm_link
-from ._builders import custom_chain as custom_chain
-from ._builders import five_link as five_link
-from ._builders import forearm_link as forearm_link
-from ._builders import get_model as get_model
-from ._builders import point_mass_model as point_mass_model
-from ._builders import rigid_body as rigid_body
-from ._builders import three_link as three_link
-from ._builders import torso_link as torso_link
-from ._builders import two_link as two_link
-from ._builders import upper_arm_link as upper_arm_link
-from ._model import Chain as Chain  # noqa: E402
-from ._segments import Link as Link  # noqa: E402
-from ._segments import cylinder as cylinder
-from ._segments import glue as glue
-from ._segments import massless as massless
-from ._segments import point_mass as point_mass
-from ._segments import segment as segment
-
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    "MODELS": "_builders",
+    "arm_link": "_builders",
+    "custom_chain": "_builders",
+    "five_link": "_builders",
+    "forearm_link": "_builders",
+    "get_model": "_builders",
+    "point_mass_model": "_builders",
+    "rigid_body": "_builders",
+    "three_link": "_builders",
+    "torso_link": "_builders",
+    "two_link": "_builders",
+    "upper_arm_link": "_builders",
+    "Chain": "_model",
+    "Link": "_segments",
+    "cylinder": "_segments",
+    "glue": "_segments",
+    "massless": "_segments",
+    "point_mass": "_segments",
+    "segment": "_segments",
+    "SEGMENTS": "_segments",
+    "Integrator": "_phases",
+    "Gait": "_shooting",
+    "Newton": "_solve",
+    "RESULTS": "_solve",
+    "Solution": "_solve",
+    "solve": "_solve",
+    "jacobian": "_solve",
+    "residual": "_shooting",
+    "simulate_strides": "_stride",
+    "StrideRecord": "_stride",
+    "solution_report": "_report",
+    "save_solution": "_io",
+    "load_solution": "_io",
+    "condition_labels": "_symmetry",
+    "enable_compilation_cache": "_cache",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'jaxbrach' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(list(globals()) + __all__)

@@ -29,8 +29,8 @@ class Integrator(eqx.Module):
     """
 
     solver: diffrax.AbstractSolver = diffrax.Dopri8()
-    rtol: float = 1e-12
-    atol: float = 1e-12
+    rtol: float = 1e-13
+    atol: float = 1e-13
     max_steps: int = eqx.field(static=True, default=4096)
     t_max: float = 4.0
     event_tol: float = 1e-14
@@ -42,6 +42,11 @@ class Integrator(eqx.Module):
                 "DirectAdjoint gives wrong reverse-mode derivatives through these phases; "
                 "use ForwardMode (jacfwd) or RecursiveCheckpointAdjoint (jacrev)"
             )
+
+
+def precise() -> Integrator:
+    """Tighter settings for reference digits (Tsit5 at 1e-14: the two-link gait to 13 digits)."""
+    return Integrator(solver=diffrax.Tsit5(), rtol=1e-14, atol=1e-14, max_steps=16384)
 
 
 def _field(free: bool):

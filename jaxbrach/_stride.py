@@ -20,7 +20,7 @@ import numpy as np
 from ._model import Chain
 from ._phases import Integrator, run_to_time
 from ._shooting import Gait, initial_state
-from ._symmetry import swap_pairs, wrap
+from ._symmetry import swap_pairs
 
 PINNED, FLIGHT = 0, 1
 
@@ -34,6 +34,14 @@ def _segment(model: Chain, free: bool, y0, t0, t1, integ: Integrator, nsave: int
     pts = eqx.filter_vmap(lambda y: model.points(y, free))(ys)
     ok = sol.result == diffrax.RESULTS.successful
     return ts, ys, energy, pts, ok
+
+
+@eqx.filter_jit
+def _kinematics(model: Chain, y, free: bool):
+    """Points, swing-hand velocity (zeros if virtual) and shoulder velocity, in one program."""
+    pts = model.points(y, free)
+    v_hand = model.point_velocity(y, "swing hand", free) if model.has_swing_arm else jnp.zeros(2)
+    return pts, v_hand, model.shoulder(y, free)[1]
 
 
 def hand_swap(model: Chain, y_pinned_or_free, free: bool, hold_x: float):
@@ -50,13 +58,14 @@ def hand_swap(model: Chain, y_pinned_or_free, free: bool, hold_x: float):
         theta, dtheta = y[2 : n + 2], y[n + 4 :]
     else:
         theta, dtheta = y[:n], y[n:]
-    pts = {k: np.asarray(v) for k, v in model.points(jnp.asarray(y), free).items()}
+    pts, v_hand, v_sh = _kinematics(model, jnp.asarray(y), free)
+    pts = {k: np.asarray(v) for k, v in pts.items()}
     offset = np.array([hold_x, 0.0]) if not free else np.zeros(2)
     new_theta = theta.copy()
     new_rate = dtheta.copy()
     if model.has_swing_arm:
         hand = pts["swing hand"] + offset
-        v = np.asarray(model.point_velocity(jnp.asarray(y), "swing hand", free))
+        v = np.asarray(v_hand)
         speed = float(np.hypot(*v))
         height = float(hand[1])
         for a, b in swap_pairs(model):
@@ -65,7 +74,7 @@ def hand_swap(model: Chain, y_pinned_or_free, free: bool, hold_x: float):
         new_hold = float(hand[0])
     else:
         sh = pts["shoulder"] + offset
-        vsh = np.asarray(model.shoulder(jnp.asarray(y), free)[1])
+        vsh = np.asarray(v_sh)
         reach = float(model.arm_reach)
         dx = np.sqrt(max(reach**2 - sh[1] ** 2, 0.0))
         new_hold = float(sh[0] + dx)
@@ -76,8 +85,18 @@ def hand_swap(model: Chain, y_pinned_or_free, free: bool, hold_x: float):
         new_rate[0] = float(vsh @ et) / reach
         speed = abs(float(vsh @ ur))
         height = float(np.hypot(*(sh - np.array([new_hold, 0.0]))) - reach)
-    new_theta = np.asarray(wrap(jnp.asarray(new_theta)))
+    new_theta = new_theta - 2 * np.pi * np.round(new_theta / (2 * np.pi))
     return np.concatenate([new_theta, new_rate]), new_hold, speed, height
+
+
+@eqx.filter_jit
+def _release(model, y):
+    return model.release(y)
+
+
+@eqx.filter_jit
+def _energy(model, y):
+    return model.energy(y)
 
 
 @dataclasses.dataclass
@@ -102,6 +121,7 @@ class StrideRecord:
     stride_length: float
     energy0: float
     energy_drift: float
+    energy_drift_all: float
     catch_speed: float
     catch_height: float
     periodicity_error: float
@@ -166,7 +186,7 @@ def simulate_strides(
         if gait.ricochet:
             ts, ys, E, pts, ok = _segment(model, False, jnp.asarray(y), 0.0, t_r, integ, samples)
             add(ts, E, pts, PINNED, k, hold)
-            yf = np.asarray(model.release(ys[-1]))
+            yf = np.asarray(_release(model, ys[-1]))
             ts, ys, E, pts, ok2 = _segment(
                 model, True, jnp.asarray(yf), t_r, t_catch, integ, samples
             )
@@ -194,7 +214,8 @@ def simulate_strides(
         add(ts, E, pts, PINNED, k, new_hold)
         ok_all &= bool(ok)
         y = np.asarray(ys[-1])
-        dth = np.asarray(wrap(jnp.asarray(y[:n] - y0[:n])))
+        dth = y[:n] - y0[:n]
+        dth = dth - 2 * np.pi * np.round(dth / (2 * np.pi))
         err = float(np.max(np.abs(np.concatenate([dth, y[n:] - y0[n:]]))))
         errors.append(err)
         hold = new_hold
@@ -203,10 +224,15 @@ def simulate_strides(
     times = np.concatenate(recs["t"])
     energy = np.concatenate(recs["E"])
     points = {nm: np.concatenate([p[nm] for p in recs["pts"]]) for nm in recs["pts"][0]}
-    E0 = float(model.energy(jnp.asarray(y0)))
-    drift = float(np.max(np.abs(energy - E0)) / max(abs(E0), 1e-300))
-    hand_names = [nm for nm in points if nm.endswith("hand")]
-    max_h = float(max(np.max(points[nm][:, 1]) for nm in hand_names))
+    E0 = float(_energy(model, jnp.asarray(y0)))
+    first = np.concatenate(recs["stride"]) == 0
+    drift = float(np.max(np.abs(energy[first] - E0)) / max(abs(E0), 1e-300))
+    drift_all = float(np.max(np.abs(energy - E0)) / max(abs(E0), 1e-300))
+    if model.has_swing_arm:
+        hand_names = [nm for nm in points if nm.endswith("hand")]
+        max_h = float(max(np.max(points[nm][:, 1]) for nm in hand_names))
+    else:  # massless arms: the hands are only placed at the holds (catch height above)
+        max_h = float(max(catch_heights))
     return StrideRecord(
         times=times,
         phase=np.concatenate(recs["phase"]),
@@ -221,9 +247,10 @@ def simulate_strides(
         stride_length=float(holds[1] - holds[0]),
         energy0=E0,
         energy_drift=drift,
+        energy_drift_all=drift_all,
         catch_speed=float(max(catch_speeds)),
         catch_height=float(max(abs(h) for h in catch_heights)),
-        periodicity_error=float(errors[0]),
+        periodicity_error=float(max(errors)),
         max_hand_height=max_h,
         integration_ok=ok_all,
         state_errors=errors,

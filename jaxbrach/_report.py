@@ -1,0 +1,88 @@
+"""What a solve reports: the solution plus its verification, as plain data."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._model import Chain
+from ._shooting import Gait
+from ._solve import RESULTS, Solution
+from ._stride import StrideRecord, simulate_strides
+
+
+def verify(model: Chain, gait: Gait, sol: Solution, strides: int = 3) -> StrideRecord:
+    """Simulate `strides` strides of a solved gait through the hand swap."""
+    return simulate_strides(
+        model, gait, sol.params, float(sol.half.t_release), float(sol.half.t_section), strides
+    )
+
+
+def solution_report(model: Chain, gait: Gait, sol: Solution, strides: int = 3) -> dict:
+    """The CLI's solve-style JSON object (CLI.md keys, SI units, release in degrees).
+
+    Verification metrics are filled in only for a converged solution (else null).
+    """
+    p = np.asarray(sol.params)
+    converged = bool(sol.converged)
+    out = {
+        "model": model.name,
+        "gait": gait.kind,
+        "release_deg": math.degrees(float(p[model.n])) if gait.ricochet else None,
+        "crossing": gait.crossing if not gait.ricochet else None,
+        "rates": [float(x) for x in p[: model.n]],
+        "converged": converged,
+        "result": RESULTS[sol.result],
+        "residual": float(sol.residual_max),
+        "iterations": int(sol.iterations),
+        "section_time": float(sol.half.t_section),
+        "release_time": float(sol.half.t_release) if gait.ricochet else None,
+    }
+    keys = (
+        "stride_period",
+        "stride_length",
+        "energy",
+        "energy_drift",
+        "catch_speed",
+        "catch_height",
+        "periodicity_error",
+        "max_hand_height",
+    )
+    if converged:
+        rec = verify(model, gait, sol, strides)
+        m = rec.metrics()
+        out.update({k: m[k] for k in keys})
+        out["strides_simulated"] = strides
+        out["periodicity_errors"] = rec.state_errors
+    else:
+        out.update({k: None for k in keys})
+    return out
+
+
+def record_from_solution(
+    model: Chain, gait: Gait, doc: dict, strides: int = 3, samples: int = 65
+) -> StrideRecord:
+    """Simulate the strides of a saved solution (rates and release as saved; no Newton)."""
+    import jax.numpy as jnp
+
+    from ._phases import Integrator
+
+    rates = [float(r) for r in doc["rates"]]
+    if len(rates) != model.n:
+        raise ValueError(f"solution file has {len(rates)} rates, {model.name} needs {model.n}")
+    params = rates + ([math.radians(float(doc["release_deg"]))] if gait.ricochet else [])
+    hs = _half_stride(model, gait, jnp.asarray(params), Integrator())
+    if int(hs.status) != 0:
+        raise ValueError("the saved gait does not reach its section: is the file a solution?")
+    return simulate_strides(
+        model, gait, params, float(hs.t_release), float(hs.t_section), strides, samples=samples
+    )
+
+
+def _half_stride(model, gait, params, integ):
+    import equinox as eqx
+
+    from ._shooting import half_stride
+
+    return eqx.filter_jit(half_stride)(model, gait, params, integ)

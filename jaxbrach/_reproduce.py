@@ -1,0 +1,253 @@
+"""The main job: solve every published gait of MODELS.md from 3-digit guesses."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+from ._builders import get_model
+from ._closed_form import point_mass_continuous, point_mass_ricochet
+from ._io import save_solution
+from ._phases import precise
+from ._report import solution_report
+from ._shooting import Gait
+from ._solve import solve
+
+
+@dataclasses.dataclass(frozen=True)
+class Published:
+    """One published gait: the printed rates as strings (their digits count)."""
+
+    model: str
+    gait: str
+    rates: tuple[str, ...]
+    release_deg: float | None = None
+    fix_rates: tuple[int, ...] = ()
+    rough: bool = False  # a rough reading (five-link): compare to its own digits only
+    note: str = ""
+
+    @property
+    def values(self) -> list[float]:
+        return [float(r) for r in self.rates]
+
+    def guess(self) -> list[float]:
+        """3 significant digits of the published rates (fixed rates kept exact)."""
+        return [v if i in self.fix_rates else float(f"{v:.3g}") for i, v in enumerate(self.values)]
+
+
+PUBLISHED: tuple[Published, ...] = (
+    Published(
+        "point-mass",
+        "continuous",
+        ("5.0",),
+        fix_rates=(0,),
+        note="closed form: pendulum arc to rest",
+    ),
+    Published(
+        "point-mass",
+        "ricochet",
+        ("7.0",),
+        release_deg=45.0,
+        fix_rates=(0,),
+        note="closed form: arc + parabola to the apex",
+    ),
+    Published("rigid-body", "continuous", ("9", "-8.94693865402"), fix_rates=(0,)),
+    Published("two-link", "continuous", ("1.5505189108055", "11.733043896405")),
+    Published(
+        "three-link",
+        "ricochet",
+        ("9.991543419533", "3.500844111575", "-6.919968841782"),
+        release_deg=20.0,
+        note="published digits ~1e-6 from the root (MODELS.md)",
+    ),
+    Published(
+        "five-link",
+        "ricochet",
+        ("13.7", "-2.48", "7.93", "-1.70", "-5.64"),
+        release_deg=22.3,
+        rough=True,
+        note="published as a rough reading",
+    ),
+)
+
+
+def significant_digits(text: str) -> int:
+    digits = text.lstrip("+-").replace(".", "").lstrip("0")
+    return max(len(digits), 1)
+
+
+def digits_matched(found, published: Published) -> int:
+    """Leading significant digits in which found and published rates agree (min over rates),
+    capped at the digits printed."""
+    out = []
+    for x, text in zip(found, published.rates):
+        p = float(text)
+        cap = significant_digits(text)
+        err = abs(x - p) / abs(p)
+        out.append(cap if err == 0 else max(0, min(cap, math.floor(-math.log10(err)))))
+    return min(out)
+
+
+def digits_between(a, b) -> int:
+    """Significant digits in which two vectors agree (min over entries)."""
+    out = []
+    for x, y in zip(a, b):
+        err = abs(x - y) / max(abs(y), 1e-300)
+        out.append(16 if err == 0 else max(0, min(16, math.floor(-math.log10(err)))))
+    return min(out)
+
+
+def closed_form(pub: Published, model) -> dict:
+    arm, mass, g = float(model.arm_reach), float(model.total_mass), float(model.g)
+    rate = pub.values[0]
+    if pub.gait == "continuous":
+        return point_mass_continuous(rate, arm, mass, g)
+    return point_mass_ricochet(rate, math.radians(pub.release_deg), arm, mass, g)
+
+
+def reproduce_one(pub: Published, strides: int = 3) -> tuple[dict, tuple]:
+    """Solve one published gait; returns (row, (model, gait, solution report))."""
+    t0 = time.perf_counter()
+    model = get_model(pub.model)
+    gait = Gait(pub.gait)
+    kw = dict(release_deg=pub.release_deg, fix_rates=pub.fix_rates)
+    sol_default = solve(model, gait, pub.guess(), **kw)
+    sol = solve(model, gait, np.asarray(sol_default.params[: model.n]), integrator=precise(), **kw)
+    report = solution_report(model, gait, sol, strides)
+    rates = report["rates"]
+    row = {
+        "model": pub.model,
+        "gait": pub.gait,
+        "release_deg": pub.release_deg,
+        "crossing": report["crossing"],
+        "guess": pub.guess(),
+        "published_rates": pub.values,
+        "rates": rates,
+        "digits_matched": digits_matched(rates, pub),
+        "digits_printed": min(significant_digits(t) for t in pub.rates),
+        "converged_digits": digits_between(np.asarray(sol_default.params), np.asarray(sol.params)),
+        "converged": report["converged"],
+        "residual": report["residual"],
+        "energy_drift": report["energy_drift"],
+        "catch_speed": report["catch_speed"],
+        "periodicity_error": report["periodicity_error"],
+        "stride_length": report["stride_length"],
+        "stride_period": report["stride_period"],
+        "note": pub.note,
+    }
+    if pub.model == "point-mass":
+        cf = closed_form(pub, model)
+        row["closed_form"] = cf
+        row["closed_form_digits"] = digits_between(
+            [report["section_time"], report["stride_length"]],
+            [cf["section_time"], cf["stride_length"]],
+        )
+    row["seconds"] = time.perf_counter() - t0
+    return row, (model, gait, report)
+
+
+def ok(row: dict) -> bool:
+    """Whether a reproduced row meets the bar (converged, verified, digits)."""
+    if not row["converged"] or row["residual"] > 1e-10:
+        return False
+    if row["energy_drift"] is None or row["energy_drift"] > 1e-9:
+        return False
+    if row["model"] == "point-mass":
+        return row["closed_form_digits"] >= 10
+    if row["model"] == "three-link":
+        return row["digits_matched"] >= 6
+    if row["model"] == "five-link":
+        return row["digits_matched"] >= 2
+    return row["digits_matched"] >= row["digits_printed"] - 1
+
+
+def reproduce(
+    out_dir: str | None = None, strides: int = 3, progress=None, figures: bool = True
+) -> dict:
+    """Solve every published gait; write solution files (and figures) to `out_dir`."""
+    rows, files, solved = [], [], []
+    for pub in PUBLISHED:
+        if progress:
+            progress(f"solving {pub.model} {pub.gait} ...")
+        row, (model, gait, report) = reproduce_one(pub, strides)
+        row["ok"] = ok(row)
+        rows.append(row)
+        solved.append((pub, model, gait, report))
+        if out_dir:
+            name = f"{pub.model}-{pub.gait}.json"
+            files.append(save_solution(os.path.join(out_dir, name), model, gait, report))
+    if out_dir and figures:
+        files += write_figures(out_dir, solved, progress)
+    return {"rows": rows, "files": files, "all_ok": all(r["ok"] for r in rows)}
+
+
+def write_figures(out_dir, solved, progress=None) -> list[str]:
+    """Snapshot figure of every gait, the five-link animation and a summary page."""
+    try:
+        from . import _plot
+    except ImportError:  # plotting not available
+        return []
+    from ._report import verify
+    from ._solve import solve as _solve
+
+    files, items = [], []
+    for pub, model, gait, report in solved:
+        if not report["converged"]:
+            continue
+        sol = _solve(
+            model,
+            gait,
+            report["rates"],
+            release_deg=report["release_deg"],
+            fix_rates=tuple(range(model.n)) if pub.model == "point-mass" else pub.fix_rates,
+        )
+        rec = verify(model, gait, sol, strides=2)
+        stem = os.path.join(out_dir, f"{pub.model}-{pub.gait}")
+        files.append(
+            _plot.plot_snapshots(model, rec, stem + ".png", title=f"{pub.model} {pub.gait}")
+        )
+        items.append((f"{pub.model} {pub.gait}", model, rec))
+        if pub.model == "five-link":
+            if progress:
+                progress("animating five-link ...")
+            files.append(_plot.plot_hand_distance(model, rec, stem + "-hand.png"))
+            files.append(_plot.animate(model, rec, stem + ".gif", fps=20))
+    if items:
+        files.append(_plot.plot_summary(items, os.path.join(out_dir, "summary.png")))
+    return files
+
+
+def format_table(result: dict) -> str:
+    lines = []
+    hdr = (
+        f"{'model':<11} {'gait':<10} {'rel°':>5}  {'published rates':<44} "
+        f"{'found rates':<60} {'dig':>3} {'resid':>8} {'E drift':>8} {'s':>5}"
+    )
+    lines.append(hdr)
+    lines.append("-" * len(hdr))
+    for r in result["rows"]:
+        pub = ", ".join(f"{v:.10g}" for v in r["published_rates"])
+        found = ", ".join(f"{v:.13g}" for v in r["rates"])
+        rel = "" if r["release_deg"] is None else f"{r['release_deg']:.1f}"
+        dig = r.get("closed_form_digits", r["digits_matched"])
+        drift = "-" if r["energy_drift"] is None else f"{r['energy_drift']:.1e}"
+        mark = "" if r["ok"] else "  <-- FAILED"
+        lines.append(
+            f"{r['model']:<11} {r['gait']:<10} {rel:>5}  {pub:<44} {found:<60} {dig:>3} "
+            f"{r['residual']:8.1e} {drift:>8} {r['seconds']:5.1f}{mark}"
+        )
+    lines.append("")
+    lines.append(
+        "dig: significant digits matching the published rates (point-mass: section time "
+        "and stride length vs. the closed form)."
+    )
+    return "\n".join(lines)
+
+
+def _stderr(msg):
+    print(msg, file=sys.stderr, flush=True)

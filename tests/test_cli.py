@@ -1,0 +1,173 @@
+"""The command line: CLI.md keys, exit codes, one-line errors."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from jaxbrach.cli import main
+
+from .test_params import EXPECTED_LINKS, PUBLISHED
+
+
+def run(argv, capsys):
+    rc = main(argv)
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+@pytest.mark.parametrize("name", list(EXPECTED_LINKS))
+def test_params_json(name, capsys):
+    rc, out, _ = run(["params", name, "--json"], capsys)
+    assert rc == 0
+    doc = json.loads(out)
+    assert doc["model"] == name and set(doc) >= {"model", "total_mass", "links"}
+    for link, key in zip(doc["links"], EXPECTED_LINKS[name]):
+        assert set(link) >= {"name", "length", "mass", "com", "inertia"}
+        got = (link["length"], link["mass"], link["com"], link["inertia"])
+        assert got == pytest.approx(PUBLISHED[key], rel=1e-14)
+    assert doc["total_mass"] == pytest.approx(sum(lk["mass"] for lk in doc["links"]), rel=1e-14)
+
+
+def test_params_table_readable(capsys):
+    rc, out, _ = run(["params", "three-link"], capsys)
+    assert rc == 0 and "torso" in out and "{" not in out
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["params", "six-link"], "known models: point-mass"),
+        (["solve", "six-link", "--gait", "ricochet", "--guess", "1"], "known models"),
+        (["solve", "two-link", "--gait", "hop", "--guess", "1,2"], "invalid choice"),
+        (["solve", "two-link", "--gait", "continuous", "--guess", "1,2,3"], "needs 2 rates"),
+        (["solve", "two-link", "--gait", "continuous", "--guess", "1,nan"], "finite"),
+        (["solve", "two-link", "--gait", "continuous", "--guess", "1,x"], "comma-separated"),
+        (["solve", "three-link", "--gait", "ricochet", "--guess", "1,2,3"], "needs --release"),
+        (
+            ["solve", "three-link", "--gait", "ricochet", "--guess", "1,2,3", "--release", "190"],
+            "(0, 180)",
+        ),
+        (
+            ["solve", "three-link", "--gait", "ricochet", "--guess", "1,2,3", "--release", "-5"],
+            "(0, 180)",
+        ),
+        (
+            ["solve", "two-link", "--gait", "continuous", "--guess", "1,2", "--crossing", "0"],
+            ">= 1",
+        ),
+        (["solve", "rigid-body", "--gait", "continuous", "--guess", "9,-9"], "fix 1 more"),
+        (
+            ["solve", "two-link", "--gait", "continuous", "--guess", "1,2", "--fix-rate", "5=1"],
+            "out of range",
+        ),
+        (["plot", "/nonexistent.json", "--out", "x.png"], "no such solution file"),
+        (["solve", "two-link"], "required"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(argv, words, capsys):
+    rc, out, err = run(argv, capsys)
+    assert rc == 2
+    assert words in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert out == ""
+
+
+def test_solve_json_keys_and_save(tmp_path, capsys):
+    f = tmp_path / "two.json"
+    rc, out, _ = run(
+        [
+            "solve",
+            "two-link",
+            "--gait",
+            "continuous",
+            "--guess",
+            "1.55,11.7",
+            "--json",
+            "--save",
+            str(f),
+        ],
+        capsys,
+    )
+    assert rc == 0
+    doc = json.loads(out)
+    keys = {
+        "model",
+        "gait",
+        "release_deg",
+        "crossing",
+        "rates",
+        "converged",
+        "result",
+        "residual",
+        "iterations",
+        "section_time",
+        "stride_period",
+        "stride_length",
+        "energy",
+        "energy_drift",
+        "catch_speed",
+        "periodicity_error",
+    }
+    assert keys <= set(doc)
+    assert doc["converged"] and doc["residual"] < 1e-10 and doc["release_deg"] is None
+    assert doc["rates"] == pytest.approx([1.5505189108055, 11.733043896405], abs=1e-10)
+    assert doc["stride_period"] == pytest.approx(2 * doc["section_time"], rel=1e-12)
+    saved = json.loads(f.read_text())
+    assert saved["rates"] == doc["rates"] and saved["model_params"]["arm"]
+    # the solution file rebuilds the gait: plot and animate from it
+    png, gif = tmp_path / "two.png", tmp_path / "two.gif"
+    assert run(["plot", str(f), "--out", str(png)], capsys)[0] == 0
+    assert png.stat().st_size > 10_000 and (tmp_path / "two-hand.png").exists()
+    assert (
+        run(["animate", str(f), "--out", str(gif), "--strides", "1", "--fps", "10"], capsys)[0] == 0
+    )
+    assert gif.stat().st_size > 10_000
+    assert run(["animate", str(f), "--out", str(tmp_path / "x.avi")], capsys)[0] == 2
+
+
+def test_not_converged_exits_1(capsys):
+    # a single Newton step cannot converge from a rough guess at the 2nd crossing from rest
+    rc, out, _ = run(
+        [
+            "solve",
+            "three-link",
+            "--gait",
+            "ricochet",
+            "--release",
+            "60",
+            "--guess",
+            "0.5,0.5,0.5",
+            "--json",
+        ],
+        capsys,
+    )
+    assert rc == 1
+    doc = json.loads(out)
+    assert doc["converged"] is False and "release angle" in doc["result"]
+    assert doc["energy_drift"] is None
+
+
+def test_negative_guess_and_console_script():
+    exe = [sys.executable, "-m", "jaxbrach.cli"]
+    p = subprocess.run(
+        exe
+        + [
+            "solve",
+            "rigid-body",
+            "--gait",
+            "continuous",
+            "--guess",
+            "9,-8.9",
+            "--fix-rate",
+            "1=9",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(p.stdout)  # exactly one JSON object on stdout
+    assert doc["rates"][1] == pytest.approx(-8.94693865402, abs=1e-10)

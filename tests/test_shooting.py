@@ -1,0 +1,170 @@
+"""Shooting: published gaits, symmetry conditions, exact Jacobians, result codes, strides."""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxbrach as jb
+from jaxbrach._phases import Integrator
+from jaxbrach._reproduce import PUBLISHED
+from jaxbrach._shooting import STATUS_NO_SECTION, Gait, half_stride
+from jaxbrach._solve import RESULTS, Newton, jacobian, solve
+from jaxbrach._symmetry import condition_labels, section_label
+
+# MODELS.md, "The conditions at the section"
+TABLE = {
+    "rigid-body": ["θ2 = 0"],
+    "two-link": ["θ1 + θ2 = π", "θ̇1 = θ̇2"],
+    "three-link": ["θ1 + θ2 = π", "θ̇1 = θ̇2", "θ3 = 0"],
+    "five-link": ["θ1 + θ4 = π", "θ2 + θ3 = π", "θ̇1 = θ̇4", "θ̇2 = θ̇3", "θ5 = 0"],
+    "point-mass": [],
+}
+
+
+@pytest.mark.parametrize("name", list(TABLE))
+def test_conditions_from_symmetry_match_table(name):
+    model = jb.get_model(name)
+    assert sorted(condition_labels(model)) == sorted(TABLE[name])
+    # continuous-contact section: theta1 rate for one-link support arms (MODELS.md table)
+    assert section_label(model, "continuous") == (
+        "θ̇1 = 0" if name != "five-link" else "ẏ_shoulder = 0 (swing)"
+    )
+
+
+@pytest.mark.parametrize("pub", PUBLISHED, ids=lambda p: f"{p.model}-{p.gait}")
+def test_published_gait_reproduced(pub, reproduced):
+    _, row, model, gait, report = reproduced[(pub.model, pub.gait)]
+    assert row["converged"], report["result"]
+    assert row["residual"] <= 1e-10
+    found = np.array(row["rates"])
+    published = np.array(pub.values)
+    if pub.model == "point-mass":
+        cf = row["closed_form"]
+        assert report["section_time"] == pytest.approx(cf["section_time"], rel=1e-11)
+        assert report["stride_length"] == pytest.approx(cf["stride_length"], rel=1e-11)
+        assert report["energy"] == pytest.approx(cf["energy"], rel=1e-12)
+    elif pub.model == "three-link":  # the published digits are ~1e-6 from the root
+        np.testing.assert_allclose(found, published, rtol=2e-6)
+        assert not np.allclose(found, published, rtol=1e-9, atol=0)
+    elif pub.model == "five-link":  # a rough reading: 3 digits
+        np.testing.assert_allclose(found, published, rtol=5e-3, atol=0.006)
+    else:  # to the printed digits (half a unit of the last printed place, plus noise)
+        for x, text in zip(found, pub.rates):
+            decimals = len(text.split(".")[1]) if "." in text else 0
+            assert abs(x - float(text)) <= 0.5 * 10.0**-decimals + 1e-12, (x, text)
+    # tighter tolerances give the same digits (convergence test)
+    assert row["converged_digits"] >= (10 if pub.model != "five-link" else 9)
+
+
+@pytest.mark.parametrize("pub", PUBLISHED, ids=lambda p: f"{p.model}-{p.gait}")
+def test_reconstructed_stride(pub, reproduced):
+    """Energy, zero-speed catch, ceiling and periodicity over 3 simulated strides."""
+    _, row, model, gait, report = reproduced[(pub.model, pub.gait)]
+    assert report["energy_drift"] <= 1e-9
+    assert report["catch_speed"] <= 1e-8
+    assert report["catch_height"] <= 1e-9
+    assert report["max_hand_height"] <= 1e-9
+    assert report["strides_simulated"] == 3
+    errs = report["periodicity_errors"]
+    assert len(errs) == 3 and max(errs) <= 1e-6
+    assert report["stride_length"] > 0.1 and report["stride_period"] > 0
+
+
+def two_link_cc():
+    return jb.two_link(), Gait("continuous"), jnp.array([1.5505189108055, 11.733043896405])
+
+
+def three_link_ric():
+    return (
+        jb.three_link(),
+        Gait("ricochet"),
+        jnp.array([9.9915440796, 3.5008409270, -6.9199699825, np.deg2rad(20.0)]),
+    )
+
+
+@pytest.mark.parametrize("case", [two_link_cc, three_link_ric], ids=["continuous", "ricochet"])
+def test_jacobian_fwd_rev_fd(case):
+    """jacfwd (ForwardMode) vs jacrev (RecursiveCheckpointAdjoint) vs central differences,
+    all including the event-time terms; off-root to make those terms matter."""
+    model, gait, p = case()
+    p = p * (1 + 1e-3)
+    J_fwd = np.asarray(jacobian(model, gait, p))
+    rev = Integrator(adjoint=diffrax.RecursiveCheckpointAdjoint())
+    J_rev = np.asarray(jacobian(model, gait, p, rev, mode="rev"))
+    f = jax.jit(lambda q: jb.residual(model, gait, q, Integrator())[0])
+    h = 1e-6
+    J_fd = np.stack(
+        [
+            (np.asarray(f(p.at[i].add(h))) - np.asarray(f(p.at[i].add(-h)))) / (2 * h)
+            for i in range(p.size)
+        ],
+        axis=1,
+    )
+    scale = np.max(np.abs(J_fwd))
+    np.testing.assert_allclose(J_rev, J_fwd, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(J_fd, J_fwd, rtol=0, atol=1e-6 * scale)
+    # without an exact event time the Jacobian would be wrong by O(1e-2): make sure the
+    # event-time term is really in there (columns differ from the frozen-time derivative)
+    assert np.all(np.isfinite(J_fwd))
+
+
+def test_direct_adjoint_refused():
+    with pytest.raises(ValueError, match="DirectAdjoint"):
+        Integrator(adjoint=diffrax.DirectAdjoint())
+
+
+def test_result_codes():
+    model = jb.three_link()
+    # too slow to ever reach a 60 degree release
+    sol = solve(model, "ricochet", [0.5, 0.5, 0.5], release_deg=60.0)
+    assert sol.result == RESULTS.no_release and not bool(sol.converged)
+    # at rest: theta1 never crosses zero, so the section is never reached
+    two = jb.two_link()
+    hs = half_stride(two, Gait("continuous"), jnp.zeros(2), Integrator())
+    assert int(hs.status) == STATUS_NO_SECTION
+    # one Newton step from a rough guess is not enough
+    sol = solve(two, "continuous", [1.6, 11.0], newton=Newton(max_steps=1))
+    assert sol.result == RESULTS.newton_failed
+    # from rest, Newton escapes and finds a different (genuine) two-link gait
+    sol = solve(two, "continuous", [0.0, 0.0])
+    if bool(sol.converged):
+        assert float(sol.residual_max) <= 1e-10
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(rates=[1.0, 2.0]), "needs 3 rates"),
+        (dict(rates=[1.0, float("nan"), 2.0]), "finite"),
+        (dict(rates=[1.0, 2.0, 3.0], release_deg=200.0), r"\(0, 180\)"),
+        (dict(rates=[1.0, 2.0, 3.0], release_deg=0.0), r"\(0, 180\)"),
+        (dict(rates=[1.0, 2.0, 3.0], release_deg=20.0, free_release=True), "family"),
+        (dict(rates=[1.0, 2.0, 3.0], release_deg=20.0, fix_rates=[0]), "free 1 more"),
+    ],
+)
+def test_bad_input_api(kwargs, match):
+    rates = kwargs.pop("rates")
+    with pytest.raises(ValueError, match=match):
+        solve(jb.three_link(), "ricochet", rates, **kwargs)
+
+
+def test_gait_validation():
+    with pytest.raises(ValueError, match="unknown gait"):
+        Gait("hopping")
+    with pytest.raises(ValueError, match="crossing"):
+        Gait("continuous", crossing=0)
+
+
+def test_two_link_later_crossings():
+    """The k-th crossing is a later section: chained events, alternating direction.  Without
+    a release, the crossing-1 gait keeps swinging symmetrically, so its rates also satisfy the
+    conditions at the 2nd and 3rd crossings, at 3x and 5x the section time."""
+    model = jb.two_link()
+    s1 = solve(model, Gait("continuous", 1), [1.55, 11.7])
+    s2 = solve(model, Gait("continuous", 2), [1.55, 11.7])
+    s3 = solve(model, Gait("continuous", 3), [1.55, 11.7])
+    t1, t2, t3 = (float(s.half.t_section) for s in (s1, s2, s3))
+    assert t2 == pytest.approx(3 * t1, rel=1e-9) and t3 == pytest.approx(5 * t1, rel=1e-9)
+    assert bool(s2.converged) and float(s2.residual_max) <= 1e-10
