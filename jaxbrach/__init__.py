@@ -6,8 +6,17 @@ can configure equinox before it is imported.
 """
 
 import importlib
+import os as _os
+import sys as _sys
 
-import jax as _jax
+# jaxbrach reports every failure as a result code, so equinox's runtime checks are switched
+# to NaN mode unless you chose otherwise (set EQX_ON_ERROR before importing jaxbrach).  With
+# the default ("raise") every check is a host callback: batched searches run ~3x slower and
+# compiled programs cannot go into JAX's persistent compilation cache.
+if "equinox" not in _sys.modules:
+    _os.environ.setdefault("EQX_ON_ERROR", "nan")
+
+import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 
@@ -49,6 +58,11 @@ _EXPORTS = {
     "load_solution": "_io",
     "condition_labels": "_symmetry",
     "enable_compilation_cache": "_cache",
+    "search": "_search",
+    "batch_newton": "_search",
+    "SearchSettings": "_search",
+    "energy_phase_grid": "_search",
+    "box_sample": "_search",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -22,7 +22,9 @@ class Integrator(eqx.Module):
         max_steps: integrator step cap per phase.
         t_max: longest time a phase may take before its event (s); an event not
             reached by then is reported as such.
-        event_tol: tolerance of the Newton that locates event times.
+        event_tol: tolerance of the root finder that locates event times.
+        event_root: "newton" (default) or "bisection" (no linear solves: works inside
+            `shard_map`, where equinox's closure conversion in lineax's scalar solve fails).
         adjoint: diffrax adjoint; `ForwardMode` for `jacfwd` (the default),
             `RecursiveCheckpointAdjoint` for `jacrev`.  (`DirectAdjoint` gives
             wrong reverse-mode derivatives here and is refused.)
@@ -34,9 +36,12 @@ class Integrator(eqx.Module):
     max_steps: int = eqx.field(static=True, default=4096)
     t_max: float = 4.0
     event_tol: float = 1e-14
+    event_root: str = eqx.field(static=True, default="newton")
     adjoint: diffrax.AbstractAdjoint = diffrax.ForwardMode()
 
     def __check_init__(self):
+        if self.event_root not in ("newton", "bisection"):
+            raise ValueError(f"event_root must be 'newton' or 'bisection', got {self.event_root!r}")
         if isinstance(self.adjoint, diffrax.DirectAdjoint):
             raise ValueError(
                 "DirectAdjoint gives wrong reverse-mode derivatives through these phases; "
@@ -76,11 +81,11 @@ def run_to_event(
         (t_event, y_event, reached, sol): `reached` is a bool array, False when the
         event did not happen before `t0 + integ.t_max` or the integrator failed.
     """
-    event = diffrax.Event(
-        cond_fn,
-        root_finder=optx.Newton(rtol=integ.event_tol, atol=integ.event_tol),
-        direction=direction,
-    )
+    if integ.event_root == "bisection":
+        root = optx.Bisection(rtol=integ.event_tol, atol=integ.event_tol)
+    else:
+        root = optx.Newton(rtol=integ.event_tol, atol=integ.event_tol)
+    event = diffrax.Event(cond_fn, root_finder=root, direction=direction)
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_field(free)),
         integ.solver,

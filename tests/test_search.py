@@ -1,0 +1,147 @@
+"""Batched search: finds the published gait, deduplicates, codes poisoned members, devices."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+import jaxbrach as jb
+from jaxbrach._search import (
+    CONVERGED,
+    NO_SECTION,
+    NONFINITE,
+    OUT_OF_RANGE,
+    SearchSettings,
+    batch_newton,
+    box_sample,
+    canonical,
+    deduplicate,
+    energy_phase_grid,
+    mid_swing_kinetic_energy,
+    search,
+)
+from jaxbrach._shooting import Gait
+
+PUBLISHED_TWO_LINK = np.array([1.5505189108055, 11.733043896405])
+SETTINGS = SearchSettings(chunk=64)
+
+
+@pytest.fixture(scope="module")
+def small_search():
+    model = jb.two_link()
+    rates, E, phi = energy_phase_grid(model, 120, (4.0, 16.0))
+    return model, rates, E, phi, search(model, Gait("continuous"), rates, settings=SETTINGS)
+
+
+def test_grid_is_the_energy_phase_grid():
+    model = jb.two_link()
+    rates, E, phi = energy_phase_grid(model, 50, (1.0, 9.0))
+    assert rates.shape == (50, 2)
+    np.testing.assert_allclose(mid_swing_kinetic_energy(model, rates), E, rtol=1e-12)
+    np.testing.assert_allclose(np.arctan2(rates[:, 0], rates[:, 1]), phi, atol=1e-12)
+    assert phi.min() >= 0 and phi.max() <= np.pi
+    with pytest.raises(ValueError, match="two-rate"):
+        energy_phase_grid(jb.five_link(), 10)
+
+
+def test_search_finds_published_two_link_gait(small_search):
+    model, rates, E, phi, res = small_search
+    found = np.array([s["rates"] for s in res.solutions])
+    d = np.min(np.max(np.abs(found - PUBLISHED_TWO_LINK), axis=1))
+    assert d < 1e-9
+    for s in res.solutions:
+        assert s["residual"] <= 1e-10 and s["forward"] and s["count"] >= 1
+    # every converged guess is attributed to a reported solution
+    assert np.all(res.labels[res.batch.converged] >= 0)
+    assert sum(s["count"] for s in res.solutions) == int(np.sum(res.batch.converged))
+
+
+def test_no_duplicates_including_mirror_images(small_search):
+    *_, res = small_search
+    found = canonical(np.array([s["rates"] for s in res.solutions]))
+    for i in range(len(found)):
+        for j in range(i):
+            assert np.max(np.abs(found[i] - found[j])) > 1e-6
+    # mirror images are merged by the deduplication itself
+    x = np.array([[1.0, 2.0, 3.0], [-1.0, -2.0, -3.0], [1.0 + 1e-9, 2.0, 3.0], [1.0, 2.5, 3.0]])
+    reps, labels, counts = deduplicate(x)
+    assert len(reps) == 2 and list(labels) == [0, 0, 0, 1] and list(counts) == [3, 1]
+
+
+def test_poisoned_members_get_codes():
+    model = jb.two_link()
+    good = np.array([[1.55, 11.7], [3.5, 10.2]])
+    bad = np.array([[np.nan, 1.0], [1e4, 1.0], [0.0, 0.0], [np.inf, -np.inf]])
+    res = batch_newton(model, Gait("continuous"), np.concatenate([good, bad, good]),
+                       settings=SETTINGS)
+    codes = list(res.code)
+    assert codes[:2] == [CONVERGED, CONVERGED] and codes[-2:] == [CONVERGED, CONVERGED]
+    assert codes[2] == NONFINITE and codes[5] == NONFINITE
+    assert codes[3] == OUT_OF_RANGE  # |rate| above the box
+    assert codes[4] == NO_SECTION  # at rest: theta1 never turns
+    assert np.all(np.isfinite(res.params[res.converged]))
+    assert np.all(res.residual[res.converged] <= 1e-7)
+    np.testing.assert_allclose(res.params[0], PUBLISHED_TWO_LINK, atol=1e-7)
+    np.testing.assert_array_equal(res.params[:2], res.params[-2:])
+
+
+def test_box_sample_and_ricochet_batch():
+    box = [(9.0, 11.0), (3.0, 4.0), (-7.5, -6.5)]
+    g = box_sample(box, 16)
+    assert g.shape == (16, 3) and np.all(g >= [b[0] for b in box]) and np.all(
+        g <= [b[1] for b in box])
+    res = batch_newton(jb.three_link(), Gait("ricochet"), g, release_deg=20.0,
+                       settings=SearchSettings(chunk=16))
+    assert np.sum(res.converged) >= 8
+    reps, _, _ = deduplicate(res.params[res.converged][:, :3], tol=1e-5)
+    assert len(reps) == 1
+    np.testing.assert_allclose(reps[0], [9.99154408, 3.50084093, -6.91996998], atol=1e-6)
+
+
+DEVICE_SCRIPT = textwrap.dedent("""
+    import json, sys
+    import numpy as np, jax, jaxbrach as jb
+    from jaxbrach._search import SearchSettings, batch_newton, energy_phase_grid
+    from jaxbrach._shooting import Gait
+    rates, _, _ = energy_phase_grid(jb.two_link(), 40, (4.0, 16.0))
+    res = batch_newton(jb.two_link(), Gait("continuous"), rates,
+                       settings=SearchSettings(chunk=8))
+    print(json.dumps({"devices": res.devices, "params": res.params.tolist(),
+                      "code": res.code.tolist()}))
+""")
+
+
+def test_results_do_not_depend_on_device_count():
+    out = {}
+    for n in (1, 2):
+        env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={n}")
+        p = subprocess.run([sys.executable, "-c", DEVICE_SCRIPT], capture_output=True,
+                           text=True, env=env, timeout=900)
+        assert p.returncode == 0, p.stderr[-2000:]
+        out[n] = json.loads(p.stdout.strip().splitlines()[-1])
+    assert out[1]["devices"] == 1 and out[2]["devices"] == 2
+    assert out[1]["code"] == out[2]["code"]
+    np.testing.assert_array_equal(np.array(out[1]["params"]), np.array(out[2]["params"]))
+
+
+def test_cli_search_json(tmp_path, capsys):
+    from jaxbrach.cli import main
+
+    rc = main(["search", "two-link", "--gait", "continuous", "--grid", "60", "--energy",
+               "6,12", "--json", "--no-progress", "--chunk", "64", "--out", str(tmp_path)])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 0
+    assert {"n_guesses", "n_converged", "elapsed_s", "solutions", "devices"} <= set(doc)
+    assert doc["n_guesses"] == 60 and doc["devices"] >= 1
+    for s in doc["solutions"]:
+        assert {"rates", "residual", "crossing", "stride_length", "energy"} <= set(s)
+    assert (tmp_path / "map.png").stat().st_size > 10_000
+    assert (tmp_path / "solution-1.json").exists()
+    # bad input at the edge
+    assert main(["search", "five-link", "--gait", "ricochet", "--release", "22.3"]) == 2
+    assert "--box" in capsys.readouterr().err
+    assert main(["search", "two-link", "--gait", "continuous", "--box", "1:2"]) == 2
