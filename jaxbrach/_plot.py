@@ -689,3 +689,73 @@ def _legend_line(color, label):
     from matplotlib.lines import Line2D
 
     return Line2D([], [], color=color, lw=3, label=label)
+
+
+def plot_search_map(energy, phase, labels, codes, out_path, *, solutions=None, title=None) -> str:
+    """The energy x phase plane of a batched search, each guess coloured by the distinct
+    gait it converged to; failures in grey shades by result code.
+
+    Arguments:
+        energy, phase: (N,) mid-swing kinetic energy (J) and phase atan2(rate1, rate2) (rad).
+        labels: (N,) distinct-solution index per guess, -1 where none.
+        codes: (N,) per-guess result codes (`jaxbrach._search.CODES`).
+        solutions: optional list of solution dicts (for the legend: energy, stride length).
+    """
+    from ._search import CODES
+
+    energy, phase = np.asarray(energy), np.asarray(phase)
+    labels, codes = np.asarray(labels), np.asarray(codes)
+    fig = _new_figure(8.0, 5.2)
+    ax = fig.subplots()
+    greys = {1: "0.55", 2: "0.75", 3: "0.35", 4: "0.88", 5: "k"}
+    for c, grey in greys.items():
+        sel = (labels < 0) & (codes == c)
+        if np.any(sel):
+            ax.scatter(
+                energy[sel],
+                np.degrees(phase[sel]),
+                s=10,
+                c=grey,
+                marker="s",
+                label=f"{CODES[c]} ({int(np.sum(sel))})",
+                edgecolors="none",
+            )
+    sel = (labels < 0) & (codes == 0)
+    if np.any(sel):
+        ax.scatter(
+            energy[sel],
+            np.degrees(phase[sel]),
+            s=10,
+            c="none",
+            edgecolors="0.4",
+            marker="s",
+            label=f"converged, not confirmed ({int(np.sum(sel))})",
+        )
+    cmap = matplotlib_colormap(max(int(labels.max()) + 1, 1))
+    for k in range(int(labels.max()) + 1 if labels.size else 0):
+        sel = labels == k
+        lab = f"gait {k + 1} ({int(np.sum(sel))})"
+        if solutions is not None and k < len(solutions):
+            s = solutions[k]
+            lab += f": L = {s['stride_length']:.3f} m, E = {s['energy']:.2f} J"
+        ax.scatter(
+            energy[sel],
+            np.degrees(phase[sel]),
+            s=12,
+            color=cmap(k),
+            marker="s",
+            label=lab,
+            edgecolors="none",
+        )
+    ax.set_xlabel("kinetic energy at mid-swing (J)")
+    ax.set_ylabel("phase φ = atan2(θ̇1, θ̇2) (deg)")
+    ax.set_title(title or "search map: which gait each guess converged to")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.tight_layout()
+    return _save(fig, out_path)
+
+
+def matplotlib_colormap(n: int):
+    from matplotlib import colormaps
+
+    return colormaps["tab10" if n <= 10 else "tab20"]

@@ -85,12 +85,14 @@ def digits_matched(found, published: Published) -> int:
     """Leading significant digits in which found and published rates agree (min over rates),
     capped at the digits printed."""
     out = []
-    for x, text in zip(found, published.rates):
+    for i, (x, text) in enumerate(zip(found, published.rates)):
+        if i in published.fix_rates:  # held at the published value, not solved for
+            continue
         p = float(text)
         cap = significant_digits(text)
         err = abs(x - p) / abs(p)
         out.append(cap if err == 0 else max(0, min(cap, math.floor(-math.log10(err)))))
-    return min(out)
+    return min(out) if out else 16
 
 
 def digits_between(a, b) -> int:
@@ -129,7 +131,9 @@ def reproduce_one(pub: Published, strides: int = 3) -> tuple[dict, tuple]:
         "published_rates": pub.values,
         "rates": rates,
         "digits_matched": digits_matched(rates, pub),
-        "digits_printed": min(significant_digits(t) for t in pub.rates),
+        "digits_printed": min(
+            significant_digits(t) for i, t in enumerate(pub.rates) if i not in pub.fix_rates
+        ),
         "converged_digits": digits_between(np.asarray(sol_default.params), np.asarray(sol.params)),
         "converged": report["converged"],
         "residual": report["residual"],
