@@ -76,8 +76,9 @@ def test_poisoned_members_get_codes():
     model = jb.two_link()
     good = np.array([[1.55, 11.7], [3.5, 10.2]])
     bad = np.array([[np.nan, 1.0], [1e4, 1.0], [0.0, 0.0], [np.inf, -np.inf]])
-    res = batch_newton(model, Gait("continuous"), np.concatenate([good, bad, good]),
-                       settings=SETTINGS)
+    res = batch_newton(
+        model, Gait("continuous"), np.concatenate([good, bad, good]), settings=SETTINGS
+    )
     codes = list(res.code)
     assert codes[:2] == [CONVERGED, CONVERGED] and codes[-2:] == [CONVERGED, CONVERGED]
     assert codes[2] == NONFINITE and codes[5] == NONFINITE
@@ -92,10 +93,12 @@ def test_poisoned_members_get_codes():
 def test_box_sample_and_ricochet_batch():
     box = [(9.0, 11.0), (3.0, 4.0), (-7.5, -6.5)]
     g = box_sample(box, 16)
-    assert g.shape == (16, 3) and np.all(g >= [b[0] for b in box]) and np.all(
-        g <= [b[1] for b in box])
-    res = batch_newton(jb.three_link(), Gait("ricochet"), g, release_deg=20.0,
-                       settings=SearchSettings(chunk=16))
+    assert (
+        g.shape == (16, 3) and np.all(g >= [b[0] for b in box]) and np.all(g <= [b[1] for b in box])
+    )
+    res = batch_newton(
+        jb.three_link(), Gait("ricochet"), g, release_deg=20.0, settings=SearchSettings(chunk=16)
+    )
     assert np.sum(res.converged) >= 8
     reps, _, _ = deduplicate(res.params[res.converged][:, :3], tol=1e-5)
     assert len(reps) == 1
@@ -119,8 +122,13 @@ def test_results_do_not_depend_on_device_count():
     out = {}
     for n in (1, 2):
         env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={n}")
-        p = subprocess.run([sys.executable, "-c", DEVICE_SCRIPT], capture_output=True,
-                           text=True, env=env, timeout=900)
+        p = subprocess.run(
+            [sys.executable, "-c", DEVICE_SCRIPT],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=900,
+        )
         assert p.returncode == 0, p.stderr[-2000:]
         out[n] = json.loads(p.stdout.strip().splitlines()[-1])
     assert out[1]["devices"] == 1 and out[2]["devices"] == 2
@@ -131,8 +139,24 @@ def test_results_do_not_depend_on_device_count():
 def test_cli_search_json(tmp_path, capsys):
     from jaxbrach.cli import main
 
-    rc = main(["search", "two-link", "--gait", "continuous", "--grid", "60", "--energy",
-               "6,12", "--json", "--no-progress", "--chunk", "64", "--out", str(tmp_path)])
+    rc = main(
+        [
+            "search",
+            "two-link",
+            "--gait",
+            "continuous",
+            "--grid",
+            "60",
+            "--energy",
+            "6,12",
+            "--json",
+            "--no-progress",
+            "--chunk",
+            "64",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     doc = json.loads(capsys.readouterr().out)
     assert rc == 0
     assert {"n_guesses", "n_converged", "elapsed_s", "solutions", "devices"} <= set(doc)
