@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
@@ -52,6 +53,9 @@ class Newton(eqx.Module):
         max_steps: Newton iteration cap.
         residual_tol: a root is accepted when max |residual| <= this (SI units).
         rate_bound: iterates with any |rate| above this (1/s) are out of range.
+        method: "chord" (the Jacobian of the first iterate is reused: one Jacobian per solve,
+            ~2x faster from a good guess) or "newton" (a fresh Jacobian every step).  `solve`
+            falls back to "newton" when "chord" does not converge.
     """
 
     rtol: float = 1e-11
@@ -59,6 +63,11 @@ class Newton(eqx.Module):
     max_steps: int = eqx.field(static=True, default=40)
     residual_tol: float = 1e-10
     rate_bound: float = 200.0
+    method: str = eqx.field(static=True, default="chord")
+
+    def __check_init__(self):
+        if self.method not in ("chord", "newton"):
+            raise ValueError(f"method must be 'chord' or 'newton', got {self.method!r}")
 
 
 class Solution(eqx.Module):
@@ -136,9 +145,12 @@ def _solve(model: Chain, gait: Gait, p0, free: tuple[bool, ...], newton: Newton,
         return jnp.where(jnp.isfinite(res), res, 1e6)
 
     if idx.size:
+        solver = (optx.Chord if newton.method == "chord" else optx.Newton)(
+            rtol=newton.rtol, atol=newton.atol
+        )
         sol = optx.root_find(
             fn,
-            optx.Newton(rtol=newton.rtol, atol=newton.atol),
+            solver,
             p0[idx],
             max_steps=newton.max_steps,
             throw=False,
@@ -188,6 +200,12 @@ def solve(
     gait = Gait(gait) if isinstance(gait, str) else gait
     p0, free = make_params(model, gait, rates, release_deg, fix_rates, free_release)
     sol = _solve(model, gait, p0, free, newton, integrator)
+    if newton.method == "chord" and not bool(sol.converged):
+        retry = _solve(
+            model, gait, p0, free, dataclasses.replace(newton, method="newton"), integrator
+        )
+        if bool(retry.converged) or float(retry.residual_max) < float(sol.residual_max):
+            sol = retry
     if throw and not bool(sol.converged):
         raise RuntimeError(RESULTS[sol.result])
     return sol
