@@ -370,6 +370,27 @@ def cmd_animate(args) -> int:
 
 
 # ------------------------------------------------------------------ parser
+def _add_gait_args(sp) -> None:
+    """MODEL, --gait, --release, --crossing: shared by the commands that solve gaits."""
+    from ._builders import MODELS
+    from ._shooting import GAITS
+
+    sp.add_argument("model", metavar="MODEL", help="one of: " + ", ".join(MODELS))
+    sp.add_argument("--gait", required=True, choices=GAITS)
+    sp.add_argument(
+        "--release",
+        type=float,
+        metavar="DEG",
+        help="ricochet release angle theta_rel (degrees), held fixed",
+    )
+    sp.add_argument(
+        "--crossing",
+        type=int,
+        metavar="K",
+        help="continuous contact: section at the K-th crossing (default 1)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     from ._builders import MODELS
     from ._shooting import GAITS
@@ -400,8 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
         "symmetric mid-swing state (all angles 0). Exit 0 converged, 1 not converged, "
         "2 bad input.",
     )
-    sp.add_argument("model", metavar="MODEL", help="one of: " + ", ".join(MODELS))
-    sp.add_argument("--gait", required=True, choices=GAITS)
+    _add_gait_args(sp)
     sp.add_argument(
         "--guess",
         required=True,
@@ -409,21 +429,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="initial rates (1/s), one per link, MODELS.md order",
     )
     sp.add_argument(
-        "--release",
-        type=float,
-        metavar="DEG",
-        help="ricochet release angle theta_rel (degrees), held fixed",
-    )
-    sp.add_argument(
         "--free-release",
         action="store_true",
         help="solve for the release angle too (fix a rate instead)",
-    )
-    sp.add_argument(
-        "--crossing",
-        type=int,
-        metavar="K",
-        help="continuous contact: section at the K-th crossing (default 1)",
     )
     sp.add_argument(
         "--fix-rate",
@@ -459,8 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
         "two-rate models, or a low-discrepancy sample of a box of rates), deduplicated "
         "(mirror images merged), polished and classified.",
     )
-    sp.add_argument("model", metavar="MODEL", help="one of: " + ", ".join(MODELS))
-    sp.add_argument("--gait", required=True, choices=GAITS)
+    _add_gait_args(sp)
     sp.add_argument(
         "--grid", type=int, default=2000, metavar="N", help="total number of guesses (default 2000)"
     )
@@ -470,8 +477,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="kinetic energy range at mid-swing (J) of the grid (default 0.5,30)",
     )
     sp.add_argument("--box", metavar="LO:HI,...", help="sample this box of rates instead")
-    sp.add_argument("--release", type=float, metavar="DEG", help="ricochet release angle")
-    sp.add_argument("--crossing", type=int, metavar="K", help="continuous: K-th crossing")
     sp.add_argument("--seed", type=int, default=0, help="seed of the box sample")
     sp.add_argument(
         "--strategy",
