@@ -291,6 +291,16 @@ def cmd_search(args) -> int:
                     title=f"{model.name} {gait.kind}: {len(guesses)} guesses",
                 )
             )
+        if res.solutions and not args.no_figures:
+            from . import _plot
+            from ._report import record_from_solution
+
+            items = []
+            for k, sol in enumerate(res.solutions[:9]):
+                rec = record_from_solution(model, gait, sol, strides=1, samples=33)
+                tag = " (gibbon-like)" if sol["gibbon_like"] else ""
+                items.append((f"gait {k + 1}{tag}", model, rec))
+            out["files"].append(_plot.plot_summary(items, os.path.join(args.out, "gallery.png")))
         path = os.path.join(args.out, "search.json")
         with open(path, "w") as f:
             json.dump(out, f, indent=1)

@@ -164,6 +164,7 @@ def test_cli_search_json(tmp_path, capsys):
     for s in doc["solutions"]:
         assert {"rates", "residual", "crossing", "stride_length", "energy"} <= set(s)
     assert (tmp_path / "map.png").stat().st_size > 10_000
+    assert (tmp_path / "gallery.png").stat().st_size > 10_000
     assert (tmp_path / "solution-1.json").exists()
     # bad input at the edge
     assert main(["search", "five-link", "--gait", "ricochet", "--release", "22.3"]) == 2
