@@ -51,6 +51,8 @@ _EXPORTS = {
     "solve": "_solve",
     "jacobian": "_solve",
     "residual": "_shooting",
+    "shooting_residual": "_shooting",
+    "result_name": "_solve",
     "simulate_strides": "_stride",
     "StrideRecord": "_stride",
     "solution_report": "_report",

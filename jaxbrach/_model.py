@@ -346,6 +346,16 @@ class Chain(eqx.Module):
         keep = jnp.asarray(self.flight_dof, dtype=float)
         return jnp.concatenate([pos, y_pinned[:n], vel, y_pinned[n:] * keep])
 
+    def anonymous(self) -> Chain:
+        """The same chain with placeholder names: names are static fields, so programs are
+        compiled per name; solvers use this so that renaming a model does not recompile."""
+        return dataclasses.replace(
+            self,
+            name="chain",
+            link_names=tuple(f"l{i}" for i in range(self.n)),
+            joint_names=tuple(f"j{i}" for i in range(len(self.joint_names) - 1)) + ("hand",),
+        )
+
     def with_params(self, **kw) -> Chain:
         """A copy with some parameter arrays replaced (structure unchanged)."""
         out = self

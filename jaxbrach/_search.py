@@ -140,20 +140,18 @@ class BatchResult:
         return {CODES[c]: int(np.sum(self.code == c)) for c in range(len(CODES))}
 
 
-def _batched_fn(model, gait, free, settings: SearchSettings):
-    """Compile-once function: (chunk, P) params -> per-member results (p, r, steps, code)."""
+@eqx.filter_jit
+def _batch_chunk(model: Chain, gait: Gait, free: tuple[bool, ...], settings: SearchSettings, ps):
+    """One chunk (chunk, P) -> per-member results (p, r, steps, code).  Module-level and
+    filter-jitted, so every chunk and every later call with the same structure reuses it."""
     free_idx = np.flatnonzero(np.asarray(free))
-    strategy = settings.resolved_strategy()
 
     def one(p0):
         return masked_newton(model, gait, p0, free_idx, settings.newton, settings.integrator)
 
-    def local(ps):
-        if strategy == "vmap":
-            return jax.vmap(one)(ps)
-        return jax.lax.map(one, ps, batch_size=settings.batch_size)
-
-    return jax.jit(local), strategy
+    if settings.resolved_strategy() == "vmap":
+        return jax.vmap(one)(ps)
+    return jax.lax.map(one, ps, batch_size=settings.batch_size)
 
 
 def batch_newton(
@@ -199,7 +197,8 @@ def batch_newton(
     else:
         params = guesses
     devices = list(jax.devices()) if devices is None else list(devices)
-    fn, strategy = _batched_fn(model, gait, free, settings)
+    strategy = settings.resolved_strategy()
+    anon = model.anonymous()
     size = settings.chunk
     N = len(params)
     out_p = np.empty((N, n_p))
@@ -217,7 +216,8 @@ def batch_newton(
             chunk = np.empty((size, n_p))
             chunk[: stop - start] = params[start:stop]
             chunk[stop - start :] = params[start]  # pad with a real guess (discarded)
-            inflight.append((start, stop, fn(jax.device_put(chunk, dev))))
+            res = _batch_chunk(anon, gait, tuple(free), settings, jax.device_put(chunk, dev))
+            inflight.append((start, stop, res))
         for start, stop, res in inflight:
             p, r, k, c = (np.asarray(x) for x in jax.block_until_ready(res))
             out_p[start:stop], out_r[start:stop] = p[: stop - start], r[: stop - start]

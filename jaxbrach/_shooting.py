@@ -103,3 +103,9 @@ def residual(model: Chain, gait: Gait, params, integ: ph.Integrator):
     """The shooting residual and the half stride it came from."""
     hs = half_stride(model, gait, params, integ)
     return section_residual(model, gait, hs.y_section), hs
+
+
+@eqx.filter_jit
+def shooting_residual(model: Chain, gait: Gait, params, integ: ph.Integrator = ph.Integrator()):
+    """The shooting residual, compiled (see `residual`): returns (residual, HalfStride)."""
+    return residual(model, gait, params, integ)

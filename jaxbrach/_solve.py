@@ -9,6 +9,7 @@ from collections.abc import Sequence
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import lineax as lx
 import numpy as np
 import optimistix as optx
 
@@ -93,6 +94,32 @@ class Solution(eqx.Module):
     def converged(self):
         return self.result == RESULTS.successful
 
+    @property
+    def result_name(self) -> str:
+        """The result code's name ("successful", "newton_failed", ...)."""
+        return result_name(self.result)
+
+    @property
+    def message(self) -> str:
+        """What the result code says (and how to fix it)."""
+        return RESULTS[self.result]
+
+
+def result_name(result) -> str:
+    """Name of a (concrete) RESULTS item."""
+    for name in (
+        "successful",
+        "newton_failed",
+        "no_release",
+        "no_section",
+        "nonfinite",
+        "out_of_range",
+        "residual_too_large",
+    ):
+        if bool(result == getattr(RESULTS, name)):
+            return name
+    raise ValueError(f"not a RESULTS item: {result!r}")
+
 
 def check_unknowns(model: Chain, gait: Gait, free: Sequence[bool]) -> None:
     """Refuse a non-square system, saying what to fix."""
@@ -140,13 +167,19 @@ def _solve(model: Chain, gait: Gait, p0, free: tuple[bool, ...], newton: Newton,
         return p0.at[idx].set(z)
 
     def fn(z, _):
-        res, _hs = residual(model, gait, full(z), integ)
+        p = full(z)
+        res, _hs = residual(model, gait, p, integ)
+        # An iterate out of the box stops the solve at once: a zero residual there makes the
+        # (least-squares) step zero, and the classification below reports `out_of_range`.
+        # This spares integrating ever faster swings for the rest of max_steps.
+        inside = jnp.all(jnp.abs(p[: model.n]) <= newton.rate_bound)
         # Keep Newton's linear algebra finite; a non-finite guess is reported below.
-        return jnp.where(jnp.isfinite(res), res, 1e6)
+        return jnp.where(inside, jnp.where(jnp.isfinite(res), res, 1e6), 0.0)
 
     if idx.size:
+        # SVD: a tiny system, and a singular Jacobian (out of the box) gives a zero step
         solver = (optx.Chord if newton.method == "chord" else optx.Newton)(
-            rtol=newton.rtol, atol=newton.atol
+            rtol=newton.rtol, atol=newton.atol, linear_solver=lx.SVD()
         )
         sol = optx.root_find(
             fn,

@@ -1,0 +1,673 @@
+"""Benchmark: jaxbrach's batched search against "the scipy way", one guess at a time.
+
+What is measured
+----------------
+1. Two-link continuous contact on the published energy x phase grid (mid-swing kinetic
+   energy 1..40 J, phase 0..pi), N = 1000 and 10000 guesses (and 100000 with --big):
+   `jaxbrach._search.search` (the masked batched Newton `batch_newton`, then dedup,
+   polish of every distinct root by `solve`, classification) in this process.  Reported:
+   guesses/s and roots/s (converged guesses per second) of the batch stage, distinct
+   solutions, the first chunk (`BatchResult.compile_s` = trace + compile + first chunk),
+   the steady time per chunk, the trace/lower/XLA-compile seconds recorded by
+   `jax.monitoring`, the polish time, peak memory (the process's peak so far: `ru_maxrss`,
+   or VmHWM where ru_maxrss is inherited from a parent) and the time per guess at each N.
+   A second `batch_newton` call on the N = 1000 grid shows whether the compiled program is
+   reused between calls.
+2. Model size: the five-link ricochet (release 22.3 deg) on a scrambled Halton sample of
+   the box (10,17) x (-5,0) x (5,11) x (-4,0) x (-8,-3) around the published gait,
+   N = 1000, the same measurements; time per guess five-link / two-link.
+3. The scipy way on a random sample (--scipy-sample, default 40) of the same N = 1000
+   two-link guesses: for each guess `scipy.optimize.root(method="hybr")` on the numpy
+   shooting residual of `bench_solve.py` (solve_ivp DOP853 with a terminal event, closed-form
+   equations of motion).  `bench_solve`'s integration is capped at t_max = 2.5 s (as
+   jaxbrach's search integrator), and its tolerances are set to the search integrator's
+   rtol = atol (1e-9; override with --scipy-rtol), so both sides integrate to the same
+   accuracy.  The mean time per guess is extrapolated to N and divided by the jaxbrach
+   time *including compilation*: the wall time of a fresh `python bench_search.py --worker N`
+   process (imports, trace, compile, batch, dedup, polish, classify), at N = 1000 and 4000
+   (target >= 30x at 4000, aim >= 100x); the in-process search time is reported too.
+   Both methods' convergence counts on the sample (converged = max |residual| <= 1e-7,
+   jaxbrach's batch criterion) and whether their roots agree, guess by guess.
+4. Devices: the N = 4000 two-link search in fresh processes with
+   XLA_FLAGS=--xla_force_host_platform_device_count=1 and =2 (target: 2 devices >= 1.4x
+   faster); the results of both must be the same.
+
+Everything runs one after another (never two timed things at once).  Nothing here uses
+JAX's persistent compilation cache.
+
+Usage: python benchmarks/bench_search.py [--big] [--json OUT] [--scipy-sample 40]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import re
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import bench_solve  # noqa: E402  (the scipy shooting baseline, reused as is)
+
+DEFAULT_JSON = HERE / "bench_search.json"
+ENERGY = (1.0, 40.0)  # mid-swing kinetic energy range of the two-link grid (J)
+TWO_LINK_SIZES = (1000, 10000)
+BIG_SIZE = 100000
+RATIO_SIZES = (1000, 4000)  # whole-command ratios scipy / jaxbrach
+DEVICE_N = 4000
+FIVE_LINK_N = 1000
+FIVE_LINK_BOX = [(10, 17), (-5, 0), (5, 11), (-4, 0), (-8, -3)]
+FIVE_LINK_RELEASE = 22.3
+SCIPY_T_MAX = 2.5  # event time cap of the scipy shooting (s), as the search integrator's
+ROOT_TOL = 1e-7  # converged: max |residual| <= this (jaxbrach's batch criterion)
+AGREE_TOL = 1e-5  # roots agree: max |d rate| / (1 + |rate|) <= this (the batch dedup tol)
+TARGET_RATIO, AIM_RATIO = 30.0, 100.0  # scipy / jaxbrach at N = 4000, compile included
+TARGET_DEVICE_SPEEDUP = 1.4
+COMPILE_EVENTS = {
+    "/jax/core/compile/jaxpr_trace_duration": "trace_s",
+    "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
+    "/jax/core/compile/backend_compile_duration": "xla_compile_s",
+}
+
+
+# ------------------------------------------------------------------ helpers
+
+
+def peak_rss_mib() -> float:
+    """Peak resident memory of this process so far (MiB), from ru_maxrss (KiB on Linux).
+
+    On Linux ru_maxrss survives fork + exec, so a child process started by a big parent
+    reports at least the parent's peak; there the kernel's per-process high-water mark
+    (VmHWM in /proc/self/status) is used instead when it is available.
+    """
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return ru_maxrss_mib()
+
+
+def ru_maxrss_mib() -> float:
+    """resource.getrusage(RUSAGE_SELF).ru_maxrss in MiB (inherited across exec on Linux)."""
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return rss / 1024**2 if sys.platform == "darwin" else rss / 1024
+
+
+class CompileTimer:
+    """Sums the trace / lowering / XLA-compile durations that JAX reports while active.
+
+    Nested jits are traced inside the outer trace, so trace_s slightly double counts.
+    """
+
+    def __init__(self):
+        self.totals = dict.fromkeys(COMPILE_EVENTS.values(), 0.0)
+
+    def _listen(self, event, duration, **kwargs):
+        key = COMPILE_EVENTS.get(event)
+        if key is not None:
+            self.totals[key] += duration
+
+    def __enter__(self):
+        import jax.monitoring
+
+        jax.monitoring.register_event_duration_secs_listener(self._listen)
+        return self
+
+    def __exit__(self, *exc):
+        import jax.monitoring
+
+        jax.monitoring.unregister_event_duration_listener(self._listen)
+
+    @property
+    def total(self) -> float:
+        return sum(self.totals.values())
+
+
+def two_link_problem():
+    import jaxbrach as jb
+    from jaxbrach._shooting import Gait
+
+    return jb.two_link(), Gait("continuous")
+
+
+def two_link_grid(n: int) -> np.ndarray:
+    from jaxbrach._search import energy_phase_grid
+
+    model, _ = two_link_problem()
+    rates, _, _ = energy_phase_grid(model, n, ENERGY)
+    return rates
+
+
+def batch_stats(batch, n: int, chunk: int) -> dict:
+    """Throughput of one `BatchResult`; the steady chunk time comes from the later waves."""
+    n_conv = int(np.sum(batch.converged))
+    n_chunks = math.ceil(n / chunk)
+    waves = math.ceil(n_chunks / batch.devices)
+    wave_s = (batch.elapsed_s - batch.compile_s) / (waves - 1) if waves > 1 else math.nan
+    run_s = batch.elapsed_s - batch.compile_s + (wave_s if waves > 1 else 0.0)
+    return {
+        "n": n,
+        "devices": batch.devices,
+        "strategy": batch.strategy,
+        "chunk": chunk,
+        "waves": waves,
+        "first_wave_s": batch.compile_s,  # trace + compile + the first wave's run
+        "steady_wave_s": wave_s,
+        "compile_est_s": batch.compile_s - wave_s if waves > 1 else math.nan,
+        "batch_s": batch.elapsed_s,
+        "batch_run_est_s": run_s if waves > 1 else math.nan,
+        "n_converged": n_conv,
+        "codes": batch.counts(),
+        "guesses_per_s": n / batch.elapsed_s,
+        "roots_per_s": n_conv / batch.elapsed_s,
+        "guesses_per_s_warm": n / run_s if waves > 1 else math.nan,
+        "ms_per_guess": 1e3 * batch.elapsed_s / n,
+        "ms_per_guess_warm": 1e3 * run_s / n if waves > 1 else math.nan,
+    }
+
+
+def run_search(model, gait, guesses, release_deg=None) -> tuple[dict, object]:
+    """One `search` call, timed: batch stage, compile events, polish, distinct roots."""
+    from jaxbrach._search import SearchSettings, search
+
+    settings = SearchSettings()
+    with CompileTimer() as ct:
+        t0 = time.perf_counter()
+        full = search(model, gait, guesses, release_deg=release_deg, settings=settings)
+        wall = time.perf_counter() - t0
+    summ = full.summary()
+    out = batch_stats(full.batch, len(guesses), settings.chunk)
+    out.update(
+        search_s=wall,
+        polish_s=wall - full.batch.elapsed_s,
+        n_distinct=summ["n_distinct"],
+        n_gibbon_like=sum(bool(s.get("gibbon_like")) for s in summ["solutions"]),
+        compile_events=dict(ct.totals),
+        search_ms_per_guess=1e3 * wall / len(guesses),
+        peak_rss_mib=peak_rss_mib(),
+        ru_maxrss_mib=ru_maxrss_mib(),
+        solutions=[
+            {k: s[k] for k in ("rates", "residual", "count", "energy", "gibbon_like") if k in s}
+            for s in summ["solutions"]
+        ],
+    )
+    return out, full
+
+
+# ------------------------------------------------------------------ jaxbrach
+
+
+def bench_two_link(sizes) -> tuple[list[dict], object]:
+    """In-process search at each N; returns the rows and the first (N = sizes[0]) result."""
+    model, gait = two_link_problem()
+    rows, first = [], None
+    for n in sizes:
+        print(f"[two-link] search N = {n} ...", file=sys.stderr, flush=True)
+        row, full = run_search(model, gait, two_link_grid(n))
+        rows.append(row)
+        if first is None:
+            first = full
+    return rows, first
+
+
+def bench_second_call(n: int) -> dict:
+    """A second `batch_newton` call on the same guesses: does it reuse the compiled program?"""
+    from jaxbrach._search import SearchSettings, batch_newton
+
+    print(f"[two-link] second batch_newton call, N = {n} ...", file=sys.stderr, flush=True)
+    model, gait = two_link_problem()
+    with CompileTimer() as ct:
+        res = batch_newton(model, gait, two_link_grid(n))
+    out = batch_stats(res, n, SearchSettings().chunk)
+    out["compile_events"] = dict(ct.totals)
+    out["recompiled"] = ct.totals["xla_compile_s"] > 0
+    return out
+
+
+def bench_five_link(n: int) -> dict:
+    import jaxbrach as jb
+    from jaxbrach._search import box_sample
+    from jaxbrach._shooting import Gait
+
+    print(f"[five-link] search N = {n} ...", file=sys.stderr, flush=True)
+    row, _ = run_search(
+        jb.five_link(), Gait("ricochet"), box_sample(FIVE_LINK_BOX, n), FIVE_LINK_RELEASE
+    )
+    row.update(box=FIVE_LINK_BOX, release_deg=FIVE_LINK_RELEASE)
+    return row
+
+
+# ------------------------------------------------------------------ scipy way
+
+
+def scipy_one(chain, case, guess) -> dict:
+    """scipy.optimize.root(hybr) from one guess on bench_solve's shooting residual."""
+    from scipy.optimize import root
+
+    t0 = time.perf_counter()
+    sol = root(
+        lambda x: bench_solve.scipy_residual(chain, case, x)[0],
+        np.asarray(guess, float),
+        method="hybr",
+        options={"xtol": bench_solve.XTOL},
+    )
+    seconds = time.perf_counter() - t0
+    rmax = float(np.max(np.abs(sol.fun)))
+    return {
+        "seconds": seconds,
+        "rates": sol.x.tolist(),
+        "success": bool(sol.success),
+        "residual_max": rmax,
+        "converged": bool(np.isfinite(rmax) and rmax <= ROOT_TOL),
+        "nfev": int(sol.nfev),
+    }
+
+
+def same_gait(a, b) -> bool:
+    """Same rates up to AGREE_TOL, a mirror image (all rates negated) counting as the same."""
+    from jaxbrach._search import canonical
+
+    a, b = canonical(np.asarray(a, float))[0], canonical(np.asarray(b, float))[0]
+    return bool(np.max(np.abs(a - b) / (1 + np.abs(b))) <= AGREE_TOL)
+
+
+def bench_scipy(k: int, seed: int, rtol: float, jax_full, n: int) -> dict:
+    """scipy from k random guesses of the N = n grid, compared guess by guess with the
+    jaxbrach batch result `jax_full` (a SearchResult on the same grid)."""
+    model, _ = two_link_problem()
+    chain = bench_solve.NumpyChain.from_model(model)
+    case = bench_solve.Case("two-link", "continuous", (0.0, 0.0))
+    bench_solve.T_MAX = SCIPY_T_MAX  # read by bench_solve.integrate_to_event at call time
+    bench_solve.RTOL = bench_solve.ATOL = rtol
+    guesses = two_link_grid(n)
+    idx = np.sort(np.random.default_rng(seed).choice(n, size=min(k, n), replace=False))
+    batch = jax_full.batch
+    known = [q["rates"] for q in jax_full.solutions]  # the distinct gaits jaxbrach found
+    runs = []
+    for j, i in enumerate(idx):
+        print(f"\r[scipy] guess {j + 1}/{len(idx)}", end="", file=sys.stderr, flush=True)
+        r = scipy_one(chain, case, guesses[i])
+        jr = batch.params[i, : model.n]
+        r.update(
+            index=int(i),
+            guess=guesses[i].tolist(),
+            jax_converged=bool(batch.converged[i]),
+            jax_rates=jr.tolist(),
+            jax_code=int(batch.code[i]),
+        )
+        if r["converged"]:
+            r["in_jax_solutions"] = bool(any(same_gait(r["rates"], q) for q in known))
+        if r["converged"] and r["jax_converged"]:
+            d = np.max(np.abs(np.subtract(r["rates"], jr)) / (1 + np.abs(jr)))
+            r["rel_diff"] = float(d)
+            r["agree"] = bool(d <= AGREE_TOL)
+        runs.append(r)
+    print(file=sys.stderr)
+    times = [r["seconds"] for r in runs]
+    both = [r for r in runs if "agree" in r]
+    agree = [r for r in both if r["agree"]]
+    mean = statistics.fmean(times)
+    sem = statistics.stdev(times) / math.sqrt(len(times)) if len(times) > 1 else math.nan
+    conv, fail = (
+        [r["seconds"] for r in runs if r["converged"]],
+        [r["seconds"] for r in runs if not r["converged"]],
+    )
+    return {
+        "sample": len(runs),
+        "grid_n": n,
+        "seed": seed,
+        "settings": {
+            "method": "DOP853 + scipy.optimize.root(hybr)",
+            "rtol": rtol,
+            "atol": rtol,
+            "xtol": bench_solve.XTOL,
+            "t_max": SCIPY_T_MAX,
+        },
+        "s_per_guess_mean": mean,
+        "s_per_guess_sem": sem,
+        "s_per_guess_median": statistics.median(times),
+        "s_per_guess_converged": statistics.fmean(conv) if conv else math.nan,
+        "s_per_guess_failed": statistics.fmean(fail) if fail else math.nan,
+        "n_converged_scipy": sum(r["converged"] for r in runs),
+        "n_success_flag_scipy": sum(r["success"] for r in runs),
+        "n_converged_jax": sum(r["jax_converged"] for r in runs),
+        "n_both": len(both),
+        "n_agree": len(agree),
+        "max_rel_diff_agreeing": max((r["rel_diff"] for r in agree), default=math.nan),
+        "n_scipy_roots_in_jax_solutions": sum(r.get("in_jax_solutions", False) for r in runs),
+        "n_scipy_only": sum(r["converged"] and not r["jax_converged"] for r in runs),
+        "n_jax_only": sum(r["jax_converged"] and not r["converged"] for r in runs),
+        "runs": runs,
+    }
+
+
+# ------------------------------------------------------------ fresh processes
+
+
+def worker(n: int) -> int:
+    """Internal: one two-link search of N guesses in this fresh process; JSON on stdout."""
+    t0 = time.perf_counter()
+    import jax
+
+    model, gait = two_link_problem()
+    import_s = time.perf_counter() - t0
+    guesses = two_link_grid(n)
+    row, full = run_search(model, gait, guesses)
+    row.update(
+        import_s=import_s,
+        process_s=time.perf_counter() - t0,
+        jax_devices=len(jax.devices()),
+        params=np.where(np.isfinite(full.batch.params), full.batch.params, 0.0).tolist(),
+        code=full.batch.code.tolist(),
+    )
+    print(json.dumps(row))
+    return 0
+
+
+def with_device_count(flags: str, count: int) -> str:
+    flags = re.sub(r"--xla_force_host_platform_device_count=\d+", "", flags).strip()
+    return f"{flags} --xla_force_host_platform_device_count={count}".strip()
+
+
+def fresh_search(n: int, devices: int) -> dict:
+    """Run `--worker n` in a fresh process on `devices` host devices, timed from outside."""
+    print(f"[process] two-link search N = {n}, {devices} device(s) ...", file=sys.stderr)
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = with_device_count(env.get("XLA_FLAGS", ""), devices)
+    env["JAXBRACH_CACHE_DIR"] = "off"
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", str(n)]
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        return {"n": n, "requested_devices": devices, "wall_s": wall, "error": p.stderr[-2000:]}
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    out.update(requested_devices=devices, wall_s=wall)
+    return out
+
+
+def same_results(a: dict, b: dict) -> dict:
+    """Do two worker runs agree guess by guess (codes, roots) and in their distinct roots?"""
+    pa, pb = np.asarray(a["params"]), np.asarray(b["params"])
+    same_codes = a["code"] == b["code"]
+    dist = [s["rates"] for s in a["solutions"]], [s["rates"] for s in b["solutions"]]
+    same_sol = len(dist[0]) == len(dist[1]) and bool(
+        np.allclose(np.asarray(dist[0]), np.asarray(dist[1]), rtol=0, atol=1e-10)
+    )
+    return {
+        "same_codes": same_codes,
+        "max_abs_param_diff": float(np.max(np.abs(pa - pb))) if pa.shape == pb.shape else None,
+        "same_distinct_solutions": same_sol,
+    }
+
+
+def finite_json(x):
+    """NaN and inf to None, so that the JSON file is strict JSON."""
+    if isinstance(x, dict):
+        return {k: finite_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [finite_json(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def strip_arrays(run: dict) -> dict:
+    return {k: v for k, v in run.items() if k not in ("params", "code")}
+
+
+# ------------------------------------------------------------------ reporting
+
+
+def fmt(x, spec: str) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
+
+
+def print_search_table(title: str, rows: list[dict]) -> None:
+    print(title)
+    head = (
+        f"{'model':<10}{'N':>7}{'dev':>4}{'guess/s':>9}{'root/s':>8}{'conv':>7}{'dist':>5}"
+        f"{'1st wave s':>11}{'compile s':>10}{'batch s':>9}{'polish s':>9}{'search s':>9}"
+        f"{'ms/guess':>9}{'warm ms':>8}{'RSS MiB':>8}"
+    )
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        ev = r.get("compile_events", {})
+        print(
+            f"{r['model']:<10}{r['n']:>7}{r['devices']:>4}{r['guesses_per_s']:>9.1f}"
+            f"{r['roots_per_s']:>8.1f}{r['n_converged']:>7}{r.get('n_distinct', '-'):>5}"
+            f"{r['first_wave_s']:>11.2f}{fmt(sum(ev.values()) if ev else None, '.2f'):>10}"
+            f"{r['batch_s']:>9.2f}{fmt(r.get('polish_s'), '.2f'):>9}"
+            f"{fmt(r.get('search_s'), '.2f'):>9}{r['ms_per_guess']:>9.2f}"
+            f"{fmt(r['ms_per_guess_warm'], '.2f'):>8}{fmt(r.get('peak_rss_mib'), '.0f'):>8}"
+        )
+    print(
+        "  guess/s, root/s, ms/guess: batch stage incl. its compile; 'compile s': trace + lower"
+        " + XLA compile\n  seconds (jax.monitoring) of the whole search; 'warm ms': per guess"
+        " at the steady chunk rate;\n  RSS: the process's peak resident memory so far"
+        " (VmHWM, = ru_maxrss in this process)."
+    )
+
+
+def print_report(rep: dict) -> None:
+    print()
+    print_search_table("jaxbrach batched search (in process, one after another)", rep["search"])
+    sc = rep.get("second_call")
+    if sc:
+        ev = sc["compile_events"]
+        print(
+            f"\nsecond batch_newton call on the N = {sc['n']} grid: first wave "
+            f"{sc['first_wave_s']:.2f} s (first call "
+            f"{rep['search'][0]['first_wave_s']:.2f} s), steady wave {sc['steady_wave_s']:.2f} s, "
+            f"trace {ev['trace_s']:.2f} + lower {ev['lower_s']:.2f} + XLA compile "
+            f"{ev['xla_compile_s']:.2f} s: "
+            + ("RECOMPILED (no reuse between calls)" if sc["recompiled"] else "reused")
+        )
+    two = next((r for r in rep["search"] if r["model"] == "two-link" and r["n"] == 1000), None)
+    five = next((r for r in rep["search"] if r["model"] == "five-link"), None)
+    if two and five:
+        print(
+            f"model size, N = 1000: five-link / two-link time per guess "
+            f"{five['ms_per_guess'] / two['ms_per_guess']:.1f}x (batch incl. compile), "
+            f"{five['ms_per_guess_warm'] / two['ms_per_guess_warm']:.1f}x (warm)"
+        )
+
+    sp = rep.get("scipy")
+    if sp:
+        st = sp["settings"]
+        print(
+            f"\nscipy way ({st['method']}, rtol = atol = {st['rtol']:g}, t_max {st['t_max']} s) "
+            f"on {sp['sample']} random guesses of the N = {sp['grid_n']} grid:"
+        )
+        print(
+            f"  {1e3 * sp['s_per_guess_mean']:.0f} +- {1e3 * sp['s_per_guess_sem']:.0f} ms per "
+            f"guess (median {1e3 * sp['s_per_guess_median']:.0f}; converged "
+            f"{fmt(1e3 * sp['s_per_guess_converged'], '.0f')}, failed "
+            f"{fmt(1e3 * sp['s_per_guess_failed'], '.0f')})"
+        )
+        print(
+            f"  converged: scipy {sp['n_converged_scipy']}/{sp['sample']} (success flag "
+            f"{sp['n_success_flag_scipy']}), jaxbrach {sp['n_converged_jax']}/{sp['sample']}; "
+            f"both {sp['n_both']}, same root {sp['n_agree']} (max rel diff "
+            f"{fmt(sp['max_rel_diff_agreeing'], '.1e')}), scipy only {sp['n_scipy_only']}, "
+            f"jaxbrach only {sp['n_jax_only']}"
+        )
+        print(
+            f"  scipy roots that are one of the search's distinct gaits (mirror images merged): "
+            f"{sp['n_scipy_roots_in_jax_solutions']}/{sp['n_converged_scipy']}"
+        )
+    ratios = rep.get("ratios", [])
+    if ratios:
+        print("\nwhole command, compilation included: scipy (extrapolated) / jaxbrach")
+        head = (
+            f"{'N':>6}{'scipy s':>10}{'jax process s':>15}{'ratio':>8}{'range (+-1 sem)':>17}"
+            f"{'jax in-process s':>18}{'ratio':>8}"
+        )
+        print(head)
+        print("-" * len(head))
+        for r in ratios:
+            rng = f"{fmt(r['ratio_lo'], '.1f')}-{fmt(r['ratio_hi'], '.1f')}"
+            print(
+                f"{r['n']:>6}{r['scipy_s']:>10.0f}{fmt(r['jax_process_s'], '.1f'):>15}"
+                f"{fmt(r['ratio_process'], '.1f'):>8}{rng:>17}"
+                f"{fmt(r.get('jax_in_process_s'), '.1f'):>18}"
+                f"{fmt(r.get('ratio_in_process'), '.1f'):>8}"
+            )
+        r4 = next((r for r in ratios if r["n"] == 4000), None)
+        if r4 and r4["ratio_process"] is not None:
+            x = r4["ratio_process"]
+            verdict = "met" if x >= TARGET_RATIO else "NOT met"
+            aim = "met" if x >= AIM_RATIO else "not met"
+            print(
+                f"  target N = 4000 >= {TARGET_RATIO:g}x: {x:.1f}x, {verdict} "
+                f"(aim {AIM_RATIO:g}x: {aim})"
+            )
+    dev = rep.get("devices")
+    if dev:
+        print(
+            f"\ndevices, two-link search N = {DEVICE_N}, fresh processes (os.cpu_count() = "
+            f"{os.cpu_count()})"
+        )
+        for run in dev["runs"]:
+            if "error" in run:
+                print(f"  {run['requested_devices']} device(s): FAILED\n{run['error']}")
+                continue
+            print(
+                f"  {run['jax_devices']} device(s): process {run['wall_s']:.1f} s, search "
+                f"{run['search_s']:.1f} s, batch {run['batch_s']:.1f} s (first wave "
+                f"{run['first_wave_s']:.1f} s, steady wave of {run['jax_devices']} chunk(s) "
+                f"{fmt(run['steady_wave_s'], '.2f')} s), "
+                f"peak RSS {run['peak_rss_mib']:.0f} MiB"
+            )
+        if "speedup_process" in dev:
+            verdict = "met" if dev["speedup_process"] >= TARGET_DEVICE_SPEEDUP else "NOT met"
+            print(
+                f"  1 / 2 devices: process {dev['speedup_process']:.2f}x, search "
+                f"{dev['speedup_search']:.2f}x, batch {dev['speedup_batch']:.2f}x "
+                f"(target >= {TARGET_DEVICE_SPEEDUP}x: {verdict}); same results: "
+                f"{dev['same_results']}"
+            )
+
+
+def machine_info() -> dict:
+    import jax
+    import scipy
+
+    return {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "jax": jax.__version__,
+        "jax_devices": [str(d) for d in jax.devices()],
+        "XLA_FLAGS": os.environ.get("XLA_FLAGS", ""),
+        "EQX_ON_ERROR": os.environ.get("EQX_ON_ERROR"),
+    }
+
+
+# ----------------------------------------------------------------------- main
+
+
+def whole_command_ratios(scipy_res: dict, processes: dict, in_process: dict) -> list[dict]:
+    rows = []
+    mean, sem = scipy_res["s_per_guess_mean"], scipy_res["s_per_guess_sem"]
+    for n in RATIO_SIZES:
+        run = processes.get(n, {})
+        jax_s = run.get("wall_s") if "error" not in run else None
+        row = {
+            "n": n,
+            "scipy_s": mean * n,
+            "jax_process_s": jax_s,
+            "ratio_process": mean * n / jax_s if jax_s else None,
+            "ratio_lo": (mean - sem) * n / jax_s if jax_s else None,
+            "ratio_hi": (mean + sem) * n / jax_s if jax_s else None,
+        }
+        if n in in_process:
+            row["jax_in_process_s"] = in_process[n]
+            row["ratio_in_process"] = mean * n / in_process[n]
+        rows.append(row)
+    return rows
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--big", action="store_true", help=f"also N = {BIG_SIZE} (two-link)")
+    p.add_argument("--json", default=str(DEFAULT_JSON), help="output JSON (default: %(default)s)")
+    p.add_argument("--scipy-sample", type=int, default=40, help="scipy guesses (default 40)")
+    p.add_argument("--scipy-rtol", type=float, help="scipy rtol = atol (default: the search's)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scipy sample (default 0)")
+    p.add_argument("--skip-processes", action="store_true", help="skip the fresh-process runs")
+    p.add_argument("--worker", type=int, metavar="N", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.scipy_sample < 2:
+        p.error("--scipy-sample must be >= 2")
+    return args
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.worker:
+        return worker(args.worker)
+    from jaxbrach._search import SearchSettings
+
+    settings = SearchSettings()
+    rtol = args.scipy_rtol or float(settings.integrator.rtol)
+    sizes = TWO_LINK_SIZES + ((BIG_SIZE,) if args.big else ())
+    rep: dict = {"machine": machine_info(), "args": vars(args)}
+
+    two_rows, first = bench_two_link(sizes)
+    for r in two_rows:
+        r["model"] = "two-link"
+    rep["second_call"] = bench_second_call(sizes[0])
+    five = bench_five_link(FIVE_LINK_N)
+    five["model"] = "five-link"
+    rep["search"] = two_rows + [five]
+    rep["scipy"] = bench_scipy(args.scipy_sample, args.seed, rtol, first, sizes[0])
+
+    processes: dict = {}
+    if not args.skip_processes:
+        one = {n: fresh_search(n, 1) for n in RATIO_SIZES}
+        two = fresh_search(DEVICE_N, 2)
+        processes = one
+        dev: dict = {"runs": [one[DEVICE_N], two]}
+        if "error" not in one[DEVICE_N] and "error" not in two:
+            a, b = one[DEVICE_N], two
+            dev.update(
+                speedup_process=a["wall_s"] / b["wall_s"],
+                speedup_search=a["search_s"] / b["search_s"],
+                speedup_batch=a["batch_s"] / b["batch_s"],
+                same_results=same_results(a, b),
+            )
+        rep["devices"] = {**dev, "runs": [strip_arrays(r) for r in dev["runs"]]}
+        rep["processes"] = [strip_arrays(r) for r in one.values()]
+    in_process = {r["n"]: r["search_s"] for r in two_rows}
+    rep["ratios"] = whole_command_ratios(rep["scipy"], processes, in_process)
+    rep["targets"] = {
+        "ratio_n4000_min": TARGET_RATIO,
+        "ratio_n4000_aim": AIM_RATIO,
+        "device_speedup_min": TARGET_DEVICE_SPEEDUP,
+    }
+
+    print_report(rep)
+    Path(args.json).write_text(json.dumps(finite_json(rep), indent=2, default=float) + "\n")
+    print(f"\nwrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
