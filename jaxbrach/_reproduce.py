@@ -132,7 +132,8 @@ def reproduce_one(pub: Published, strides: int = 3) -> tuple[dict, tuple]:
         "rates": rates,
         "digits_matched": digits_matched(rates, pub),
         "digits_printed": min(
-            significant_digits(t) for i, t in enumerate(pub.rates) if i not in pub.fix_rates
+            (significant_digits(t) for i, t in enumerate(pub.rates) if i not in pub.fix_rates),
+            default=16,  # every rate held fixed (point mass): compared with the closed form
         ),
         "converged_digits": digits_between(np.asarray(sol_default.params), np.asarray(sol.params)),
         "converged": report["converged"],

@@ -192,8 +192,9 @@ def simulate_strides(
             )
             add(ts, E, pts, FLIGHT, k, hold)
             ok_all &= bool(ok) & bool(ok2)
-            y_catch, free = np.asarray(ys[-1]), True
-            offset = hold
+            # the flight state is relative to the current hold: shift it to world x
+            y_catch, free = np.asarray(ys[-1]).copy(), True
+            y_catch[0] += hold
         else:
             ts, ys, E, pts, ok = _segment(
                 model, False, jnp.asarray(y), 0.0, t_catch, integ, samples
@@ -201,11 +202,7 @@ def simulate_strides(
             add(ts, E, pts, PINNED, k, hold)
             ok_all &= bool(ok)
             y_catch, free = np.asarray(ys[-1]), False
-            offset = hold
-        if free:  # flight state is relative to the current hold: shift to world x
-            y_catch = y_catch.copy()
-            y_catch[0] += offset
-        y_new, new_hold, speed, height = hand_swap(model, y_catch, free, offset)
+        y_new, new_hold, speed, height = hand_swap(model, y_catch, free, hold)
         catch_speeds.append(speed)
         catch_heights.append(height)
         ts, ys, E, pts, ok = _segment(
