@@ -12,6 +12,7 @@ whose partner is not in the state (a massless swing arm) give none.
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 from ._model import Chain
 
@@ -94,3 +95,19 @@ def section_label(chain: Chain, gait: str) -> str:
     if gait == "ricochet":
         return "ẏ_shoulder = 0 (flight apex)"
     return "θ̇1 = 0" if continuous_section_uses_rate(chain) else "ẏ_shoulder = 0 (swing)"
+
+
+def apply_sm(chain: Chain, theta, dtheta):
+    """(S o M)(theta, dtheta): mirror + time reversal, then swap the hands.
+
+    theta' = P(-theta) + pi c, dtheta' = P dtheta (P the swap permutation, c its offsets).
+    In flight, the state at t_s - s maps to the state at t_s + s (with the shoulder's x
+    mirrored about its apex value and its vertical speed reversed): the second half of a
+    stride rebuilt from the first.  S is an involution, so in the pinned (continuous)
+    case, where the new hand holds after the section, the second half in the new hand's
+    labels is M of the first, time reversed.
+    """
+    perm, offset = swap_map(chain)
+    perm = np.asarray(perm)
+    theta_new = -jnp.asarray(theta)[perm] + jnp.pi * jnp.asarray(offset)
+    return wrap(theta_new), jnp.asarray(dtheta)[perm]

@@ -168,3 +168,39 @@ def test_two_link_later_crossings():
     t1, t2, t3 = (float(s.half.t_section) for s in (s1, s2, s3))
     assert t2 == pytest.approx(3 * t1, rel=1e-9) and t3 == pytest.approx(5 * t1, rel=1e-9)
     assert bool(s2.converged) and float(s2.residual_max) <= 1e-10
+
+
+@pytest.mark.parametrize("case", ["two-link-continuous", "three-link-ricochet"])
+def test_second_half_is_the_mirror_of_the_first(case, reproduced):
+    """Rebuild the second half of the stride by S∘M (mirror + time reversal + hand swap) and
+    compare it with direct integration past the section."""
+    from jaxbrach._phases import Integrator, run_to_time
+    from jaxbrach._symmetry import apply_sm
+
+    model_name, gait_name = case.split("-link-")
+    pub, row, model, gait, report = reproduced[(model_name + "-link", gait_name)]
+    sol = solve(model, gait, row["rates"], release_deg=pub.release_deg, fix_rates=pub.fix_rates)
+    n, ts = model.n, float(sol.half.t_section)
+    y = sol.half.y_section
+    tight = Integrator(rtol=1e-13, atol=1e-13)
+    free = gait.ricochet
+    s = 0.5 * (ts - float(sol.half.t_release)) if free else 0.1
+    back = run_to_time(model, free, y, ts, ts - s, tight).ys[-1]
+    if free:  # flight: mirror positions about the apex shoulder, reverse the vertical speed
+        fwd = run_to_time(model, True, y, ts, ts + s, tight).ys[-1]
+        th, dth = apply_sm(model, back[2 : n + 2], back[n + 4 :])
+        x_c = float(y[0])
+        want = np.concatenate([[2 * x_c - back[0], back[1]], th, [back[n + 2], -back[n + 3]], dth])
+    else:  # continuous: after the section the other hand holds (relabelled state)
+        th0, dth0 = apply_sm(model, y[:n], y[n:])  # S∘M leaves the section state fixed
+        np.testing.assert_allclose(np.concatenate([th0, dth0]), y, atol=1e-9)
+        th_s, dth_s = apply_sm(model, -y[:n], y[n:])  # S alone: the new hand's labels
+        y_new = jnp.concatenate([th_s, dth_s])
+        fwd = run_to_time(model, False, y_new, ts, ts + s, tight).ys[-1]
+        # in the new hand's labels the second half is M of the first, time reversed
+        # (equivalently S∘M in the old labels, since S is an involution)
+        want = np.concatenate([np.asarray(jb._symmetry.wrap(-back[:n])), back[n:]])
+    got = np.asarray(fwd).copy()
+    k = 2 if free else 0
+    got[k : k + n] = np.asarray(jb._symmetry.wrap(got[k : k + n]))
+    np.testing.assert_allclose(got, want, atol=1e-8)
