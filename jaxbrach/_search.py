@@ -360,15 +360,14 @@ class SearchResult:
 
 def classify(model: Chain, gait: Gait, sol, report: dict) -> dict:
     """Forward progress, turns of the support link, over-the-top swings, flips in flight."""
-    from ._phases import Integrator as _I
-    from ._stride import _segment
+    from ._stride import VERIFY, VERIFY_SAMPLES, _segment
 
     n = model.n
     p = np.asarray(sol.params)
     t_rel = float(sol.half.t_release)
     y0 = jnp.concatenate([jnp.zeros(n), jnp.asarray(p[:n])])
-    integ = _I()
-    _, ys, _, _, _ = _segment(model, False, y0, 0.0, t_rel, integ, 257)
+    # the same program as the verification's pinned phase (no extra compile)
+    _, ys, _, _, _ = _segment(model, False, y0, 0.0, t_rel, VERIFY, VERIFY_SAMPLES)
     ys = np.asarray(ys)
     rate1 = ys[:, n]
     turns = int(np.sum(np.sign(rate1[1:]) != np.sign(rate1[:-1])))

@@ -24,6 +24,10 @@ from ._symmetry import swap_pairs
 
 PINNED, FLIGHT = 0, 1
 
+# Settings of verification runs (shared, so that their compiled programs are reused).
+VERIFY = Integrator(rtol=1e-13, atol=1e-13, max_steps=16384)
+VERIFY_SAMPLES = 65
+
 
 @eqx.filter_jit
 def _segment(model: Chain, free: bool, y0, t0, t1, integ: Integrator, nsave: int):
@@ -151,7 +155,7 @@ def simulate_strides(
     t_section: float,
     strides: int = 3,
     integ: Integrator | None = None,
-    samples: int = 65,
+    samples: int = VERIFY_SAMPLES,
 ) -> StrideRecord:
     """Simulate `strides` strides from the mid-swing state of a solved gait.
 
@@ -161,7 +165,7 @@ def simulate_strides(
         samples: samples per phase (for energy, ceiling clearance and pictures).
     """
     if integ is None:
-        integ = Integrator(rtol=1e-13, atol=1e-13, max_steps=16384)
+        integ = VERIFY
     n = model.n
     params = np.asarray(params, float)
     y0 = np.asarray(initial_state(model, jnp.asarray(params[:n])))
