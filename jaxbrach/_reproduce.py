@@ -129,6 +129,7 @@ def reproduce_one(pub: Published, strides: int = 3) -> tuple[dict, tuple]:
         "crossing": report["crossing"],
         "guess": pub.guess(),
         "published_rates": pub.values,
+        "published_text": list(pub.rates),
         "rates": rates,
         "digits_matched": digits_matched(rates, pub),
         "digits_printed": min(
@@ -228,28 +229,35 @@ def write_figures(out_dir, solved, progress=None) -> list[str]:
 
 
 def format_table(result: dict) -> str:
-    lines = []
-    hdr = (
-        f"{'model':<11} {'gait':<10} {'rel°':>5}  {'published rates':<44} "
-        f"{'found rates':<60} {'dig':>3} {'resid':>8} {'E drift':>8} {'s':>5}"
-    )
-    lines.append(hdr)
-    lines.append("-" * len(hdr))
+    """Published vs. found rates, one block per gait."""
+    lines = [
+        f"{'model':<11} {'gait':<10} {'release':>7}  {'digits':>6}  {'residual':>8}  "
+        f"{'E drift':>8}  {'catch v':>8}  {'period':>9}  {'stride':>8}  {'s':>5}"
+    ]
+    lines.append("-" * len(lines[0]))
     for r in result["rows"]:
-        pub = ", ".join(f"{v:.10g}" for v in r["published_rates"])
-        found = ", ".join(f"{v:.13g}" for v in r["rates"])
-        rel = "" if r["release_deg"] is None else f"{r['release_deg']:.1f}"
+        rel = "" if r["release_deg"] is None else f"{r['release_deg']:.1f}°"
         dig = r.get("closed_form_digits", r["digits_matched"])
-        drift = "-" if r["energy_drift"] is None else f"{r['energy_drift']:.1e}"
-        mark = "" if r["ok"] else "  <-- FAILED"
+        fmt = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
+        mark = "" if r["ok"] else "   <-- FAILED"
         lines.append(
-            f"{r['model']:<11} {r['gait']:<10} {rel:>5}  {pub:<44} {found:<60} {dig:>3} "
-            f"{r['residual']:8.1e} {drift:>8} {r['seconds']:5.1f}{mark}"
+            f"{r['model']:<11} {r['gait']:<10} {rel:>7}  {dig:>6}  {r['residual']:8.1e}  "
+            f"{fmt(r['energy_drift'], '8.1e')}  {fmt(r['catch_speed'], '8.1e')}  "
+            f"{fmt(r['stride_period'], '9.6f')}  {fmt(r['stride_length'], '8.5f')}  "
+            f"{r['seconds']:5.1f}{mark}"
         )
+        lines.append("    published: " + ", ".join(r["published_text"]))
+        lines.append("    found:     " + ", ".join(f"{v:.14g}" for v in r["rates"]))
+        if "closed_form" in r:
+            cf = r["closed_form"]
+            lines.append(
+                f"    closed form: section time {cf['section_time']:.14g} s, stride "
+                f"{cf['stride_length']:.14g} m"
+            )
     lines.append("")
     lines.append(
-        "dig: significant digits matching the published rates (point-mass: section time "
-        "and stride length vs. the closed form)."
+        "digits: significant digits of the solved rates matching the published ones (point "
+        "mass: section time and stride length vs. the closed form); period in s, stride in m."
     )
     return "\n".join(lines)
 

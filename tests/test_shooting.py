@@ -204,3 +204,16 @@ def test_second_half_is_the_mirror_of_the_first(case, reproduced):
     k = 2 if free else 0
     got[k : k + n] = np.asarray(jb._symmetry.wrap(got[k : k + n]))
     np.testing.assert_allclose(got, want, atol=1e-8)
+
+
+def test_reproduce_table_lists_every_gait(reproduced):
+    from jaxbrach._reproduce import format_table, ok
+
+    rows = []
+    for pub, row, *_ in reproduced.values():
+        rows.append(dict(row, ok=ok(row)))
+        assert rows[-1]["ok"], row
+    text = format_table({"rows": rows})
+    for pub, *_ in reproduced.values():
+        assert ", ".join(pub.rates) in text
+    assert "FAILED" not in text
