@@ -155,6 +155,8 @@ def cmd_solve(args) -> int:
 
     model = _model(args.model)
     _check_gait_args(args)
+    if args.strides < 1:
+        raise BadInput(f"--strides must be >= 1, got {args.strides}")
     guess = _floats(args.guess, "--guess")
     if len(guess) != model.n:
         raise BadInput(
@@ -188,6 +190,8 @@ def cmd_solve(args) -> int:
 def cmd_reproduce(args) -> int:
     from ._reproduce import format_table, reproduce
 
+    if args.strides < 1:
+        raise BadInput(f"--strides must be >= 1, got {args.strides}")
     t0 = time.perf_counter()
     res = reproduce(args.out, strides=args.strides, progress=_progress, figures=not args.no_figures)
     res["elapsed_s"] = time.perf_counter() - t0

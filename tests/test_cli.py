@@ -64,6 +64,11 @@ def test_params_table_readable(capsys):
         ),
         (["plot", "/nonexistent.json", "--out", "x.png"], "no such solution file"),
         (["solve", "two-link"], "required"),
+        (
+            ["solve", "two-link", "--gait", "continuous", "--guess", "1,2", "--strides", "0"],
+            "--strides",
+        ),
+        (["reproduce", "--strides", "0"], "--strides"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, words, capsys):
