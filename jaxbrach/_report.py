@@ -67,22 +67,15 @@ def record_from_solution(
     import jax.numpy as jnp
 
     from ._phases import Integrator
+    from ._shooting import shooting_residual
 
     rates = [float(r) for r in doc["rates"]]
     if len(rates) != model.n:
         raise ValueError(f"solution file has {len(rates)} rates, {model.name} needs {model.n}")
     params = rates + ([math.radians(float(doc["release_deg"]))] if gait.ricochet else [])
-    hs = _half_stride(model, gait, jnp.asarray(params), Integrator())
+    _, hs = shooting_residual(model.anonymous(), gait, jnp.asarray(params), Integrator())
     if int(hs.status) != 0:
         raise ValueError("the saved gait does not reach its section: is the file a solution?")
     return simulate_strides(
         model, gait, params, float(hs.t_release), float(hs.t_section), strides, samples=samples
     )
-
-
-def _half_stride(model, gait, params, integ):
-    import equinox as eqx
-
-    from ._shooting import half_stride
-
-    return eqx.filter_jit(half_stride)(model, gait, params, integ)

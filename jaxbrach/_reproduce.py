@@ -198,21 +198,13 @@ def write_figures(out_dir, solved, progress=None) -> list[str]:
         from . import _plot
     except ImportError:  # plotting not available
         return []
-    from ._report import verify
-    from ._solve import solve as _solve
+    from ._report import record_from_solution
 
     files, items = [], []
     for pub, model, gait, report in solved:
         if not report["converged"]:
             continue
-        sol = _solve(
-            model,
-            gait,
-            report["rates"],
-            release_deg=report["release_deg"],
-            fix_rates=tuple(range(model.n)) if pub.model == "point-mass" else pub.fix_rates,
-        )
-        rec = verify(model, gait, sol, strides=2)
+        rec = record_from_solution(model, gait, report, strides=2)
         stem = os.path.join(out_dir, f"{pub.model}-{pub.gait}")
         files.append(
             _plot.plot_snapshots(model, rec, stem + ".png", title=f"{pub.model} {pub.gait}")

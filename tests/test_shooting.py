@@ -217,3 +217,27 @@ def test_reproduce_table_lists_every_gait(reproduced):
     for pub, *_ in reproduced.values():
         assert ", ".join(pub.rates) in text
     assert "FAILED" not in text
+
+
+def test_reproduce_writes_figures(reproduced, tmp_path):
+    """reproduce --out: snapshots of every gait, the five-link animation, a summary page."""
+    from jaxbrach._reproduce import write_figures
+
+    solved = [
+        (pub, model, gait, report)
+        for (pub, _, model, gait, report) in (
+            reproduced[("two-link", "continuous")],
+            reproduced[("five-link", "ricochet")],
+        )
+    ]
+    files = write_figures(str(tmp_path), solved)
+    names = sorted(p.rsplit("/", 1)[-1] for p in files)
+    assert names == [
+        "five-link-ricochet-hand.png",
+        "five-link-ricochet.gif",
+        "five-link-ricochet.png",
+        "summary.png",
+        "two-link-continuous.png",
+    ]
+    for f in files:
+        assert (tmp_path / f.rsplit("/", 1)[-1]).stat().st_size > 10_000
