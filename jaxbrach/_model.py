@@ -142,9 +142,6 @@ class Chain(eqx.Module):
     def total_mass(self) -> Float[Array, ""]:
         return jnp.sum(self.masses) + self.shoulder_mass
 
-    def support_indices(self) -> tuple[int, ...]:
-        return tuple(range(self.n_arm))
-
     def swing_indices(self) -> tuple[int, ...]:
         return tuple(range(self.n_arm, 2 * self.n_arm)) if self.has_swing_arm else ()
 
@@ -355,10 +352,3 @@ class Chain(eqx.Module):
             link_names=tuple(f"l{i}" for i in range(self.n)),
             joint_names=tuple(f"j{i}" for i in range(len(self.joint_names) - 1)) + ("hand",),
         )
-
-    def with_params(self, **kw) -> Chain:
-        """A copy with some parameter arrays replaced (structure unchanged)."""
-        out = self
-        for key, val in kw.items():
-            out = eqx.tree_at(lambda c, key=key: getattr(c, key), out, jnp.asarray(val, float))
-        return out

@@ -151,15 +151,3 @@ def cond_apex(t, y, args, **kwargs):
     """Vertical velocity of the shoulder in flight (downcrossing at the apex)."""
     model, _ = args
     return y[model.n + 3]
-
-
-def cond_hand_vy(t, y, args, **kwargs):
-    """Vertical velocity of the swing hand in flight (downcrossing: its highest point)."""
-    model, _ = args
-    return model.point_velocity(y, "swing hand", free=True)[1]
-
-
-def cond_y0_angle(t, y, args, **kwargs):
-    """sign * theta_1 (the next time the support link passes the vertical)."""
-    model, sign = args
-    return sign * y[0]

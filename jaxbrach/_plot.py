@@ -731,7 +731,7 @@ def plot_search_map(energy, phase, labels, codes, out_path, *, solutions=None, t
             marker="s",
             label=f"converged, not confirmed ({int(np.sum(sel))})",
         )
-    cmap = matplotlib_colormap(max(int(labels.max()) + 1, 1))
+    cmap = _colormap(max(int(labels.max()) + 1, 1))
     for k in range(int(labels.max()) + 1 if labels.size else 0):
         sel = labels == k
         lab = f"gait {k + 1} ({int(np.sum(sel))})"
@@ -755,7 +755,7 @@ def plot_search_map(energy, phase, labels, codes, out_path, *, solutions=None, t
     return _save(fig, out_path)
 
 
-def matplotlib_colormap(n: int):
+def _colormap(n: int):
     from matplotlib import colormaps
 
     return colormaps["tab10" if n <= 10 else "tab20"]

@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import sys
 import time
 
 import numpy as np
@@ -252,7 +251,3 @@ def format_table(result: dict) -> str:
         "mass: section time and stride length vs. the closed form); period in s, stride in m."
     )
     return "\n".join(lines)
-
-
-def _stderr(msg):
-    print(msg, file=sys.stderr, flush=True)

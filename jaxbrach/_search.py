@@ -291,9 +291,7 @@ def deduplicate(params: np.ndarray, tol: float = 1e-6):
     params = np.asarray(params)
     if len(params) == 0:
         return params, np.zeros(0, int), np.zeros(0, int)
-    x = params.copy()
-    n_rates = x.shape[1]
-    x = canonical(x)
+    x = canonical(params.copy())
     reps: list[np.ndarray] = []
     labels = np.empty(len(x), int)
     for i, row in enumerate(x):
@@ -307,7 +305,6 @@ def deduplicate(params: np.ndarray, tol: float = 1e-6):
         reps.append(row)
         labels[i] = len(reps) - 1
     counts = np.bincount(labels, minlength=len(reps))
-    del n_rates
     return np.asarray(reps), labels, counts
 
 
@@ -429,12 +426,13 @@ def search(
         if not bool(sol.converged):
             continue
         rates = canonical(np.asarray(sol.params[: model.n]))[0]
-        if any(np.max(np.abs(rates - q) / (1 + np.abs(q))) <= dedup_tol for q in polished):
-            k = next(
-                i
-                for i, q in enumerate(polished)
-                if np.max(np.abs(rates - q) / (1 + np.abs(q))) <= dedup_tol
-            )
+        same = [
+            i
+            for i, q in enumerate(polished)
+            if np.max(np.abs(rates - q) / (1 + np.abs(q))) <= dedup_tol
+        ]
+        if same:  # two batch clusters polished to one root
+            k = same[0]
             solutions[k]["count"] += int(counts[j])
             labels[conv[lab == j]] = k
             continue

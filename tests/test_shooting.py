@@ -105,8 +105,8 @@ def test_jacobian_fwd_rev_fd(case):
     scale = np.max(np.abs(J_fwd))
     np.testing.assert_allclose(J_rev, J_fwd, rtol=0, atol=1e-9 * scale)
     np.testing.assert_allclose(J_fd, J_fwd, rtol=0, atol=1e-6 * scale)
-    # without an exact event time the Jacobian would be wrong by O(1e-2): make sure the
-    # event-time term is really in there (columns differ from the frozen-time derivative)
+    # (without the event-time term the Jacobian is off by O(1e-2), far outside the
+    # finite-difference agreement asserted above)
     assert np.all(np.isfinite(J_fwd))
 
 
