@@ -263,7 +263,7 @@ class Chain(eqx.Module):
         return jnp.concatenate([jnp.stack([f_x, f_y]), f_t])
 
     def accelerations(self, q, dq, free: bool = False):
-        return jnp.linalg.solve(self.mass_matrix(q, free), self.forces(q, dq, free))
+        return solve_spd(self.mass_matrix(q, free), self.forces(q, dq, free))
 
     def vector_field(self, free: bool):
         """The first-order vector field `f(t, y, args)` of the pinned or free chain."""
@@ -352,3 +352,35 @@ class Chain(eqx.Module):
             link_names=tuple(f"l{i}" for i in range(self.n)),
             joint_names=tuple(f"j{i}" for i in range(len(self.joint_names) - 1)) + ("hand",),
         )
+
+
+# Largest system solved by the unrolled Cholesky below; bigger ones go to LAPACK.
+_UNROLL_MAX = 12
+
+
+def solve_spd(M: Float[Array, "n n"], b: Float[Array, " n"]) -> Float[Array, " n"]:
+    """Solve M x = b for a small symmetric positive definite M (a mass matrix).
+
+    For n <= 12 this is a Cholesky factorisation unrolled at trace time into plain
+    arithmetic, which XLA fuses into the surrounding vector field.  `jnp.linalg.solve`
+    would call LAPACK (getrf + trsm) through a custom call at every stage of every step;
+    on CPU each call takes a global lock, which made the vector field 2-3x slower and
+    serialised concurrent programs (two devices ran no faster than one).  Under `vmap`
+    the unrolled form is elementwise over the batch, which also suits GPUs.
+    """
+    n = M.shape[-1]
+    if n > _UNROLL_MAX:
+        return jnp.linalg.solve(M, b)
+    L = [[None] * n for _ in range(n)]
+    for j in range(n):
+        d = jnp.sqrt(M[j, j] - sum(L[j][k] ** 2 for k in range(j)))
+        L[j][j] = d
+        for i in range(j + 1, n):
+            L[i][j] = (M[i, j] - sum(L[i][k] * L[j][k] for k in range(j))) / d
+    y = []
+    for i in range(n):
+        y.append((b[i] - sum(L[i][k] * y[k] for k in range(i))) / L[i][i])
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = (y[i] - sum(L[k][i] * x[k] for k in range(i + 1, n))) / L[i][i]
+    return jnp.stack(x)
