@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import queue
 import sys
+import threading
 import time
 from collections.abc import Callable
 
@@ -168,12 +170,15 @@ def batch_newton(
     """Masked Newton from every row of `guesses` (N, n rates), spread over `devices`.
 
     The guesses are cut into fixed-size chunks (one compiled program, static shapes, flat
-    memory); chunk k runs on device k mod D, dispatched asynchronously, so D devices work
-    at once.  Every guess is independent, so the results do not depend on D.
+    memory).  Each device has a worker thread that takes the next unstarted chunk, runs it
+    on its device and hands the result back, so D devices work at once (XLA releases the
+    GIL while a program runs).  Every guess is independent, so the results do not depend
+    on D or on which device ran which chunk.
 
     (Why not `shard_map`: with equinox <= 0.13.8 any optimistix root find -- diffrax's
-    event-time Newton -- fails inside `shard_map` or on `NamedSharding` inputs, equinox
-    PR #1261 / diffrax issue #765.  Chunk placement needs no collective and works.)
+    event-time Newton and its implicit JVP -- fails inside `shard_map` ("Closure-converted
+    function called with different dynamic arguments"; equinox PR #1261, diffrax issue
+    #765).  Per-device chunks need no collective and work on every backend.)
 
     Arguments:
         guesses: (N, n) initial rates; rows may be anything (NaN, huge): each gets a code.
@@ -198,38 +203,79 @@ def batch_newton(
         params = guesses
     devices = list(jax.devices()) if devices is None else list(devices)
     strategy = settings.resolved_strategy()
-    anon = model.anonymous()
-    size = settings.chunk
-    N = len(params)
+    anon, free = model.anonymous(), tuple(free)
+    size, N = settings.chunk, len(params)
+    starts = list(range(0, N, size))
+
+    def run_chunk(i, dev):
+        start, stop = starts[i], min(starts[i] + size, N)
+        chunk = np.empty((size, n_p))
+        chunk[: stop - start] = params[start:stop]
+        chunk[stop - start :] = params[start]  # pad with a real guess (discarded)
+        res = _batch_chunk(anon, gait, free, settings, jax.device_put(chunk, dev))
+        return [np.asarray(x)[: stop - start] for x in jax.block_until_ready(res)]
+
     out_p = np.empty((N, n_p))
     out_r, out_k, out_c = np.empty(N), np.empty(N, int), np.empty(N, int)
     t0 = time.perf_counter()
-    starts = list(range(0, N, size))
-    compile_s = 0.0
-    done = 0
-    # keep at most one chunk in flight per device
-    for wave in range(0, len(starts), len(devices)):
-        tw = time.perf_counter()
-        inflight = []
-        for dev, start in zip(devices, starts[wave : wave + len(devices)]):
-            stop = min(start + size, N)
-            chunk = np.empty((size, n_p))
-            chunk[: stop - start] = params[start:stop]
-            chunk[stop - start :] = params[start]  # pad with a real guess (discarded)
-            res = _batch_chunk(anon, gait, tuple(free), settings, jax.device_put(chunk, dev))
-            inflight.append((start, stop, res))
-        for start, stop, res in inflight:
-            p, r, k, c = (np.asarray(x) for x in jax.block_until_ready(res))
-            out_p[start:stop], out_r[start:stop] = p[: stop - start], r[: stop - start]
-            out_k[start:stop], out_c[start:stop] = k[: stop - start], c[: stop - start]
-            done += stop - start
-        if wave == 0:
-            compile_s = time.perf_counter() - tw  # includes the first wave's run
+    compile_s, done, n_conv, first_seen = 0.0, 0, 0, set()
+    for i, dev, (p, r, k, c) in _run_on_devices(run_chunk, len(starts), devices):
+        sl = slice(starts[i], starts[i] + len(c))
+        out_p[sl], out_r[sl], out_k[sl], out_c[sl] = p, r, k, c
+        done, n_conv = done + len(c), n_conv + int(np.sum(c == CONVERGED))
+        if dev not in first_seen:  # trace + compile + first chunk, on every device
+            first_seen.add(dev)
+            compile_s = time.perf_counter() - t0
         if progress:
-            progress(done, N, int(np.sum(out_c[:done] == CONVERGED)))
+            progress(done, N, n_conv)
     return BatchResult(
         out_p, out_r, out_k, out_c, len(devices), strategy, compile_s, time.perf_counter() - t0
     )
+
+
+def _run_on_devices(fn, n_tasks: int, devices):
+    """Yield (task, device, fn(task, device)) as tasks finish, one worker per device
+    taking the next task.  One device: inline, in order.  An exception in any worker
+    stops the others after their current task and is raised here."""
+    if len(devices) == 1 or n_tasks <= 1:
+        for i in range(n_tasks):
+            yield i, devices[0], fn(i, devices[0])
+        return
+    tasks, results = queue.SimpleQueue(), queue.SimpleQueue()
+    for i in range(n_tasks):
+        tasks.put(i)
+    stop = threading.Event()
+
+    def worker(dev):
+        while not stop.is_set():
+            try:
+                i = tasks.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                results.put((i, dev, fn(i, dev), None))
+            except BaseException as err:  # handed to the caller
+                results.put((i, dev, None, err))
+                return
+
+    threads = [threading.Thread(target=worker, args=(d,), daemon=True) for d in devices]
+    for t in threads:
+        t.start()
+    try:
+        for _ in range(n_tasks):
+            while True:
+                try:
+                    i, dev, res, err = results.get(timeout=0.2)  # stays interruptible
+                    break
+                except queue.Empty:
+                    continue
+            if err is not None:
+                raise err
+            yield i, dev, res
+    finally:
+        stop.set()
+        for t in threads:
+            t.join()
 
 
 # ----------------------------------------------------------------------- guesses
