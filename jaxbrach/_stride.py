@@ -29,8 +29,18 @@ VERIFY = Integrator(rtol=1e-13, atol=1e-13, max_steps=16384)
 VERIFY_SAMPLES = 65
 
 
-@eqx.filter_jit
 def _segment(model: Chain, free: bool, y0, t0, t1, integ: Integrator, nsave: int):
+    """Integrate one phase from t0 to t1, `nsave` equally spaced samples: (ts, ys, energy,
+    points, ok).  Times and state go in as arrays, so one compiled program serves every
+    gait (Python floats would be static and recompile for each new time)."""
+    f64 = jnp.float64
+    return _segment_jit(
+        model, free, jnp.asarray(y0, f64), jnp.asarray(t0, f64), jnp.asarray(t1, f64), integ, nsave
+    )
+
+
+@eqx.filter_jit
+def _segment_jit(model: Chain, free: bool, y0, t0, t1, integ: Integrator, nsave: int):
     ts = jnp.linspace(t0, t1, nsave)
     sol = run_to_time(model, free, y0, t0, t1, integ, diffrax.SaveAt(ts=ts))
     ys = sol.ys
