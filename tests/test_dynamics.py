@@ -51,6 +51,30 @@ def test_mass_matrix_spd(model, free):
 
 @pytest.mark.parametrize("model", models(), ids=lambda m: m.name)
 @pytest.mark.parametrize("free", [False, True], ids=["pinned", "free"])
+def test_unrolled_cholesky_solves_the_mass_matrix(model, free):
+    """accelerations() uses the unrolled Cholesky: backward error at rounding level and the
+    LAPACK answer to within the condition number."""
+    from jaxbrach._model import solve_spd
+
+    for seed in range(3):
+        q, dq = random_state(model, free, seed)
+        M = np.asarray(model.mass_matrix(q, free))
+        f = np.asarray(model.forces(q, dq, free))
+        x = np.asarray(model.accelerations(q, dq, free))
+        assert np.linalg.norm(M @ x - f) <= 1e-14 * np.linalg.norm(M, 2) * np.linalg.norm(x)
+        ref = np.linalg.solve(M, f)
+        err = np.linalg.norm(x - ref) / np.linalg.norm(ref)
+        assert err <= 1e-15 * np.linalg.cond(M) * 10
+    # beyond the unrolled size the LAPACK path is used, with the same answer
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(14, 14))
+    A = A @ A.T + 14 * np.eye(14)
+    b = rng.normal(size=14)
+    np.testing.assert_allclose(solve_spd(jnp.asarray(A), jnp.asarray(b)), np.linalg.solve(A, b))
+
+
+@pytest.mark.parametrize("model", models(), ids=lambda m: m.name)
+@pytest.mark.parametrize("free", [False, True], ids=["pinned", "free"])
 def test_lagrangian_autodiff_matches_closed_form(model, free):
     """M = d2L/ddq2 and M ddq = dL/dq - (d2L/ddq dq) dq, from the position-level energies."""
 
