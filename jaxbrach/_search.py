@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import queue
 import sys
 import threading
@@ -34,6 +35,8 @@ from ._solve import RESULTS, Newton, check_unknowns
 CODES = ("successful", "newton_failed", "out_of_range", "no_release", "no_section", "nonfinite")
 CONVERGED, NEWTON_FAILED, OUT_OF_RANGE, NO_RELEASE, NO_SECTION, NONFINITE = range(6)
 _RUNNING = -1
+DEDUP_BATCH_TOL = 1e-5  # batch roots (residual <= 1e-7) of one gait agree to this
+POLISH_TOL, POLISH_RESIDUAL_TOL = 1e-12, 1e-10  # the polish of every distinct root
 
 
 def code_message(code: int) -> str:
@@ -46,22 +49,29 @@ class SearchSettings(eqx.Module):
     Arguments:
         newton: tolerances, step cap (default 25) and the box on |rates| (default 60 1/s).
             The batch accepts a root at max |residual| <= 1e-7; every distinct root is then
-            polished by `solve` at full accuracy.
-        integrator: per-phase integration: Tsit5 at 1e-9 (3x cheaper than the 1e-13 of a
-            single solve) and a short t_max so guesses that never reach their event stop.
+            polished at tight tolerances (`SearchSettings.polishing`).
+        integrator: per-phase integration: Tsit5 at 1e-8 (the batch only has to land within
+            the polish's reach; 1e-8 found the same roots as 1e-9 on the two-link grid and a
+            five-link box, 1.3-2x faster) and a short t_max so guesses that never reach
+            their event stop.
         strategy: "map" (each member stops on its own; CPU default), "vmap" (whole chunk in
             lock-step; GPU default) or "auto".
         batch_size: members vmapped together inside `lax.map` (strategy "map").
-        chunk: guesses per device per compiled call.
+        chunk: guesses per compiled call.
+        workers: chunks run at once on each device, each by its own thread.  Default: on
+            CPU, the cores per CPU device (a CPU "device" is the host; one compiled program
+            runs on several cores at once, so a laptop uses every core without any XLA
+            flag); on accelerators 1.
     """
 
     newton: Newton = Newton(max_steps=25, rate_bound=60.0, residual_tol=1e-7)
     integrator: Integrator = Integrator(
-        solver=diffrax.Tsit5(), rtol=1e-9, atol=1e-9, t_max=2.5, max_steps=2048
+        solver=diffrax.Tsit5(), rtol=1e-8, atol=1e-8, t_max=2.5, max_steps=2048
     )
     strategy: str = eqx.field(static=True, default="auto")
     batch_size: int = eqx.field(static=True, default=1)
     chunk: int = eqx.field(static=True, default=256)
+    workers: int | None = eqx.field(static=True, default=None)
 
     def resolved_strategy(self) -> str:
         if self.strategy == "auto":
@@ -70,25 +80,50 @@ class SearchSettings(eqx.Module):
             raise ValueError(f"strategy must be 'auto', 'map' or 'vmap', got {self.strategy!r}")
         return self.strategy
 
+    def polishing(self) -> SearchSettings:
+        """These settings at polish tolerances: the same compiled program (tolerances are
+        traced), Tsit5 at 1e-12 and max |residual| <= 1e-10."""
+        return dataclasses.replace(
+            self,
+            newton=dataclasses.replace(self.newton, residual_tol=POLISH_RESIDUAL_TOL),
+            integrator=dataclasses.replace(self.integrator, rtol=POLISH_TOL, atol=POLISH_TOL),
+        )
+
+    def resolved_workers(self, devices) -> int:
+        if self.workers is not None:
+            if self.workers < 1:
+                raise ValueError(f"workers must be >= 1, got {self.workers}")
+            return self.workers
+        if all(d.platform == "cpu" for d in devices):
+            return max(1, _cpu_cores() // len(jax.devices("cpu")))
+        return 1
+
+
+def _cpu_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
 
 def masked_newton(model: Chain, gait: Gait, p0, free_idx, newton: Newton, integ: Integrator):
     """Newton on one guess, stopping as soon as it converges, leaves the box, hits a
     non-finite value or a phase never reaches its event.
 
-    Returns (params, max |residual|, steps, code).
+    Returns (params, max |residual|, steps, code, half stride at the returned params).
     """
 
     def F(z):
         res, hs = residual(model, gait, p0.at[free_idx].set(z), integ)
-        return res, (res, hs.status)
+        return res, (res, hs)
 
     def cond(state):
-        z, k, code, rmax = state
-        return code == _RUNNING
+        return state[2] == _RUNNING
 
     def body(state):
-        z, k, code, _ = state
-        J, (r, status) = jax.jacfwd(F, has_aux=True)(z)
+        z, k, code, _, _ = state
+        J, (r, hs) = jax.jacfwd(F, has_aux=True)(z)
+        status = hs.status
         rmax = jnp.max(jnp.abs(r))
         finite = jnp.all(jnp.isfinite(z)) & jnp.all(jnp.isfinite(r)) & jnp.all(jnp.isfinite(J))
         rates = p0.at[free_idx].set(z)[: model.n]
@@ -106,33 +141,42 @@ def masked_newton(model: Chain, gait: Gait, p0, free_idx, newton: Newton, integ:
         ).value
         z = jnp.where((code == _RUNNING) & jnp.all(jnp.isfinite(step)), z - step, z)
         code = jnp.where((code == _RUNNING) & ~jnp.all(jnp.isfinite(step)), NONFINITE, code)
-        return z, k + 1, code, jnp.where(finite, rmax, jnp.inf)
+        # z moves only while running, so hs belongs to the z returned at the end
+        return z, k + 1, code, jnp.where(finite, rmax, jnp.inf), hs
 
     z0 = p0[free_idx]
     bad0 = ~jnp.all(jnp.isfinite(p0))
+    shapes = jax.eval_shape(lambda z: F(z)[1][1], z0)
     init = (
         jnp.where(bad0, 0.0, z0),
         jnp.asarray(0),
         jnp.where(bad0, NONFINITE, _RUNNING),
         jnp.asarray(jnp.inf),
+        jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes),
     )
-    z, k, code, rmax = jax.lax.while_loop(cond, body, init)
+    z, k, code, rmax, hs = jax.lax.while_loop(cond, body, init)
     p = jnp.where(bad0, p0, p0.at[free_idx].set(z))
-    return p, rmax, k, code
+    return p, rmax, k, code, hs
 
 
 @dataclasses.dataclass
 class BatchResult:
-    """Per-guess results (NumPy): params (N, P), residual (N,), steps (N,), code (N,)."""
+    """Per-guess results (NumPy): params (N, P), residual (N,), steps (N,), code (N,), and
+    the half stride at the returned params: t_release (N,), t_section (N,), y_section
+    (N, state size) (meaningful where converged)."""
 
     params: np.ndarray
     residual: np.ndarray
     steps: np.ndarray
     code: np.ndarray
+    t_release: np.ndarray
+    t_section: np.ndarray
+    y_section: np.ndarray
     devices: int
     strategy: str
-    compile_s: float
+    compile_s: float  # trace + lower + XLA compile, before the first chunk (all devices)
     elapsed_s: float
+    workers: int = 1  # chunks at once per device
 
     @property
     def converged(self) -> np.ndarray:
@@ -143,17 +187,48 @@ class BatchResult:
 
 
 @eqx.filter_jit
-def _batch_chunk(model: Chain, gait: Gait, free: tuple[bool, ...], settings: SearchSettings, ps):
-    """One chunk (chunk, P) -> per-member results (p, r, steps, code).  Module-level and
-    filter-jitted, so every chunk and every later call with the same structure reuses it."""
+def _batch_chunk(
+    model: Chain,
+    gait: Gait,
+    free: tuple[bool, ...],
+    newton: Newton,
+    integ: Integrator,
+    strategy: str,
+    batch_size: int,
+    ps,
+):
+    """One chunk (chunk, P) -> per-member results (p, r, steps, code, half stride).
+    Module-level and filter-jitted, so every chunk and every later call with the same
+    structure reuses it; tolerances come in as arrays (`_traced_tolerances`), so the
+    polish at tight tolerances reuses the batch's program too."""
     free_idx = np.flatnonzero(np.asarray(free))
 
     def one(p0):
-        return masked_newton(model, gait, p0, free_idx, settings.newton, settings.integrator)
+        return masked_newton(model, gait, p0, free_idx, newton, integ)
 
-    if settings.resolved_strategy() == "vmap":
+    if strategy == "vmap":
         return jax.vmap(one)(ps)
-    return jax.lax.map(one, ps, batch_size=settings.batch_size)
+    return jax.lax.map(one, ps, batch_size=batch_size)
+
+
+def _traced_tolerances(newton: Newton, integ: Integrator):
+    """Tolerances, bounds and end times as 0-d arrays: traced, not baked into the program."""
+    f = lambda x: np.asarray(x, np.float64)  # noqa: E731
+    newton = dataclasses.replace(
+        newton,
+        rtol=f(newton.rtol),
+        atol=f(newton.atol),
+        residual_tol=f(newton.residual_tol),
+        rate_bound=f(newton.rate_bound),
+    )
+    integ = dataclasses.replace(
+        integ,
+        rtol=f(integ.rtol),
+        atol=f(integ.atol),
+        t_max=f(integ.t_max),
+        event_tol=f(integ.event_tol),
+    )
+    return newton, integ
 
 
 def batch_newton(
@@ -165,15 +240,16 @@ def batch_newton(
     free: tuple[bool, ...] | None = None,
     settings: SearchSettings = SearchSettings(),
     devices=None,
-    progress: Callable[[int, int, int], None] | None = None,
+    progress: Callable[..., None] | None = None,
+    on_traced: Callable[[], None] | None = None,
 ) -> BatchResult:
     """Masked Newton from every row of `guesses` (N, n rates), spread over `devices`.
 
     The guesses are cut into fixed-size chunks (one compiled program, static shapes, flat
-    memory).  Each device has a worker thread that takes the next unstarted chunk, runs it
-    on its device and hands the result back, so D devices work at once (XLA releases the
-    GIL while a program runs).  Every guess is independent, so the results do not depend
-    on D or on which device ran which chunk.
+    memory).  Each device has `settings.workers` threads that take the next unstarted
+    chunk, run it on their device and hand the result back, so all devices (and, on CPU,
+    all cores) work at once: XLA releases the GIL while a program runs.  Every guess is
+    independent, so the results do not depend on the device or worker count.
 
     (Why not `shard_map`: with equinox <= 0.13.8 any optimistix root find -- diffrax's
     event-time Newton and its implicit JVP -- fails inside `shard_map` ("Closure-converted
@@ -185,7 +261,11 @@ def batch_newton(
         release_deg: ricochet release angle, held fixed.
         free: which of (rates..., release) are unknowns (default: all rates; release fixed).
         devices: JAX devices to use (default: all).
-        progress: called as progress(done, total, n_converged) as chunks finish.
+        on_traced: called once, when the first device's program is traced (while XLA
+            compiles it): a moment to start other tracing without contending for the GIL.
+        progress: called as progress(done, total, n_converged, n_distinct) as chunks
+            finish (distinct: converged rates grouped at a relative 1e-5, mirror images
+            merged, before any polish).
     """
     guesses = np.asarray(guesses, dtype=float)
     if guesses.ndim != 2 or guesses.shape[1] != model.n:
@@ -206,38 +286,88 @@ def batch_newton(
     anon, free = model.anonymous(), tuple(free)
     size, N = settings.chunk, len(params)
     starts = list(range(0, N, size))
+    static = (anon, gait, free, *_traced_tolerances(settings.newton, settings.integrator))
+    static += (strategy, settings.batch_size)
 
     def run_chunk(i, dev):
         start, stop = starts[i], min(starts[i] + size, N)
         chunk = np.empty((size, n_p))
         chunk[: stop - start] = params[start:stop]
-        chunk[stop - start :] = params[start]  # pad with a real guess (discarded)
-        res = _batch_chunk(anon, gait, free, settings, jax.device_put(chunk, dev))
-        return [np.asarray(x)[: stop - start] for x in jax.block_until_ready(res)]
+        chunk[stop - start :] = np.nan  # padding: coded NONFINITE at once, discarded
+        p, r, k, c, hs = jax.block_until_ready(_batch_chunk(*static, jax.device_put(chunk, dev)))
+        out = (p, r, k, c, hs.t_release, hs.t_section, hs.y_section)
+        return [np.asarray(x)[: stop - start] for x in out]
+
+    traced = threading.Event()
+
+    def prepare(dev):
+        """Trace, lower and compile the chunk program for `dev` before any chunk runs, so
+        that `on_traced` can start other tracing while XLA compiles (GIL released) and a
+        device's extra workers start as soon as the program exists."""
+        x = jax.device_put(np.zeros((size, n_p)), dev)
+        lowered = _batch_chunk.lower(*static, x)
+        if not traced.is_set():
+            traced.set()
+            if on_traced is not None:
+                on_traced()
+        lowered.compile()
 
     out_p = np.empty((N, n_p))
     out_r, out_k, out_c = np.empty(N), np.empty(N, int), np.empty(N, int)
+    out_tr, out_ts = np.empty(N), np.empty(N)
+    out_y = np.empty((N, 2 * (model.n + 2) if gait.ricochet else 2 * model.n))
     t0 = time.perf_counter()
-    compile_s, done, n_conv, first_seen = 0.0, 0, 0, set()
-    for i, dev, (p, r, k, c) in _run_on_devices(run_chunk, len(starts), devices):
+    done, n_conv = 0, 0
+    distinct = Deduplicator(DEDUP_BATCH_TOL)
+    workers = settings.resolved_workers(devices)
+    ready: list[float] = []
+    tasks = _run_on_devices(
+        run_chunk, len(starts), devices, workers, prepare, lambda: ready.append(time.perf_counter())
+    )
+    for i, dev, (p, r, k, c, tr, ts, y) in tasks:
         sl = slice(starts[i], starts[i] + len(c))
         out_p[sl], out_r[sl], out_k[sl], out_c[sl] = p, r, k, c
+        out_tr[sl], out_ts[sl], out_y[sl] = tr, ts, y
         done, n_conv = done + len(c), n_conv + int(np.sum(c == CONVERGED))
-        if dev not in first_seen:  # trace + compile + first chunk, on every device
-            first_seen.add(dev)
-            compile_s = time.perf_counter() - t0
+        distinct.add(p[c == CONVERGED, : model.n])
         if progress:
-            progress(done, N, n_conv)
+            progress(done, N, n_conv, len(distinct))
     return BatchResult(
-        out_p, out_r, out_k, out_c, len(devices), strategy, compile_s, time.perf_counter() - t0
+        out_p,
+        out_r,
+        out_k,
+        out_c,
+        out_tr,
+        out_ts,
+        out_y,
+        len(devices),
+        strategy,
+        max(ready, default=t0) - t0,
+        time.perf_counter() - t0,
+        workers,
     )
 
 
-def _run_on_devices(fn, n_tasks: int, devices):
-    """Yield (task, device, fn(task, device)) as tasks finish, one worker per device
-    taking the next task.  One device: inline, in order.  An exception in any worker
-    stops the others after their current task and is raised here."""
-    if len(devices) == 1 or n_tasks <= 1:
+def _run_on_devices(fn, n_tasks: int, devices, per_device: int = 1, prepare=None, on_ready=None):
+    """Yield (task, device, fn(task, device)) as tasks finish.
+
+    `per_device` worker threads per device each take the next task.  `prepare(device)`
+    (compile, say) runs first on each device, by one of its workers; the device's other
+    workers start once it is done, and `on_ready()` is called then.  One worker in all:
+    inline, in order.  An exception in any worker stops the others after their current
+    task and is raised here.
+    """
+
+    def ready(dev):
+        if prepare is not None:
+            prepare(dev)
+        if on_ready is not None:
+            on_ready()
+
+    slots = [(dev, j) for dev in devices for j in range(per_device)]
+    if len(slots) == 1 or n_tasks <= 1:
+        if n_tasks:
+            ready(devices[0])
         for i in range(n_tasks):
             yield i, devices[0], fn(i, devices[0])
         return
@@ -245,20 +375,34 @@ def _run_on_devices(fn, n_tasks: int, devices):
     for i in range(n_tasks):
         tasks.put(i)
     stop = threading.Event()
+    compiled = {id(dev): threading.Event() for dev in devices}
 
-    def worker(dev):
-        while not stop.is_set():
-            try:
-                i = tasks.get_nowait()
-            except queue.Empty:
-                return
-            try:
-                results.put((i, dev, fn(i, dev), None))
-            except BaseException as err:  # handed to the caller
-                results.put((i, dev, None, err))
-                return
+    def worker(dev, j):
+        if j > 0:
+            compiled[id(dev)].wait()
+        try:
+            if j == 0:
+                try:
+                    ready(dev)
+                except BaseException as err:  # handed to the caller
+                    results.put((None, dev, None, err))
+                    return
+                compiled[id(dev)].set()
+            while not stop.is_set():
+                try:
+                    i = tasks.get_nowait()
+                except queue.Empty:
+                    return
+                try:
+                    res = fn(i, dev)
+                except BaseException as err:  # handed to the caller
+                    results.put((i, dev, None, err))
+                    return
+                results.put((i, dev, res, None))
+        finally:
+            compiled[id(dev)].set()  # never leave a device's other workers waiting
 
-    threads = [threading.Thread(target=worker, args=(d,), daemon=True) for d in devices]
+    threads = [threading.Thread(target=worker, args=s, daemon=True) for s in slots]
     for t in threads:
         t.start()
     try:
@@ -329,6 +473,50 @@ def canonical(rates: np.ndarray) -> np.ndarray:
     return rates * sign
 
 
+class Deduplicator:
+    """Groups solutions as they arrive: the same gait within a relative tolerance on the
+    rates, mirror images (all rates negated) merged.
+
+    `add(rows)` returns each row's label (index into `reps`); rows close to a known
+    representative are assigned in one vectorised step, only new gaits loop.
+    """
+
+    def __init__(self, tol: float = 1e-6):
+        self.tol = tol
+        self.reps: np.ndarray | None = None
+
+    def _nearest(self, x: np.ndarray):
+        diff = np.abs(self.reps[None, :, :] - x[:, None, :]) / (1.0 + np.abs(x[:, None, :]))
+        d = np.max(diff, axis=-1)
+        j = np.argmin(d, axis=1)
+        return j, d[np.arange(len(x)), j]
+
+    def add(self, rows) -> np.ndarray:
+        x = canonical(np.asarray(rows, float))
+        labels = np.full(len(x), -1)
+        if len(x) == 0:
+            return labels
+        if self.reps is None:
+            self.reps = np.empty((0, x.shape[1]))
+        for start in range(0, len(x), 4096):  # bounded (block x reps) distance matrices
+            blk = slice(start, start + 4096)
+            if len(self.reps):
+                j, d = self._nearest(x[blk])
+                labels[blk] = np.where(d <= self.tol, j, -1)
+            for i in start + np.flatnonzero(labels[blk] < 0):
+                if len(self.reps):
+                    j, d = self._nearest(x[i : i + 1])
+                    if d[0] <= self.tol:
+                        labels[i] = j[0]
+                        continue
+                self.reps = np.concatenate([self.reps, x[i : i + 1]])
+                labels[i] = len(self.reps) - 1
+        return labels
+
+    def __len__(self) -> int:
+        return 0 if self.reps is None else len(self.reps)
+
+
 def deduplicate(params: np.ndarray, tol: float = 1e-6):
     """Group equal solutions (relative tolerance on the rates, mirror images merged).
 
@@ -337,33 +525,22 @@ def deduplicate(params: np.ndarray, tol: float = 1e-6):
     params = np.asarray(params)
     if len(params) == 0:
         return params, np.zeros(0, int), np.zeros(0, int)
-    x = canonical(params.copy())
-    reps: list[np.ndarray] = []
-    labels = np.empty(len(x), int)
-    for i, row in enumerate(x):
-        if reps:
-            R = np.asarray(reps)
-            d = np.max(np.abs(R - row) / (1.0 + np.abs(row)), axis=1)
-            j = int(np.argmin(d))
-            if d[j] <= tol:
-                labels[i] = j
-                continue
-        reps.append(row)
-        labels[i] = len(reps) - 1
-    counts = np.bincount(labels, minlength=len(reps))
-    return np.asarray(reps), labels, counts
+    dd = Deduplicator(tol)
+    labels = dd.add(params)
+    return dd.reps, labels, np.bincount(labels, minlength=len(dd))
 
 
 def _progress_bar(total: int, stream=sys.stderr):
     t0 = time.perf_counter()
 
-    def show(done, total_, n_conv):
+    def show(done, total_, n_conv, n_distinct=None):
         dt = time.perf_counter() - t0
         rate = done / dt if dt > 0 else 0.0
         frac = done / max(total_, 1)
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        dist = "" if n_distinct is None else f", {n_distinct} distinct"
         stream.write(
-            f"\r[{bar}] {done}/{total_} guesses, {n_conv} converged, {rate:.0f} guesses/s "
+            f"\r[{bar}] {done}/{total_} guesses, {n_conv} converged{dist}, {rate:.0f} guesses/s "
         )
         if done >= total_:
             stream.write("\n")
@@ -394,6 +571,7 @@ class SearchResult:
             "n_distinct": len(self.solutions),
             "elapsed_s": self.elapsed_s,
             "devices": self.batch.devices,
+            "workers": self.batch.workers,
             "strategy": self.batch.strategy,
             "compile_s": self.batch.compile_s,
             "codes": self.batch.counts(),
@@ -401,16 +579,15 @@ class SearchResult:
         }
 
 
-def classify(model: Chain, gait: Gait, sol, report: dict) -> dict:
+def classify(model: Chain, gait: Gait, params, t_release, y_section, stride_length) -> dict:
     """Forward progress, turns of the support link, over-the-top swings, flips in flight."""
     from ._stride import VERIFY, VERIFY_SAMPLES, _segment
 
     n = model.n
-    p = np.asarray(sol.params)
-    t_rel = float(sol.half.t_release)
+    p = np.asarray(params)
     y0 = jnp.concatenate([jnp.zeros(n), jnp.asarray(p[:n])])
     # the same program as the verification's pinned phase (no extra compile)
-    _, ys, _, _, _ = _segment(model, False, y0, 0.0, t_rel, VERIFY, VERIFY_SAMPLES)
+    _, ys, _, _, _ = _segment(model, False, y0, 0.0, float(t_release), VERIFY, VERIFY_SAMPLES)
     ys = np.asarray(ys)
     rate1 = ys[:, n]
     turns = int(np.sum(np.sign(rate1[1:]) != np.sign(rate1[:-1])))
@@ -420,16 +597,57 @@ def classify(model: Chain, gait: Gait, sol, report: dict) -> dict:
     flips = 0
     if gait.ricochet:
         ref = model.torso_index() if model.has_torso else 0
-        ysec = np.asarray(sol.half.y_section)
+        ysec = np.asarray(y_section)
         rot = 2 * abs(float(ysec[2 + ref]) - float(ys[-1, ref]))
         flips = int(np.floor((rot + 1e-9) / (2 * np.pi)))
-    forward = bool(report["stride_length"] is not None and report["stride_length"] > 1e-3)
+    forward = bool(stride_length is not None and stride_length > 1e-3)
     return {
         "forward": forward,
         "turns": turns,
         "over_the_top": over,
         "flips": flips,
         "gibbon_like": forward and not over and flips == 0 and turns <= 1,
+    }
+
+
+def _warm_polish(model: Chain, gait: Gait, guesses, release_deg) -> None:
+    """Run the verification's programs once on a throwaway input, so that they are traced
+    and compiled (the results are discarded; any failure here is harmless)."""
+    from ._solve import make_params
+    from ._stride import simulate_strides
+
+    try:
+        row = np.clip(np.nan_to_num(np.asarray(guesses[0], float)), -10.0, 10.0)
+        p0, _ = make_params(model, gait, row, release_deg)
+        simulate_strides(model, gait, np.asarray(p0), 0.05, 0.1, strides=1)
+    except Exception:  # noqa: BLE001  (a warm-up only; the real run reports errors)
+        pass
+
+
+def _entry(model: Chain, gait: Gait, batch: BatchResult, i: int, release_deg, count: int):
+    """A search result: polished member i of `batch`, verified over one simulated stride
+    and classified."""
+    from ._stride import simulate_strides
+
+    n = model.n
+    p = batch.params[i]
+    rec = simulate_strides(model, gait, p, batch.t_release[i], batch.t_section[i], strides=1)
+    m = rec.metrics()
+    return {
+        "rates": [float(x) for x in p[:n]],
+        "residual": float(batch.residual[i]),
+        "crossing": gait.crossing if not gait.ricochet else None,
+        "release_deg": release_deg,
+        "stride_length": m["stride_length"],
+        "stride_period": m["stride_period"],
+        "section_time": float(batch.t_section[i]),
+        "energy": m["energy"],
+        "kinetic_energy_mid_swing": float(mid_swing_kinetic_energy(model, p[:n])[0]),
+        "energy_drift": m["energy_drift"],
+        "catch_speed": m["catch_speed"],
+        "periodicity_error": m["periodicity_error"],
+        "count": count,
+        **classify(model, gait, p, batch.t_release[i], batch.y_section[i], m["stride_length"]),
     }
 
 
@@ -446,13 +664,16 @@ def search(
     max_distinct: int = 200,
 ) -> SearchResult:
     """Newton from every guess, then deduplicate (mirror images merged), polish every
-    distinct root with `solve` at full accuracy, verify and classify it.
+    distinct root at tight tolerances (the same compiled program: Tsit5 at 1e-12, max
+    |residual| <= 1e-10), verify it over one simulated stride and classify it.
     """
-    from ._report import solution_report
-    from ._solve import solve
-
     t0 = time.perf_counter()
     guesses = np.asarray(guesses, float)
+    # Trace and compile the polish programs on another thread once the batch program is
+    # traced (XLA compiles and batch runs release the GIL): 5 s of a two-link search.
+    warm = threading.Thread(
+        target=_warm_polish, args=(model, gait, guesses, release_deg), daemon=True
+    )
     batch = batch_newton(
         model,
         gait,
@@ -461,44 +682,32 @@ def search(
         settings=settings,
         devices=devices,
         progress=progress,
+        on_traced=warm.start,
     )
+    if warm.ident is not None:
+        warm.join()
     conv = np.flatnonzero(batch.converged)
-    reps, lab, counts = deduplicate(batch.params[conv][:, : model.n], tol=1e-5)
+    reps, lab, counts = deduplicate(batch.params[conv][:, : model.n], tol=DEDUP_BATCH_TOL)
     labels = np.full(len(guesses), -1)
-    order = np.argsort(-counts)[:max_distinct]
-    solutions, polished = [], []
-    for j in order:
-        sol = solve(model, gait, reps[j], release_deg=release_deg)
-        if not bool(sol.converged):
-            continue
-        rates = canonical(np.asarray(sol.params[: model.n]))[0]
-        same = [
-            i
-            for i, q in enumerate(polished)
-            if np.max(np.abs(rates - q) / (1 + np.abs(q))) <= dedup_tol
-        ]
-        if same:  # two batch clusters polished to one root
-            k = same[0]
-            solutions[k]["count"] += int(counts[j])
-            labels[conv[lab == j]] = k
-            continue
-        if not np.allclose(rates, np.asarray(sol.params[: model.n])):
-            sol = solve(model, gait, rates, release_deg=release_deg)  # the mirror image
-        report = solution_report(model, gait, sol, strides=1)
-        entry = {
-            "rates": [float(x) for x in np.asarray(sol.params[: model.n])],
-            "residual": report["residual"],
-            "crossing": gait.crossing if not gait.ricochet else None,
-            "release_deg": release_deg,
-            "stride_length": report["stride_length"],
-            "stride_period": report["stride_period"],
-            "section_time": report["section_time"],
-            "energy": report["energy"],
-            "kinetic_energy_mid_swing": float(mid_swing_kinetic_energy(model, rates)[0]),
-            "count": int(counts[j]),
-            **classify(model, gait, sol, report),
-        }
-        labels[conv[lab == j]] = len(solutions)
-        solutions.append(entry)
-        polished.append(rates)
+    order = np.argsort(-counts, kind="stable")[:max_distinct]
+    solutions = []
+    if len(order):
+        pol = batch_newton(
+            model,
+            gait,
+            reps[order],
+            release_deg=release_deg,
+            settings=settings.polishing(),
+            devices=None if devices is None else list(devices)[:1],
+        )
+        polished = Deduplicator(dedup_tol)
+        for k, j in enumerate(order):
+            if pol.code[k] != CONVERGED:  # a batch cluster that does not polish: dropped
+                continue
+            label = polished.add(pol.params[k : k + 1, : model.n])[0]
+            if label < len(solutions):  # two batch clusters polished to one root
+                solutions[label]["count"] += int(counts[j])
+            else:
+                solutions.append(_entry(model, gait, pol, k, release_deg, int(counts[j])))
+            labels[conv[lab == j]] = label
     return SearchResult(batch, guesses, labels, solutions, time.perf_counter() - t0)

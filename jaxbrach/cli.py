@@ -258,7 +258,9 @@ def cmd_search(args) -> int:
         )
     if args.energy and args.box:
         raise BadInput("give either --energy (grid) or --box (sample), not both")
-    settings = SearchSettings(strategy=args.strategy, chunk=args.chunk)
+    if args.chunk < 1 or (args.workers is not None and args.workers < 1):
+        raise BadInput("--chunk and --workers must be >= 1")
+    settings = SearchSettings(strategy=args.strategy, chunk=args.chunk, workers=args.workers)
     bar = None if args.no_progress else _progress_bar(len(guesses))
     res = search(model, gait, guesses, release_deg=args.release, settings=settings, progress=bar)
     out = res.summary()
@@ -499,6 +501,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="per-guess loops (map, CPU default) or lock-step (vmap, GPU default)",
     )
     sp.add_argument("--chunk", type=int, default=256, help="guesses per compiled call")
+    sp.add_argument(
+        "--workers",
+        type=int,
+        metavar="W",
+        help="chunks run at once per device (default: on CPU one per core, else 1)",
+    )
     sp.add_argument("--out", metavar="DIR", help="write solution files, search.json, map.png")
     sp.add_argument("--no-figures", action="store_true", help="skip the map figure")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")

@@ -6,6 +6,7 @@ import subprocess
 import sys
 import textwrap
 
+import jax
 import numpy as np
 import pytest
 
@@ -16,6 +17,7 @@ from jaxbrach._search import (
     NONFINITE,
     OUT_OF_RANGE,
     SearchSettings,
+    _run_on_devices,
     batch_newton,
     box_sample,
     canonical,
@@ -134,6 +136,35 @@ def test_results_do_not_depend_on_device_count():
     assert out[1]["devices"] == 1 and out[2]["devices"] == 2
     assert out[1]["code"] == out[2]["code"]
     np.testing.assert_array_equal(np.array(out[1]["params"]), np.array(out[2]["params"]))
+
+
+def test_worker_threads_give_the_same_results():
+    """Two chunks at once on one device (the CPU default) = one after another."""
+    model = jb.two_link()
+    rates, _, _ = energy_phase_grid(model, 120, (4.0, 16.0))
+    one = batch_newton(model, Gait("continuous"), rates, settings=SearchSettings(chunk=64))
+    two = batch_newton(
+        model, Gait("continuous"), rates, settings=SearchSettings(chunk=64, workers=2)
+    )
+    assert two.workers == 2
+    np.testing.assert_array_equal(one.code, two.code)
+    np.testing.assert_array_equal(one.params, two.params)
+    with pytest.raises(ValueError, match="workers"):
+        SearchSettings(workers=0).resolved_workers(jax.devices())
+
+
+def test_run_on_devices_yields_every_task_once_and_raises_errors():
+    devs = jax.devices()[:1]
+    got = sorted(i for i, _, r in _run_on_devices(lambda i, d: i * i, 9, devs, 3) if r == i * i)
+    assert got == list(range(9))
+
+    def bad(i, d):
+        if i == 4:
+            raise RuntimeError("task 4 failed")
+        return i
+
+    with pytest.raises(RuntimeError, match="task 4"):
+        list(_run_on_devices(bad, 9, devs, 2))
 
 
 def test_cli_search_json(tmp_path, capsys):
