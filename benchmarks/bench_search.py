@@ -28,9 +28,11 @@ What is measured
    (target >= 30x at 4000, aim >= 100x); the in-process search time is reported too.
    Both methods' convergence counts on the sample (converged = max |residual| <= 1e-7,
    jaxbrach's batch criterion) and whether their roots agree, guess by guess.
-4. Devices: the N = 4000 two-link search in fresh processes with
-   XLA_FLAGS=--xla_force_host_platform_device_count=1 and =2 (target: 2 devices >= 1.4x
-   faster); the results of both must be the same.
+4. Devices and cores: the N = 4000 two-link search in fresh processes on one core
+   (1 device x 1 worker thread), on XLA_FLAGS=--xla_force_host_platform_device_count=2
+   (2 devices x 1 worker; target: >= 1.4x faster than one core) and with the defaults
+   (1 CPU device, one worker per core); the results must be the same.  The whole-command
+   ratio is also given for jaxbrach on one core, since the scipy way runs on one core.
 
 Everything runs one after another (never two timed things at once).  Nothing here uses
 JAX's persistent compilation cache.
@@ -179,11 +181,11 @@ def batch_stats(batch, n: int, chunk: int) -> dict:
     }
 
 
-def run_search(model, gait, guesses, release_deg=None) -> tuple[dict, object]:
+def run_search(model, gait, guesses, release_deg=None, workers=None) -> tuple[dict, object]:
     """One `search` call, timed: batch stage, compile events, polish, distinct roots."""
     from jaxbrach._search import SearchSettings, search
 
-    settings = SearchSettings()
+    settings = SearchSettings(workers=workers)
     with CompileTimer() as ct:
         t0 = time.perf_counter()
         full = search(model, gait, guesses, release_deg=release_deg, settings=settings)
@@ -191,6 +193,7 @@ def run_search(model, gait, guesses, release_deg=None) -> tuple[dict, object]:
     summ = full.summary()
     out = batch_stats(full.batch, len(guesses), settings.chunk)
     out.update(
+        workers=full.batch.workers,
         search_s=wall,
         polish_s=wall - full.batch.elapsed_s,
         n_distinct=summ["n_distinct"],
@@ -357,7 +360,7 @@ def bench_scipy(k: int, seed: int, rtol: float, jax_full, n: int) -> dict:
 # ------------------------------------------------------------ fresh processes
 
 
-def worker(n: int) -> int:
+def worker(n: int, workers: int | None = None) -> int:
     """Internal: one two-link search of N guesses in this fresh process; JSON on stdout."""
     t0 = time.perf_counter()
     import jax
@@ -365,7 +368,7 @@ def worker(n: int) -> int:
     model, gait = two_link_problem()
     import_s = time.perf_counter() - t0
     guesses = two_link_grid(n)
-    row, full = run_search(model, gait, guesses)
+    row, full = run_search(model, gait, guesses, workers=workers)
     row.update(
         import_s=import_s,
         process_s=time.perf_counter() - t0,
@@ -382,20 +385,27 @@ def with_device_count(flags: str, count: int) -> str:
     return f"{flags} --xla_force_host_platform_device_count={count}".strip()
 
 
-def fresh_search(n: int, devices: int) -> dict:
-    """Run `--worker n` in a fresh process on `devices` host devices, timed from outside."""
-    print(f"[process] two-link search N = {n}, {devices} device(s) ...", file=sys.stderr)
+def fresh_search(n: int, devices: int, workers: int | None = None) -> dict:
+    """Run `--worker n` in a fresh process on `devices` host devices (and `workers` chunks
+    at once per device; None: the default), timed from outside."""
+    print(
+        f"[process] two-link search N = {n}, {devices} device(s), workers "
+        f"{workers or 'default'} ...",
+        file=sys.stderr,
+    )
     env = dict(os.environ)
     env["XLA_FLAGS"] = with_device_count(env.get("XLA_FLAGS", ""), devices)
     env["JAXBRACH_CACHE_DIR"] = "off"
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", str(n)]
+    if workers:
+        cmd += ["--worker-threads", str(workers)]
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
     if p.returncode != 0:
         return {"n": n, "requested_devices": devices, "wall_s": wall, "error": p.stderr[-2000:]}
     out = json.loads(p.stdout.strip().splitlines()[-1])
-    out.update(requested_devices=devices, wall_s=wall)
+    out.update(requested_devices=devices, requested_workers=workers, wall_s=wall)
     return out
 
 
@@ -547,19 +557,29 @@ def print_report(rep: dict) -> None:
                 print(f"  {run['requested_devices']} device(s): FAILED\n{run['error']}")
                 continue
             print(
-                f"  {run['jax_devices']} device(s): process {run['wall_s']:.1f} s, search "
-                f"{run['search_s']:.1f} s, batch {run['batch_s']:.1f} s (first wave "
-                f"{run['first_wave_s']:.1f} s, steady wave of {run['jax_devices']} chunk(s) "
-                f"{fmt(run['steady_wave_s'], '.2f')} s), "
+                f"  {run['jax_devices']} device(s) x {run['workers']} worker(s): process "
+                f"{run['wall_s']:.1f} s, search {run['search_s']:.1f} s, batch "
+                f"{run['batch_s']:.1f} s (first chunk(s) {run['first_wave_s']:.1f} s), "
                 f"peak RSS {run['peak_rss_mib']:.0f} MiB"
             )
-        if "speedup_process" in dev:
-            verdict = "met" if dev["speedup_process"] >= TARGET_DEVICE_SPEEDUP else "NOT met"
+        for key, label in (
+            ("two_devices", "2 devices x 1 worker"),
+            ("default", "1 device, default workers"),
+        ):
+            d = dev.get(key)
+            if not d:
+                continue
+            verdict = "met" if d["speedup_process"] >= TARGET_DEVICE_SPEEDUP else "NOT met"
             print(
-                f"  1 / 2 devices: process {dev['speedup_process']:.2f}x, search "
-                f"{dev['speedup_search']:.2f}x, batch {dev['speedup_batch']:.2f}x "
+                f"  {label} vs 1 device x 1 worker: process {d['speedup_process']:.2f}x, "
+                f"search {d['speedup_search']:.2f}x, batch {d['speedup_batch']:.2f}x "
                 f"(target >= {TARGET_DEVICE_SPEEDUP}x: {verdict}); same results: "
-                f"{dev['same_results']}"
+                f"{d['same_results']}"
+            )
+        if rep.get("single_core_ratio_n4000"):
+            print(
+                f"  whole-command ratio at N = {DEVICE_N} with jaxbrach on one core "
+                f"(scipy is one core): {rep['single_core_ratio_n4000']:.1f}x"
             )
 
 
@@ -613,6 +633,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=0, help="seed of the scipy sample (default 0)")
     p.add_argument("--skip-processes", action="store_true", help="skip the fresh-process runs")
     p.add_argument("--worker", type=int, metavar="N", help=argparse.SUPPRESS)
+    p.add_argument("--worker-threads", type=int, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.scipy_sample < 2:
         p.error("--scipy-sample must be >= 2")
@@ -622,7 +643,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 def main(argv=None) -> int:
     args = parse_args(argv)
     if args.worker:
-        return worker(args.worker)
+        return worker(args.worker, args.worker_threads)
     from jaxbrach._search import SearchSettings
 
     settings = SearchSettings()
@@ -641,17 +662,22 @@ def main(argv=None) -> int:
 
     processes: dict = {}
     if not args.skip_processes:
-        one = {n: fresh_search(n, 1) for n in RATIO_SIZES}
-        two = fresh_search(DEVICE_N, 2)
+        one = {n: fresh_search(n, 1) for n in RATIO_SIZES}  # the default: every core
+        single = fresh_search(DEVICE_N, 1, workers=1)  # one core
+        two = fresh_search(DEVICE_N, 2, workers=1)  # two host devices, one chunk each
         processes = one
-        dev: dict = {"runs": [one[DEVICE_N], two]}
-        if "error" not in one[DEVICE_N] and "error" not in two:
-            a, b = one[DEVICE_N], two
-            dev.update(
-                speedup_process=a["wall_s"] / b["wall_s"],
-                speedup_search=a["search_s"] / b["search_s"],
-                speedup_batch=a["batch_s"] / b["batch_s"],
-                same_results=same_results(a, b),
+        dev: dict = {"runs": [single, two, one[DEVICE_N]]}
+        for key, b in (("two_devices", two), ("default", one[DEVICE_N])):
+            if "error" not in single and "error" not in b:
+                dev[key] = {
+                    "speedup_process": single["wall_s"] / b["wall_s"],
+                    "speedup_search": single["search_s"] / b["search_s"],
+                    "speedup_batch": single["batch_s"] / b["batch_s"],
+                    "same_results": same_results(single, b),
+                }
+        if "error" not in single:
+            rep["single_core_ratio_n4000"] = (
+                rep["scipy"]["s_per_guess_mean"] * DEVICE_N / single["wall_s"]
             )
         rep["devices"] = {**dev, "runs": [strip_arrays(r) for r in dev["runs"]]}
         rep["processes"] = [strip_arrays(r) for r in one.values()]
