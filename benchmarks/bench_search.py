@@ -16,7 +16,7 @@ What is measured
 2. Model size: the five-link ricochet (release 22.3 deg) on a scrambled Halton sample of
    the box (10,17) x (-5,0) x (5,11) x (-4,0) x (-8,-3) around the published gait,
    N = 1000, the same measurements; time per guess five-link / two-link.
-3. The scipy way on a random sample (--scipy-sample, default 40) of the same N = 1000
+3. The scipy way on a random sample (--scipy-sample, default 100) of the same N = 1000
    two-link guesses: for each guess `scipy.optimize.root(method="hybr")` on the numpy
    shooting residual of `bench_solve.py` (solve_ivp DOP853 with a terminal event, closed-form
    equations of motion).  `bench_solve`'s integration is capped at t_max = 2.5 s (as
@@ -37,7 +37,7 @@ What is measured
 Everything runs one after another (never two timed things at once).  Nothing here uses
 JAX's persistent compilation cache.
 
-Usage: python benchmarks/bench_search.py [--big] [--json OUT] [--scipy-sample 40]
+Usage: python benchmarks/bench_search.py [--big] [--json OUT] [--scipy-sample 100]
 """
 
 from __future__ import annotations
@@ -154,30 +154,27 @@ def two_link_grid(n: int) -> np.ndarray:
 
 
 def batch_stats(batch, n: int, chunk: int) -> dict:
-    """Throughput of one `BatchResult`; the steady chunk time comes from the later waves."""
+    """Throughput of one `BatchResult`: `compile_s` is the trace + lower + XLA compile of
+    the chunk program before the first chunk runs; the rest of the batch is running."""
     n_conv = int(np.sum(batch.converged))
-    n_chunks = math.ceil(n / chunk)
-    waves = math.ceil(n_chunks / batch.devices)
-    wave_s = (batch.elapsed_s - batch.compile_s) / (waves - 1) if waves > 1 else math.nan
-    run_s = batch.elapsed_s - batch.compile_s + (wave_s if waves > 1 else 0.0)
+    run_s = batch.elapsed_s - batch.compile_s
     return {
         "n": n,
         "devices": batch.devices,
+        "workers": batch.workers,
         "strategy": batch.strategy,
         "chunk": chunk,
-        "waves": waves,
-        "first_wave_s": batch.compile_s,  # trace + compile + the first wave's run
-        "steady_wave_s": wave_s,
-        "compile_est_s": batch.compile_s - wave_s if waves > 1 else math.nan,
+        "chunks": math.ceil(n / chunk),
+        "batch_compile_s": batch.compile_s,
         "batch_s": batch.elapsed_s,
-        "batch_run_est_s": run_s if waves > 1 else math.nan,
+        "batch_run_s": run_s,
         "n_converged": n_conv,
         "codes": batch.counts(),
         "guesses_per_s": n / batch.elapsed_s,
         "roots_per_s": n_conv / batch.elapsed_s,
-        "guesses_per_s_warm": n / run_s if waves > 1 else math.nan,
+        "guesses_per_s_warm": n / run_s,
         "ms_per_guess": 1e3 * batch.elapsed_s / n,
-        "ms_per_guess_warm": 1e3 * run_s / n if waves > 1 else math.nan,
+        "ms_per_guess_warm": 1e3 * run_s / n,
     }
 
 
@@ -193,7 +190,6 @@ def run_search(model, gait, guesses, release_deg=None, workers=None) -> tuple[di
     summ = full.summary()
     out = batch_stats(full.batch, len(guesses), settings.chunk)
     out.update(
-        workers=full.batch.workers,
         search_s=wall,
         polish_s=wall - full.batch.elapsed_s,
         n_distinct=summ["n_distinct"],
@@ -449,8 +445,9 @@ def fmt(x, spec: str) -> str:
 def print_search_table(title: str, rows: list[dict]) -> None:
     print(title)
     head = (
-        f"{'model':<10}{'N':>7}{'dev':>4}{'guess/s':>9}{'root/s':>8}{'conv':>7}{'dist':>5}"
-        f"{'1st wave s':>11}{'compile s':>10}{'batch s':>9}{'polish s':>9}{'search s':>9}"
+        f"{'model':<10}{'N':>7}{'dev':>4}{'wrk':>4}{'guess/s':>9}{'root/s':>8}{'conv':>7}"
+        f"{'dist':>5}{'batch comp s':>13}{'all comp s':>11}{'batch s':>9}{'polish s':>9}"
+        f"{'search s':>9}"
         f"{'ms/guess':>9}{'warm ms':>8}{'RSS MiB':>8}"
     )
     print(head)
@@ -458,18 +455,20 @@ def print_search_table(title: str, rows: list[dict]) -> None:
     for r in rows:
         ev = r.get("compile_events", {})
         print(
-            f"{r['model']:<10}{r['n']:>7}{r['devices']:>4}{r['guesses_per_s']:>9.1f}"
-            f"{r['roots_per_s']:>8.1f}{r['n_converged']:>7}{r.get('n_distinct', '-'):>5}"
-            f"{r['first_wave_s']:>11.2f}{fmt(sum(ev.values()) if ev else None, '.2f'):>10}"
+            f"{r['model']:<10}{r['n']:>7}{r['devices']:>4}{r['workers']:>4}"
+            f"{r['guesses_per_s']:>9.1f}{r['roots_per_s']:>8.1f}{r['n_converged']:>7}"
+            f"{r.get('n_distinct', '-'):>5}{r['batch_compile_s']:>13.2f}"
+            f"{fmt(sum(ev.values()) if ev else None, '.2f'):>11}"
             f"{r['batch_s']:>9.2f}{fmt(r.get('polish_s'), '.2f'):>9}"
             f"{fmt(r.get('search_s'), '.2f'):>9}{r['ms_per_guess']:>9.2f}"
             f"{fmt(r['ms_per_guess_warm'], '.2f'):>8}{fmt(r.get('peak_rss_mib'), '.0f'):>8}"
         )
     print(
-        "  guess/s, root/s, ms/guess: batch stage incl. its compile; 'compile s': trace + lower"
-        " + XLA compile\n  seconds (jax.monitoring) of the whole search; 'warm ms': per guess"
-        " at the steady chunk rate;\n  RSS: the process's peak resident memory so far"
-        " (VmHWM, = ru_maxrss in this process)."
+        "  wrk: chunks at once per device; guess/s, root/s, ms/guess: batch stage incl. its"
+        " compile;\n  'batch comp s': trace + compile of the chunk program before the first"
+        " chunk; 'all comp s':\n  trace + lower + XLA compile seconds (jax.monitoring) of the"
+        " whole search, on any thread;\n  'warm ms': per guess after the compile; RSS: the"
+        " process's peak resident memory so far\n  (VmHWM, = ru_maxrss in this process)."
     )
 
 
@@ -480,9 +479,9 @@ def print_report(rep: dict) -> None:
     if sc:
         ev = sc["compile_events"]
         print(
-            f"\nsecond batch_newton call on the N = {sc['n']} grid: first wave "
-            f"{sc['first_wave_s']:.2f} s (first call "
-            f"{rep['search'][0]['first_wave_s']:.2f} s), steady wave {sc['steady_wave_s']:.2f} s, "
+            f"\nsecond batch_newton call on the N = {sc['n']} grid: compile "
+            f"{sc['batch_compile_s']:.2f} s (first call "
+            f"{rep['search'][0]['batch_compile_s']:.2f} s), {sc['ms_per_guess']:.2f} ms/guess, "
             f"trace {ev['trace_s']:.2f} + lower {ev['lower_s']:.2f} + XLA compile "
             f"{ev['xla_compile_s']:.2f} s: "
             + ("RECOMPILED (no reuse between calls)" if sc["recompiled"] else "reused")
@@ -559,7 +558,8 @@ def print_report(rep: dict) -> None:
             print(
                 f"  {run['jax_devices']} device(s) x {run['workers']} worker(s): process "
                 f"{run['wall_s']:.1f} s, search {run['search_s']:.1f} s, batch "
-                f"{run['batch_s']:.1f} s (first chunk(s) {run['first_wave_s']:.1f} s), "
+                f"{run['batch_s']:.1f} s (compile {run['batch_compile_s']:.1f} s, then "
+                f"{run['ms_per_guess_warm']:.2f} ms/guess), "
                 f"peak RSS {run['peak_rss_mib']:.0f} MiB"
             )
         for key, label in (
@@ -572,8 +572,9 @@ def print_report(rep: dict) -> None:
             verdict = "met" if d["speedup_process"] >= TARGET_DEVICE_SPEEDUP else "NOT met"
             print(
                 f"  {label} vs 1 device x 1 worker: process {d['speedup_process']:.2f}x, "
-                f"search {d['speedup_search']:.2f}x, batch {d['speedup_batch']:.2f}x "
-                f"(target >= {TARGET_DEVICE_SPEEDUP}x: {verdict}); same results: "
+                f"search {d['speedup_search']:.2f}x, batch {d['speedup_batch']:.2f}x, batch "
+                f"after compile {d['speedup_batch_run']:.2f}x (target >= "
+                f"{TARGET_DEVICE_SPEEDUP}x: {verdict}); same results: "
                 f"{d['same_results']}"
             )
         if rep.get("single_core_ratio_n4000"):
@@ -628,7 +629,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--big", action="store_true", help=f"also N = {BIG_SIZE} (two-link)")
     p.add_argument("--json", default=str(DEFAULT_JSON), help="output JSON (default: %(default)s)")
-    p.add_argument("--scipy-sample", type=int, default=40, help="scipy guesses (default 40)")
+    p.add_argument("--scipy-sample", type=int, default=100, help="scipy guesses (default 100)")
     p.add_argument("--scipy-rtol", type=float, help="scipy rtol = atol (default: the search's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the scipy sample (default 0)")
     p.add_argument("--skip-processes", action="store_true", help="skip the fresh-process runs")
@@ -673,6 +674,7 @@ def main(argv=None) -> int:
                     "speedup_process": single["wall_s"] / b["wall_s"],
                     "speedup_search": single["search_s"] / b["search_s"],
                     "speedup_batch": single["batch_s"] / b["batch_s"],
+                    "speedup_batch_run": single["batch_run_s"] / b["batch_run_s"],
                     "same_results": same_results(single, b),
                 }
         if "error" not in single:

@@ -304,12 +304,15 @@ def batch_newton(
         """Trace, lower and compile the chunk program for `dev` before any chunk runs, so
         that `on_traced` can start other tracing while XLA compiles (GIL released) and a
         device's extra workers start as soon as the program exists."""
-        x = jax.device_put(np.zeros((size, n_p)), dev)
-        lowered = _batch_chunk.lower(*static, x)
-        if not traced.is_set():
-            traced.set()
-            if on_traced is not None:
-                on_traced()
+        if dev is not devices[0]:
+            traced.wait()  # trace once (on the first device); lower + compile per device
+        first = not traced.is_set()
+        try:
+            lowered = _batch_chunk.lower(*static, jax.device_put(np.zeros((size, n_p)), dev))
+        finally:
+            traced.set()  # also on failure: never leave the other devices waiting
+        if first and on_traced is not None:
+            on_traced()
         lowered.compile()
 
     out_p = np.empty((N, n_p))

@@ -62,6 +62,28 @@ def test_search_finds_published_two_link_gait(small_search):
     assert sum(s["count"] for s in res.solutions) == int(np.sum(res.batch.converged))
 
 
+def test_polish_and_a_second_search_compile_nothing(small_search):
+    """Tolerances are traced: the polish runs the batch's own program, and a second search
+    (other guesses, same settings) reuses every compiled program."""
+    import jax.monitoring
+
+    model, *_ = small_search
+    compiles = []
+
+    def listen(event, duration, **kw):
+        if event.endswith("backend_compile_duration"):
+            compiles.append(kw.get("fun_name", event))
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        rates, _, _ = energy_phase_grid(model, 50, (5.0, 12.0))
+        res = search(model, Gait("continuous"), rates, settings=SETTINGS)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    assert res.solutions and all(s["residual"] <= 1e-10 for s in res.solutions)
+    assert compiles == []
+
+
 def test_no_duplicates_including_mirror_images(small_search):
     *_, res = small_search
     found = canonical(np.array([s["rates"] for s in res.solutions]))
