@@ -314,7 +314,7 @@ def cmd_search(args) -> int:
     lines = [
         f"{model.name} {gait.kind}: {out['n_guesses']} guesses, {out['n_converged']} "
         f"converged, {out['n_distinct']} distinct gaits in {out['elapsed_s']:.1f} s "
-        f"({out['devices']} device(s), {out['strategy']})",
+        f"({out['devices']} device(s) x {out['workers']} worker(s), {out['strategy']})",
         "  codes: " + ", ".join(f"{k} {v}" for k, v in out["codes"].items() if v),
     ]
     for k, s in enumerate(res.solutions):
@@ -331,7 +331,7 @@ def cmd_search(args) -> int:
         lines.append(
             f"  {k + 1:>3}. [{rates}]  L = {s['stride_length']:.4f} m, "
             f"T = {s['stride_period']:.4f} s, E = {s['energy']:.4g} J, "
-            f"{s['count']} guesses" + (f"  ({tags})" if tags else "")
+            f"{s['count']} guess{'es' if s['count'] != 1 else ''}" + (f"  ({tags})" if tags else "")
         )
     if out["files"]:
         lines.append(f"  wrote {len(out['files'])} files to {args.out}")
