@@ -26,7 +26,7 @@ What is measured
    time *including compilation*: the wall time of a fresh `python bench_search.py --worker N`
    process (imports, trace, compile, batch, dedup, polish, classify), at N = 1000 and 4000
    (target >= 30x at 4000, aim >= 100x); the in-process search time is reported too.
-   Both methods' convergence counts on the sample (converged = max |residual| <= 1e-7,
+   Both methods' convergence counts on the sample (converged = max |residual| <= 1e-6,
    jaxbrach's batch criterion) and whether their roots agree, guess by guess.
 4. Devices and cores: the N = 4000 two-link search in fresh processes on one core
    (1 device x 1 worker thread), on XLA_FLAGS=--xla_force_host_platform_device_count=2
@@ -71,7 +71,7 @@ FIVE_LINK_N = 1000
 FIVE_LINK_BOX = [(10, 17), (-5, 0), (5, 11), (-4, 0), (-8, -3)]
 FIVE_LINK_RELEASE = 22.3
 SCIPY_T_MAX = 2.5  # event time cap of the scipy shooting (s), as the search integrator's
-ROOT_TOL = 1e-7  # converged: max |residual| <= this (jaxbrach's batch criterion)
+ROOT_TOL = 1e-6  # converged: max |residual| <= this (jaxbrach's batch criterion)
 AGREE_TOL = 1e-5  # roots agree: max |d rate| / (1 + |rate|) <= this (the batch dedup tol)
 TARGET_RATIO, AIM_RATIO = 30.0, 100.0  # scipy / jaxbrach at N = 4000, compile included
 TARGET_DEVICE_SPEEDUP = 1.4
@@ -648,6 +648,7 @@ def main(argv=None) -> int:
     from jaxbrach._search import SearchSettings
 
     settings = SearchSettings()
+    assert ROOT_TOL == float(settings.newton.residual_tol), "keep ROOT_TOL = the batch criterion"
     rtol = args.scipy_rtol or float(settings.integrator.rtol)
     sizes = TWO_LINK_SIZES + ((BIG_SIZE,) if args.big else ())
     rep: dict = {"machine": machine_info(), "args": vars(args)}

@@ -35,7 +35,7 @@ from ._solve import RESULTS, Newton, check_unknowns
 CODES = ("successful", "newton_failed", "out_of_range", "no_release", "no_section", "nonfinite")
 CONVERGED, NEWTON_FAILED, OUT_OF_RANGE, NO_RELEASE, NO_SECTION, NONFINITE = range(6)
 _RUNNING = -1
-DEDUP_BATCH_TOL = 1e-5  # batch roots (residual <= 1e-7) of one gait agree to this
+DEDUP_BATCH_TOL = 1e-5  # batch roots (residual <= 1e-6) of one gait agree to this
 POLISH_TOL, POLISH_RESIDUAL_TOL = 1e-12, 1e-10  # the polish of every distinct root
 
 
@@ -48,12 +48,12 @@ class SearchSettings(eqx.Module):
 
     Arguments:
         newton: tolerances, step cap (default 25) and the box on |rates| (default 60 1/s).
-            The batch accepts a root at max |residual| <= 1e-7; every distinct root is then
+            The batch accepts a root at max |residual| <= 1e-6; every distinct root is then
             polished at tight tolerances (`SearchSettings.polishing`).
-        integrator: per-phase integration: Tsit5 at 1e-8 (the batch only has to land within
-            the polish's reach; 1e-8 found the same roots as 1e-9 on the two-link grid and a
-            five-link box, 1.3-2x faster) and a short t_max so guesses that never reach
-            their event stop.
+        integrator: per-phase integration: Tsit5 at 1e-7 (the batch only has to land within
+            the polish's reach: 1e-7 found the same distinct roots as 1e-8 and 1e-9 on the
+            two-link grid and a five-link box, 1.2x faster than 1e-8 and 1.6-2.5x faster
+            than 1e-9) and a short t_max so guesses that never reach their event stop.
         strategy: "map" (each member stops on its own; CPU default), "vmap" (whole chunk in
             lock-step; GPU default) or "auto".
         batch_size: members vmapped together inside `lax.map` (strategy "map").
@@ -64,9 +64,9 @@ class SearchSettings(eqx.Module):
             flag); on accelerators 1.
     """
 
-    newton: Newton = Newton(max_steps=25, rate_bound=60.0, residual_tol=1e-7)
+    newton: Newton = Newton(max_steps=25, rate_bound=60.0, residual_tol=1e-6)
     integrator: Integrator = Integrator(
-        solver=diffrax.Tsit5(), rtol=1e-8, atol=1e-8, t_max=2.5, max_steps=2048
+        solver=diffrax.Tsit5(), rtol=1e-7, atol=1e-7, t_max=2.5, max_steps=2048
     )
     strategy: str = eqx.field(static=True, default="auto")
     batch_size: int = eqx.field(static=True, default=1)
@@ -110,7 +110,8 @@ def masked_newton(model: Chain, gait: Gait, p0, free_idx, newton: Newton, integ:
     """Newton on one guess, stopping as soon as it converges, leaves the box, hits a
     non-finite value or a phase never reaches its event.
 
-    Returns (params, max |residual|, steps, code, half stride at the returned params).
+    Returns (params, max |residual|, steps, code, (t_release, t_section, y_section) of
+    the half stride at the returned params).
     """
 
     def F(z):
@@ -141,22 +142,23 @@ def masked_newton(model: Chain, gait: Gait, p0, free_idx, newton: Newton, integ:
         ).value
         z = jnp.where((code == _RUNNING) & jnp.all(jnp.isfinite(step)), z - step, z)
         code = jnp.where((code == _RUNNING) & ~jnp.all(jnp.isfinite(step)), NONFINITE, code)
-        # z moves only while running, so hs belongs to the z returned at the end
-        return z, k + 1, code, jnp.where(finite, rmax, jnp.inf), hs
+        # z moves only while running, so the half stride belongs to the z returned
+        half = (hs.t_release, hs.t_section, hs.y_section)
+        return z, k + 1, code, jnp.where(finite, rmax, jnp.inf), half
 
     z0 = p0[free_idx]
     bad0 = ~jnp.all(jnp.isfinite(p0))
-    shapes = jax.eval_shape(lambda z: F(z)[1][1], z0)
+    n_y = 2 * (model.n + 2) if gait.ricochet else 2 * model.n  # the section state
     init = (
         jnp.where(bad0, 0.0, z0),
         jnp.asarray(0),
         jnp.where(bad0, NONFINITE, _RUNNING),
         jnp.asarray(jnp.inf),
-        jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes),
+        (jnp.asarray(0.0), jnp.asarray(0.0), jnp.zeros(n_y)),
     )
-    z, k, code, rmax, hs = jax.lax.while_loop(cond, body, init)
+    z, k, code, rmax, half = jax.lax.while_loop(cond, body, init)
     p = jnp.where(bad0, p0, p0.at[free_idx].set(z))
-    return p, rmax, k, code, hs
+    return p, rmax, k, code, half
 
 
 @dataclasses.dataclass
@@ -213,22 +215,16 @@ def _batch_chunk(
 
 def _traced_tolerances(newton: Newton, integ: Integrator):
     """Tolerances, bounds and end times as 0-d arrays: traced, not baked into the program."""
-    f = lambda x: np.asarray(x, np.float64)  # noqa: E731
-    newton = dataclasses.replace(
-        newton,
-        rtol=f(newton.rtol),
-        atol=f(newton.atol),
-        residual_tol=f(newton.residual_tol),
-        rate_bound=f(newton.rate_bound),
+
+    def traced(module, *names):
+        return dataclasses.replace(
+            module, **{k: np.asarray(getattr(module, k), np.float64) for k in names}
+        )
+
+    return (
+        traced(newton, "rtol", "atol", "residual_tol", "rate_bound"),
+        traced(integ, "rtol", "atol", "t_max", "event_tol"),
     )
-    integ = dataclasses.replace(
-        integ,
-        rtol=f(integ.rtol),
-        atol=f(integ.atol),
-        t_max=f(integ.t_max),
-        event_tol=f(integ.event_tol),
-    )
-    return newton, integ
 
 
 def batch_newton(
@@ -294,8 +290,10 @@ def batch_newton(
         chunk = np.empty((size, n_p))
         chunk[: stop - start] = params[start:stop]
         chunk[stop - start :] = np.nan  # padding: coded NONFINITE at once, discarded
-        p, r, k, c, hs = jax.block_until_ready(_batch_chunk(*static, jax.device_put(chunk, dev)))
-        out = (p, r, k, c, hs.t_release, hs.t_section, hs.y_section)
+        p, r, k, c, (tr, ts, y) = jax.block_until_ready(
+            _batch_chunk(*static, jax.device_put(chunk, dev))
+        )
+        out = (p, r, k, c, tr, ts, y)
         return [np.asarray(x)[: stop - start] for x in out]
 
     traced = threading.Event()

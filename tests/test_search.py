@@ -109,8 +109,8 @@ def test_poisoned_members_get_codes():
     assert codes[3] == OUT_OF_RANGE  # |rate| above the box
     assert codes[4] == NO_SECTION  # at rest: theta1 never turns
     assert np.all(np.isfinite(res.params[res.converged]))
-    assert np.all(res.residual[res.converged] <= 1e-7)
-    np.testing.assert_allclose(res.params[0], PUBLISHED_TWO_LINK, atol=1e-7)
+    assert np.all(res.residual[res.converged] <= SETTINGS.newton.residual_tol)
+    np.testing.assert_allclose(res.params[0], PUBLISHED_TWO_LINK, atol=1e-5)
     np.testing.assert_array_equal(res.params[:2], res.params[-2:])
 
 
