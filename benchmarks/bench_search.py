@@ -65,7 +65,8 @@ DEFAULT_JSON = HERE / "bench_search.json"
 ENERGY = (1.0, 40.0)  # mid-swing kinetic energy range of the two-link grid (J)
 TWO_LINK_SIZES = (1000, 10000)
 BIG_SIZE = 100000
-RATIO_SIZES = (1000, 4000)  # whole-command ratios scipy / jaxbrach
+RATIO_SIZES = (1000, 4000, 10000)  # whole-command ratios scipy / jaxbrach
+CLI_N = 4000  # `jaxbrach search` timed as a user runs it, cold and warm compilation cache
 DEVICE_N = 4000
 FIVE_LINK_N = 1000
 FIVE_LINK_BOX = [(10, 17), (-5, 0), (5, 11), (-4, 0), (-8, -3)]
@@ -405,6 +406,30 @@ def fresh_search(n: int, devices: int, workers: int | None = None) -> dict:
     return out
 
 
+def cli_search(n: int) -> dict:
+    """`jaxbrach search two-link` on the N-point grid in fresh processes, first with an
+    empty persistent compilation cache (cold), then again with the cache it filled (warm)."""
+    import tempfile
+
+    out: dict = {"n": n}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, JAXBRACH_CACHE_DIR=cache)
+        lo, hi = ENERGY
+        cmd = [sys.executable, "-m", "jaxbrach", "search", "two-link", "--gait", "continuous"]
+        cmd += ["--grid", str(n), "--energy", f"{lo},{hi}", "--json", "--no-progress"]
+        for key in ("cold", "warm"):
+            print(f"[cli] jaxbrach search N = {n}, {key} cache ...", file=sys.stderr, flush=True)
+            t0 = time.perf_counter()
+            p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+            wall = time.perf_counter() - t0
+            if p.returncode != 0:
+                out[key] = {"wall_s": wall, "error": p.stderr[-2000:]}
+                continue
+            doc = json.loads(p.stdout)
+            out[key] = {"wall_s": wall, "n_distinct": doc["n_distinct"], "rc": p.returncode}
+    return out
+
+
 def same_results(a: dict, b: dict) -> dict:
     """Do two worker runs agree guess by guess (codes, roots) and in their distinct roots?"""
     pa, pb = np.asarray(a["params"]), np.asarray(b["params"])
@@ -544,6 +569,18 @@ def print_report(rep: dict) -> None:
             print(
                 f"  target N = 4000 >= {TARGET_RATIO:g}x: {x:.1f}x, {verdict} "
                 f"(aim {AIM_RATIO:g}x: {aim})"
+            )
+    cli = rep.get("cli")
+    if cli:
+        print(f"  `jaxbrach search` (the CLI, fresh processes), N = {cli['n']}:")
+        for key in ("cold", "warm"):
+            run = cli[key]
+            if "error" in run:
+                print(f"    {key} compilation cache: FAILED\n{run['error']}")
+                continue
+            print(
+                f"    {key} compilation cache: {run['wall_s']:.1f} s, {run['n_distinct']} "
+                f"distinct gaits, ratio {run['ratio']:.1f}x"
             )
     dev = rep.get("devices")
     if dev:
@@ -686,6 +723,12 @@ def main(argv=None) -> int:
         rep["processes"] = [strip_arrays(r) for r in one.values()]
     in_process = {r["n"]: r["search_s"] for r in two_rows}
     rep["ratios"] = whole_command_ratios(rep["scipy"], processes, in_process)
+    if not args.skip_processes:
+        cli = cli_search(CLI_N)
+        for key in ("cold", "warm"):
+            if "error" not in cli[key]:
+                cli[key]["ratio"] = rep["scipy"]["s_per_guess_mean"] * CLI_N / cli[key]["wall_s"]
+        rep["cli"] = cli
     rep["targets"] = {
         "ratio_n4000_min": TARGET_RATIO,
         "ratio_n4000_aim": AIM_RATIO,
