@@ -262,16 +262,22 @@ class Chain(eqx.Module):
         f_y = -jnp.sum(b * jnp.cos(theta) * dtheta**2) - self.total_mass * self.g
         return jnp.concatenate([jnp.stack([f_x, f_y]), f_t])
 
-    def accelerations(self, q, dq, free: bool = False):
-        return solve_spd(self.mass_matrix(q, free), self.forces(q, dq, free))
+    def accelerations(self, q, dq, free: bool = False, mass_solve: str = "lapack"):
+        """q'' from M(q) q'' = f(q, q'); `mass_solve` "unrolled" (`solve_spd`) or "lapack"."""
+        M, f = self.mass_matrix(q, free), self.forces(q, dq, free)
+        if mass_solve == "lapack":
+            return jnp.linalg.solve(M, f)
+        if mass_solve != "unrolled":
+            raise ValueError(f"mass_solve must be 'unrolled' or 'lapack', got {mass_solve!r}")
+        return solve_spd(M, f)
 
-    def vector_field(self, free: bool):
+    def vector_field(self, free: bool, mass_solve: str = "lapack"):
         """The first-order vector field `f(t, y, args)` of the pinned or free chain."""
 
         def f(t, y, args):
             nq = y.shape[0] // 2
             q, dq = y[:nq], y[nq:]
-            return jnp.concatenate([dq, self.accelerations(q, dq, free)])
+            return jnp.concatenate([dq, self.accelerations(q, dq, free, mass_solve)])
 
         return f
 
@@ -366,7 +372,9 @@ def solve_spd(M: Float[Array, "n n"], b: Float[Array, " n"]) -> Float[Array, " n
     would call LAPACK (getrf + trsm) through a custom call at every stage of every step;
     on CPU each call takes a global lock, which made the vector field 2-3x slower and
     serialised concurrent programs (two devices ran no faster than one).  Under `vmap`
-    the unrolled form is elementwise over the batch, which also suits GPUs.
+    the unrolled form is elementwise over the batch, which also suits GPUs.  It costs
+    compile time, though (a five-link Dopri8 solve: +3.3 s), so single solves keep LAPACK
+    (`Integrator(mass_solve=...)`).
     """
     n = M.shape[-1]
     if n > _UNROLL_MAX:

@@ -28,6 +28,9 @@ class Integrator(eqx.Module):
         adjoint: diffrax adjoint; `ForwardMode` for `jacfwd` (the default),
             `RecursiveCheckpointAdjoint` for `jacrev`.  (`DirectAdjoint` gives
             wrong reverse-mode derivatives here and is refused.)
+        mass_solve: how M q'' = f is solved at every stage: "lapack" (default: quick to
+            compile, right for single solves) or "unrolled" (`solve_spd`: no custom calls,
+            2.5x faster two-link batches on CPU, slower to compile; the search's choice).
     """
 
     solver: diffrax.AbstractSolver = diffrax.Dopri8()
@@ -38,8 +41,11 @@ class Integrator(eqx.Module):
     event_tol: float = 1e-14
     event_root: str = eqx.field(static=True, default="newton")
     adjoint: diffrax.AbstractAdjoint = diffrax.ForwardMode()
+    mass_solve: str = eqx.field(static=True, default="lapack")
 
     def __check_init__(self):
+        if self.mass_solve not in ("lapack", "unrolled"):
+            raise ValueError(f"mass_solve must be 'lapack' or 'unrolled', got {self.mass_solve!r}")
         if self.event_root not in ("newton", "bisection"):
             raise ValueError(f"event_root must be 'newton' or 'bisection', got {self.event_root!r}")
         if isinstance(self.adjoint, diffrax.DirectAdjoint):
@@ -54,10 +60,10 @@ def precise() -> Integrator:
     return Integrator(solver=diffrax.Tsit5(), rtol=1e-14, atol=1e-14, max_steps=16384)
 
 
-def _field(free: bool):
+def _field(free: bool, mass_solve: str):
     def f(t, y, args):
         model, _ = args
-        return model.vector_field(free)(t, y, None)
+        return model.vector_field(free, mass_solve)(t, y, None)
 
     return f
 
@@ -87,7 +93,7 @@ def run_to_event(
         root = optx.Newton(rtol=integ.event_tol, atol=integ.event_tol)
     event = diffrax.Event(cond_fn, root_finder=root, direction=direction)
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_field(free)),
+        diffrax.ODETerm(_field(free, integ.mass_solve)),
         integ.solver,
         t0,
         t0 + integ.t_max,
@@ -110,7 +116,7 @@ def run_to_event(
 def run_to_time(model: Chain, free: bool, y0, t0, t1, integ: Integrator, saveat=None):
     """Integrate one phase over a fixed interval (verification and pictures)."""
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_field(free)),
+        diffrax.ODETerm(_field(free, integ.mass_solve)),
         integ.solver,
         t0,
         t1,

@@ -53,7 +53,8 @@ class SearchSettings(eqx.Module):
         integrator: per-phase integration: Tsit5 at 1e-7 (the batch only has to land within
             the polish's reach: 1e-7 found the same distinct roots as 1e-8 and 1e-9 on the
             two-link grid and a five-link box, 1.2x faster than 1e-8 and 1.6-2.5x faster
-            than 1e-9) and a short t_max so guesses that never reach their event stop.
+            than 1e-9), the unrolled mass-matrix solve (no LAPACK call per stage) and a
+            short t_max so guesses that never reach their event stop.
         strategy: "map" (each member stops on its own; CPU default), "vmap" (whole chunk in
             lock-step; GPU default) or "auto".
         batch_size: members vmapped together inside `lax.map` (strategy "map").
@@ -66,7 +67,12 @@ class SearchSettings(eqx.Module):
 
     newton: Newton = Newton(max_steps=25, rate_bound=60.0, residual_tol=1e-6)
     integrator: Integrator = Integrator(
-        solver=diffrax.Tsit5(), rtol=1e-7, atol=1e-7, t_max=2.5, max_steps=2048
+        solver=diffrax.Tsit5(),
+        rtol=1e-7,
+        atol=1e-7,
+        t_max=2.5,
+        max_steps=2048,
+        mass_solve="unrolled",
     )
     strategy: str = eqx.field(static=True, default="auto")
     batch_size: int = eqx.field(static=True, default=1)

@@ -52,17 +52,18 @@ def test_mass_matrix_spd(model, free):
 @pytest.mark.parametrize("model", models(), ids=lambda m: m.name)
 @pytest.mark.parametrize("free", [False, True], ids=["pinned", "free"])
 def test_unrolled_cholesky_solves_the_mass_matrix(model, free):
-    """accelerations() uses the unrolled Cholesky: backward error at rounding level and the
-    LAPACK answer to within the condition number."""
+    """The unrolled Cholesky (the search's mass solve): backward error at rounding level and
+    the LAPACK answer to within the condition number."""
     from jaxbrach._model import solve_spd
 
     for seed in range(3):
         q, dq = random_state(model, free, seed)
         M = np.asarray(model.mass_matrix(q, free))
         f = np.asarray(model.forces(q, dq, free))
-        x = np.asarray(model.accelerations(q, dq, free))
+        x = np.asarray(model.accelerations(q, dq, free, "unrolled"))
         assert np.linalg.norm(M @ x - f) <= 1e-14 * np.linalg.norm(M, 2) * np.linalg.norm(x)
-        ref = np.linalg.solve(M, f)
+        ref = np.asarray(model.accelerations(q, dq, free, "lapack"))
+        np.testing.assert_allclose(ref, np.linalg.solve(M, f), rtol=1e-12, atol=1e-12)
         err = np.linalg.norm(x - ref) / np.linalg.norm(ref)
         assert err <= 1e-15 * np.linalg.cond(M) * 10
     # beyond the unrolled size the LAPACK path is used, with the same answer
