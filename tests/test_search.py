@@ -175,6 +175,22 @@ def test_worker_threads_give_the_same_results():
         SearchSettings(workers=0).resolved_workers(jax.devices())
 
 
+def test_vmap_strategy_gives_the_map_results():
+    """The GPU default (whole chunk in lock-step) = the CPU default (one member at a time)."""
+    model = jb.two_link()
+    rates, _, _ = energy_phase_grid(model, 32, (4.0, 16.0))
+    res = {
+        k: batch_newton(
+            model, Gait("continuous"), rates, settings=SearchSettings(chunk=16, strategy=k)
+        )
+        for k in ("map", "vmap")
+    }
+    assert res["vmap"].strategy == "vmap" and np.sum(res["map"].converged) >= 10
+    np.testing.assert_array_equal(res["map"].code, res["vmap"].code)
+    ok = res["map"].converged
+    np.testing.assert_allclose(res["vmap"].params[ok], res["map"].params[ok], rtol=0, atol=1e-12)
+
+
 def test_run_on_devices_yields_every_task_once_and_raises_errors():
     devs = jax.devices()[:1]
     got = sorted(i for i, _, r in _run_on_devices(lambda i, d: i * i, 9, devs, 3) if r == i * i)
