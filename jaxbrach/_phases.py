@@ -23,8 +23,9 @@ class Integrator(eqx.Module):
         t_max: longest time a phase may take before its event (s); an event not
             reached by then is reported as such.
         event_tol: tolerance of the root finder that locates event times.
-        event_root: "newton" (default) or "bisection" (no linear solves: works inside
-            `shard_map`, where equinox's closure conversion in lineax's scalar solve fails).
+        event_root: "newton" (default) or "bisection" (no linear solve in the primal
+            root find; neither runs inside `shard_map` with equinox 0.13.8, whose closure
+            conversion rejects the manual-mesh arguments -- equinox PR #1261).
         adjoint: diffrax adjoint; `ForwardMode` for `jacfwd` (the default),
             `RecursiveCheckpointAdjoint` for `jacrev`.  (`DirectAdjoint` gives
             wrong reverse-mode derivatives here and is refused.)

@@ -3,9 +3,9 @@
 Each guess runs a *masked* Newton (its own loop: converged, diverged or failed members stop
 at once) so that one bad member never stalls or spoils the batch.  Under `lax.map` every
 member stops at its own time (best on CPU); under `vmap` the batch runs to its slowest
-member but uses wide SIMD/GPU lanes.  The batch is sharded over every JAX device with
-`jax.shard_map`, and processed in fixed-size chunks, so memory stays flat as N grows and
-the compiled program is reused for every chunk.
+member but uses wide SIMD/GPU lanes.  The batch is processed in fixed-size chunks (memory
+stays flat as N grows, one compiled program serves every chunk) that worker threads run on
+every JAX device at once, several per device on CPU (see `batch_newton`).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import numpy as np
 from ._model import Chain
 from ._phases import Integrator
 from ._shooting import STATUS_NO_RELEASE, STATUS_NO_SECTION, Gait, residual
-from ._solve import RESULTS, Newton, check_unknowns
+from ._solve import Newton, check_unknowns
 
 # Per-guess result codes (names are the RESULTS items whose messages explain them).
 CODES = ("successful", "newton_failed", "out_of_range", "no_release", "no_section", "nonfinite")
@@ -37,10 +37,6 @@ CONVERGED, NEWTON_FAILED, OUT_OF_RANGE, NO_RELEASE, NO_SECTION, NONFINITE = rang
 _RUNNING = -1
 DEDUP_BATCH_TOL = 1e-5  # batch roots (residual <= 1e-6) of one gait agree to this
 POLISH_TOL, POLISH_RESIDUAL_TOL = 1e-12, 1e-10  # the polish of every distinct root
-
-
-def code_message(code: int) -> str:
-    return RESULTS[getattr(RESULTS, CODES[code])]
 
 
 class SearchSettings(eqx.Module):
@@ -617,7 +613,7 @@ def classify(model: Chain, gait: Gait, params, t_release, y_section, stride_leng
     }
 
 
-def _warm_polish(model: Chain, gait: Gait, guesses, release_deg) -> None:
+def _warm_verification(model: Chain, gait: Gait, guesses, release_deg) -> None:
     """Run the verification's programs once on a throwaway input, so that they are traced
     and compiled (the results are discarded; any failure here is harmless)."""
     from ._solve import make_params
@@ -676,10 +672,11 @@ def search(
     """
     t0 = time.perf_counter()
     guesses = np.asarray(guesses, float)
-    # Trace and compile the polish programs on another thread once the batch program is
-    # traced (XLA compiles and batch runs release the GIL): 5 s of a two-link search.
+    # Trace and compile the verification's programs on another thread once the batch
+    # program is traced (XLA compiles and batch runs release the GIL): ~2 s of CPU time in
+    # a two-link search.  The polish needs no compile: it runs the batch's program.
     warm = threading.Thread(
-        target=_warm_polish, args=(model, gait, guesses, release_deg), daemon=True
+        target=_warm_verification, args=(model, gait, guesses, release_deg), daemon=True
     )
     batch = batch_newton(
         model,
