@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from ._jit import jit
 from ._segments import Link
 
 G = 9.81
@@ -122,14 +123,13 @@ class Chain(eqx.Module):
             g=jnp.asarray(g, dtype=float),
         )
         # Which links move mass: decided once, from the concrete parameters.
-        pinned = np.asarray(chain._column_weights(free=False))
+        pinned, free = (np.asarray(w) for w in _column_weights(chain))
         if np.any(pinned <= 0):
             bad = [n for n, w in zip(names, pinned) if w <= 0]
             raise ValueError(
                 f"link(s) {bad} move no mass in the pinned swing: give them mass or "
                 "something beyond them"
             )
-        free = np.asarray(chain._column_weights(free=True))
         return dataclasses.replace(chain, flight_dof=tuple(bool(w > 0) for w in free))
 
     # ------------------------------------------------------------- structure
@@ -216,6 +216,10 @@ class Chain(eqx.Module):
         A, m = self.body_levers()
         L = A - self.shoulder_lever()[None, :] if free else A
         return m @ (L**2) + self.inertias
+
+    def mass_matrix_mid_swing(self) -> np.ndarray:
+        """M(0) of the pinned chain (all angles 0), as NumPy: one compiled call."""
+        return np.asarray(_mass_matrix_zero(self))
 
     # --------------------------------------------------------------- dynamics
     def _frame(self, free: bool):
@@ -392,3 +396,15 @@ def solve_spd(M: Float[Array, "n n"], b: Float[Array, " n"]) -> Float[Array, " n
     for i in reversed(range(n)):
         x[i] = (y[i] - sum(L[k][i] * x[k] for k in range(i + 1, n))) / L[i][i]
     return jnp.stack(x)
+
+
+@jit
+def _column_weights(chain: Chain):
+    """(pinned, free) column weights in one compiled call (op by op, build would compile
+    some twenty tiny programs: ~0.5 s of a cold start)."""
+    return chain._column_weights(free=False), chain._column_weights(free=True)
+
+
+@jit
+def _mass_matrix_zero(chain: Chain):
+    return chain.mass_matrix(jnp.zeros(chain.n))

@@ -6,6 +6,7 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from . import _phases as ph
+from ._jit import jit
 from ._model import Chain
 from ._symmetry import continuous_section_uses_rate, fix_conditions
 
@@ -105,7 +106,7 @@ def residual(model: Chain, gait: Gait, params, integ: ph.Integrator):
     return section_residual(model, gait, hs.y_section), hs
 
 
-@eqx.filter_jit
+@jit
 def shooting_residual(model: Chain, gait: Gait, params, integ: ph.Integrator = ph.Integrator()):
     """The shooting residual, compiled (see `residual`): returns (residual, HalfStride)."""
     return residual(model, gait, params, integ)

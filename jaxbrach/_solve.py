@@ -13,6 +13,7 @@ import lineax as lx
 import numpy as np
 import optimistix as optx
 
+from ._jit import jit
 from ._model import Chain
 from ._phases import Integrator
 from ._shooting import STATUS_NO_RELEASE, STATUS_NO_SECTION, Gait, HalfStride, residual
@@ -159,7 +160,7 @@ def _classify(model, p, res, hs, optx_ok, newton: Newton):
     return r, jnp.where(finite, rmax, jnp.inf)
 
 
-@eqx.filter_jit
+@jit
 def _solve(model: Chain, gait: Gait, p0, free: tuple[bool, ...], newton: Newton, integ: Integrator):
     idx = np.flatnonzero(np.asarray(free))
 

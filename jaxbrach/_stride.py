@@ -17,6 +17,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from ._jit import jit
 from ._model import Chain
 from ._phases import Integrator, run_to_time
 from ._shooting import Gait, initial_state
@@ -39,7 +40,7 @@ def _segment(model: Chain, free: bool, y0, t0, t1, integ: Integrator, nsave: int
     )
 
 
-@eqx.filter_jit
+@jit
 def _segment_jit(model: Chain, free: bool, y0, t0, t1, integ: Integrator, nsave: int):
     ts = jnp.linspace(t0, t1, nsave)
     sol = run_to_time(model, free, y0, t0, t1, integ, diffrax.SaveAt(ts=ts))
@@ -50,7 +51,7 @@ def _segment_jit(model: Chain, free: bool, y0, t0, t1, integ: Integrator, nsave:
     return ts, ys, energy, pts, ok
 
 
-@eqx.filter_jit
+@jit
 def _kinematics(model: Chain, y, free: bool):
     """Points, swing-hand velocity (zeros if virtual) and shoulder velocity, in one program."""
     pts = model.points(y, free)
@@ -103,12 +104,12 @@ def hand_swap(model: Chain, y_pinned_or_free, free: bool, hold_x: float):
     return np.concatenate([new_theta, new_rate]), new_hold, speed, height
 
 
-@eqx.filter_jit
+@jit
 def _release(model, y):
     return model.release(y)
 
 
-@eqx.filter_jit
+@jit
 def _energy(model, y):
     return model.energy(y)
 
