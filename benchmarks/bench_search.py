@@ -21,8 +21,10 @@ What is measured
    shooting residual of `bench_solve.py` (solve_ivp DOP853 with a terminal event, closed-form
    equations of motion).  `bench_solve`'s integration is capped at t_max = 2.5 s (as
    jaxbrach's search integrator), and its tolerances are set to the search integrator's
-   rtol = atol (1e-9; override with --scipy-rtol), so both sides integrate to the same
-   accuracy.  The mean time per guess is extrapolated to N and divided by the jaxbrach
+   rtol = atol (1e-7; override with --scipy-rtol), so both sides deliver roots of the same
+   accuracy (jaxbrach's inexact Newton integrates its early steps more loosely, but accepts
+   a root only from a step at that tolerance; scipy's `root` has no such knob).
+   The mean time per guess is extrapolated to N and divided by the jaxbrach
    time *including compilation*: the wall time of a fresh `python bench_search.py --worker N`
    process (imports, trace, compile, batch, dedup, polish, classify), at N = 1000 and 4000
    (target >= 30x at 4000, aim >= 100x); the in-process search time is reported too.

@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import lineax as lx
 import numpy as np
 
+from ._jit import jit
 from ._model import Chain
 from ._phases import Integrator
 from ._shooting import STATUS_NO_RELEASE, STATUS_NO_SECTION, Gait, residual
@@ -37,6 +38,7 @@ CONVERGED, NEWTON_FAILED, OUT_OF_RANGE, NO_RELEASE, NO_SECTION, NONFINITE = rang
 _RUNNING = -1
 DEDUP_BATCH_TOL = 1e-5  # batch roots (residual <= 1e-6) of one gait agree to this
 POLISH_TOL, POLISH_RESIDUAL_TOL = 1e-12, 1e-10  # the polish of every distinct root
+INEXACT_FACTOR = 1e-3  # inexact Newton: step k integrates at tolerance ~1e-3 * |residual_{k-1}|
 
 
 class SearchSettings(eqx.Module):
@@ -51,9 +53,18 @@ class SearchSettings(eqx.Module):
             two-link grid and a five-link box, 1.2x faster than 1e-8 and 1.6-2.5x faster
             than 1e-9), the unrolled mass-matrix solve (no LAPACK call per stage) and a
             short t_max so guesses that never reach their event stop.
+        loose_tol: inexact Newton: the loosest integration tolerance, used while a guess
+            is far from a root; step k integrates at min(previous, 1e-3 |residual_(k-1)|)
+            clipped to [integrator.rtol, loose_tol], and a root is accepted only from a
+            step at integrator.rtol.  Measured on the 2-core CI machine, interleaved runs:
+            two-link grid 0.51 vs 0.83 ms/guess, five-link ricochet box 23 vs 43 ms/guess,
+            the same distinct roots, converged fraction within 1 %.  Set it to
+            integrator.rtol for plain Newton.
         strategy: "map" (each member stops on its own; CPU default), "vmap" (whole chunk in
             lock-step; GPU default) or "auto".
-        batch_size: members vmapped together inside `lax.map` (strategy "map").
+        batch_size: members vmapped together inside `lax.map` (strategy "map"); None
+            (default): a plain loop over members, nothing vmapped -- the program traces in
+            ~0.6 s less than with size-1 vmaps (two-link: 1.5 vs 2.2 s), runs as fast.
         chunk: guesses per compiled call.
         workers: chunks run at once on each device, each by its own thread.  Default: on
             CPU, the cores per CPU device (a CPU "device" is the host; one compiled program
@@ -71,8 +82,9 @@ class SearchSettings(eqx.Module):
         mass_solve="unrolled",
     )
     strategy: str = eqx.field(static=True, default="auto")
-    batch_size: int = eqx.field(static=True, default=1)
+    batch_size: int | None = eqx.field(static=True, default=None)
     chunk: int = eqx.field(static=True, default=256)
+    loose_tol: float = 1e-4
     workers: int | None = eqx.field(static=True, default=None)
 
     def resolved_strategy(self) -> str:
@@ -89,6 +101,7 @@ class SearchSettings(eqx.Module):
             self,
             newton=dataclasses.replace(self.newton, residual_tol=POLISH_RESIDUAL_TOL),
             integrator=dataclasses.replace(self.integrator, rtol=POLISH_TOL, atol=POLISH_TOL),
+            loose_tol=POLISH_TOL,
         )
 
     def resolved_workers(self, devices) -> int:
@@ -108,29 +121,41 @@ def _cpu_cores() -> int:
         return os.cpu_count() or 1
 
 
-def masked_newton(model: Chain, gait: Gait, p0, free_idx, newton: Newton, integ: Integrator):
+def masked_newton(
+    model: Chain, gait: Gait, p0, free_idx, newton: Newton, integ: Integrator, loose=None
+):
     """Newton on one guess, stopping as soon as it converges, leaves the box, hits a
     non-finite value or a phase never reaches its event.
+
+    `loose`: the loosest integration tolerance of the inexact Newton (see
+    `SearchSettings.loose_tol`); None: every step at `integ`'s tolerance.
 
     Returns (params, max |residual|, steps, code, (t_release, t_section, y_section) of
     the half stride at the returned params).
     """
+    floor = jnp.asarray(integ.rtol)
+    loose = floor if loose is None else jnp.maximum(jnp.asarray(loose), floor)
 
-    def F(z):
-        res, hs = residual(model, gait, p0.at[free_idx].set(z), integ)
+    def F(z, tol):
+        step_integ = dataclasses.replace(integ, rtol=tol, atol=tol * (integ.atol / integ.rtol))
+        res, hs = residual(model, gait, p0.at[free_idx].set(z), step_integ)
         return res, (res, hs)
 
     def cond(state):
         return state[2] == _RUNNING
 
     def body(state):
-        z, k, code, _, _ = state
-        J, (r, hs) = jax.jacfwd(F, has_aux=True)(z)
+        z, k, code, rprev, _, tprev = state
+        # Inexact Newton: integrate loosely while far from a root (the tolerance follows
+        # the residual down and never loosens again), at `integ`'s own tolerance once
+        # close; a root is accepted only from a step at that tolerance.
+        tol = jnp.minimum(tprev, jnp.clip(INEXACT_FACTOR * rprev, floor, loose))
+        J, (r, hs) = jax.jacfwd(F, has_aux=True)(z, tol)
         status = hs.status
         rmax = jnp.max(jnp.abs(r))
         finite = jnp.all(jnp.isfinite(z)) & jnp.all(jnp.isfinite(r)) & jnp.all(jnp.isfinite(J))
         rates = p0.at[free_idx].set(z)[: model.n]
-        code = jnp.where(rmax <= newton.residual_tol, CONVERGED, _RUNNING)
+        code = jnp.where((rmax <= newton.residual_tol) & (tol <= floor), CONVERGED, _RUNNING)
         code = jnp.where(
             k >= newton.max_steps, jnp.where(code == CONVERGED, code, NEWTON_FAILED), code
         )
@@ -146,7 +171,7 @@ def masked_newton(model: Chain, gait: Gait, p0, free_idx, newton: Newton, integ:
         code = jnp.where((code == _RUNNING) & ~jnp.all(jnp.isfinite(step)), NONFINITE, code)
         # z moves only while running, so the half stride belongs to the z returned
         half = (hs.t_release, hs.t_section, hs.y_section)
-        return z, k + 1, code, jnp.where(finite, rmax, jnp.inf), half
+        return z, k + 1, code, jnp.where(finite, rmax, jnp.inf), half, tol
 
     z0 = p0[free_idx]
     bad0 = ~jnp.all(jnp.isfinite(p0))
@@ -157,8 +182,9 @@ def masked_newton(model: Chain, gait: Gait, p0, free_idx, newton: Newton, integ:
         jnp.where(bad0, NONFINITE, _RUNNING),
         jnp.asarray(jnp.inf),
         (jnp.asarray(0.0), jnp.asarray(0.0), jnp.zeros(n_y)),
+        loose,
     )
-    z, k, code, rmax, half = jax.lax.while_loop(cond, body, init)
+    z, k, code, rmax, half, _ = jax.lax.while_loop(cond, body, init)
     p = jnp.where(bad0, p0, p0.at[free_idx].set(z))
     return p, rmax, k, code, half
 
@@ -190,15 +216,16 @@ class BatchResult:
         return {CODES[c]: int(np.sum(self.code == c)) for c in range(len(CODES))}
 
 
-@eqx.filter_jit
+@jit
 def _batch_chunk(
     model: Chain,
     gait: Gait,
     free: tuple[bool, ...],
     newton: Newton,
     integ: Integrator,
+    loose,
     strategy: str,
-    batch_size: int,
+    batch_size: int | None,
     ps,
 ):
     """One chunk (chunk, P) -> per-member results (p, r, steps, code, half stride).
@@ -208,7 +235,7 @@ def _batch_chunk(
     free_idx = np.flatnonzero(np.asarray(free))
 
     def one(p0):
-        return masked_newton(model, gait, p0, free_idx, newton, integ)
+        return masked_newton(model, gait, p0, free_idx, newton, integ, loose)
 
     if strategy == "vmap":
         return jax.vmap(one)(ps)
@@ -285,6 +312,7 @@ def batch_newton(
     size, N = settings.chunk, len(params)
     starts = list(range(0, N, size))
     static = (anon, gait, free, *_traced_tolerances(settings.newton, settings.integrator))
+    static += (np.asarray(settings.loose_tol, np.float64),)
     static += (strategy, settings.batch_size)
 
     def run_chunk(i, dev):
@@ -428,7 +456,7 @@ def _run_on_devices(fn, n_tasks: int, devices, per_device: int = 1, prepare=None
 # ----------------------------------------------------------------------- guesses
 def mid_swing_kinetic_energy(model: Chain, rates) -> np.ndarray:
     """Kinetic energy (J) at the symmetric mid-swing state (all angles 0)."""
-    M0 = np.asarray(model.mass_matrix(jnp.zeros(model.n)))
+    M0 = model.mass_matrix_mid_swing()
     rates = np.atleast_2d(rates)
     return 0.5 * np.einsum("ni,ij,nj->n", rates, M0, rates)
 

@@ -1,5 +1,6 @@
 """Batched search: finds the published gait, deduplicates, codes poisoned members, devices."""
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -60,6 +61,28 @@ def test_search_finds_published_two_link_gait(small_search):
     # every converged guess is attributed to a reported solution
     assert np.all(res.labels[res.batch.converged] >= 0)
     assert sum(s["count"] for s in res.solutions) == int(np.sum(res.batch.converged))
+
+
+def test_inexact_newton_accepts_only_roots_at_the_batch_tolerance(small_search):
+    """The batch integrates loosely far from a root (SearchSettings.loose_tol) but accepts a
+    root only from a step at the integrator's own tolerance: plain Newton (loose_tol = rtol,
+    the same compiled program) accepts every such root at its first step, and both find the
+    same gaits from the same grid."""
+    model, rates, *_ = small_search
+    gait = Gait("continuous")
+    plain = dataclasses.replace(SETTINGS, loose_tol=SETTINGS.integrator.rtol)
+    inexact = batch_newton(model, gait, rates, settings=SETTINGS)
+    assert np.sum(inexact.converged) >= 0.5 * len(rates)
+    again = batch_newton(model, gait, inexact.params[inexact.converged], settings=plain)
+    assert np.all(again.converged) and np.all(again.steps == 1)
+    np.testing.assert_array_equal(again.residual, inexact.residual[inexact.converged])
+    exact = batch_newton(model, gait, rates, settings=plain)
+    gaits = [deduplicate(r.params[r.converged], tol=1e-5)[0] for r in (inexact, exact)]
+    assert len(gaits[0]) == len(gaits[1])
+    for g in gaits[0]:
+        assert np.min(np.max(np.abs(canonical(gaits[1]) - canonical(g[None])), axis=1)) < 1e-5
+    # roughly the same basins: the converged fractions agree to a few percent
+    assert abs(np.sum(inexact.converged) - np.sum(exact.converged)) <= 0.05 * len(rates)
 
 
 def test_polish_and_a_second_search_compile_nothing(small_search):
@@ -126,7 +149,10 @@ def test_box_sample_and_ricochet_batch():
     assert np.sum(res.converged) >= 8
     reps, _, _ = deduplicate(res.params[res.converged][:, :3], tol=1e-5)
     assert len(reps) == 1
-    np.testing.assert_allclose(reps[0], [9.99154408, 3.50084093, -6.91996998], atol=1e-6)
+    # the published three-link ricochet (MODELS.md) to the batch's accuracy (max |residual|
+    # <= 1e-6 from Tsit5 at 1e-7: the rates to ~1e-5; the search's polish gives 1e-10)
+    published = [9.991543419533, 3.500844111575, -6.919968841782]
+    np.testing.assert_allclose(reps[0], published, atol=1e-5)
 
 
 DEVICE_SCRIPT = textwrap.dedent("""
