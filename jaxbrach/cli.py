@@ -584,5 +584,21 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_OK
 
 
+def entry() -> None:
+    """The `jaxbrach` console script: `main`, then exit without tearing the interpreter down.
+
+    A process that has used JAX spends ~0.3-0.5 s after its last line destroying the XLA
+    client and its thread pools; every file we write is closed by then, so the script
+    flushes its streams and leaves at once (`main` itself returns normally, for callers
+    and tests that run it in process)."""
+    rc = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BrokenPipeError:
+        pass
+    os._exit(rc)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
