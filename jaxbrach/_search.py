@@ -62,9 +62,13 @@ class SearchSettings(eqx.Module):
             integrator.rtol for plain Newton.
         strategy: "map" (each member stops on its own; CPU default), "vmap" (whole chunk in
             lock-step; GPU default) or "auto".
-        batch_size: members vmapped together inside `lax.map` (strategy "map"); None
-            (default): a plain loop over members, nothing vmapped -- the program traces in
-            ~0.6 s less than with size-1 vmaps (two-link: 1.5 vs 2.2 s), runs as fast.
+        batch_size: members vmapped together inside `lax.map` (strategy "map"), None for
+            a plain loop over members (nothing vmapped), or "auto" (default): None for
+            continuous-contact gaits, 1 for ricochet.  Measured (fresh processes, 2-core
+            machine): two-link continuous without the vmap traces in 1.4-1.7 s instead of
+            2.2-2.8 s and runs 0.37-0.41 instead of 0.55-0.57 ms/guess; but ricochet
+            programs without it take twice the XLA compile (five-link 12.5-14.2 s vs
+            6.6-6.9 s, two-link 6.6 vs 3.7 s).
         chunk: guesses per compiled call.
         workers: chunks run at once on each device, each by its own thread.  Default: on
             CPU, the cores per CPU device (a CPU "device" is the host; one compiled program
@@ -82,7 +86,7 @@ class SearchSettings(eqx.Module):
         mass_solve="unrolled",
     )
     strategy: str = eqx.field(static=True, default="auto")
-    batch_size: int | None = eqx.field(static=True, default=None)
+    batch_size: int | None | str = eqx.field(static=True, default="auto")
     chunk: int = eqx.field(static=True, default=256)
     loose_tol: float = 1e-4
     workers: int | None = eqx.field(static=True, default=None)
@@ -93,6 +97,17 @@ class SearchSettings(eqx.Module):
         if self.strategy not in ("map", "vmap"):
             raise ValueError(f"strategy must be 'auto', 'map' or 'vmap', got {self.strategy!r}")
         return self.strategy
+
+    def resolved_batch_size(self, gait: Gait) -> int | None:
+        if self.batch_size == "auto":
+            return 1 if gait.ricochet else None
+        if self.batch_size is not None and (
+            isinstance(self.batch_size, str) or self.batch_size < 1
+        ):
+            raise ValueError(
+                f"batch_size must be 'auto', None or an integer >= 1, got {self.batch_size!r}"
+            )
+        return self.batch_size
 
     def polishing(self) -> SearchSettings:
         """These settings at polish tolerances: the same compiled program (tolerances are
@@ -313,7 +328,7 @@ def batch_newton(
     starts = list(range(0, N, size))
     static = (anon, gait, free, *_traced_tolerances(settings.newton, settings.integrator))
     static += (np.asarray(settings.loose_tol, np.float64),)
-    static += (strategy, settings.batch_size)
+    static += (strategy, settings.resolved_batch_size(gait))
 
     def run_chunk(i, dev):
         start, stop = starts[i], min(starts[i] + size, N)
