@@ -61,7 +61,6 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-import bench_solve  # noqa: E402  (the scipy shooting baseline, reused as is)
 
 DEFAULT_JSON = HERE / "bench_search.json"
 ENERGY = (1.0, 40.0)  # mid-swing kinetic energy range of the two-link grid (J)
@@ -69,6 +68,7 @@ TWO_LINK_SIZES = (1000, 10000)
 BIG_SIZE = 100000
 RATIO_SIZES = (1000, 4000, 10000)  # whole-command ratios scipy / jaxbrach
 CLI_N = 4000  # `jaxbrach search` timed as a user runs it, cold and warm compilation cache
+CLI_REPEATS = 3  # fresh processes each, medians reported
 DEVICE_N = 4000
 FIVE_LINK_N = 1000
 FIVE_LINK_BOX = [(10, 17), (-5, 0), (5, 11), (-4, 0), (-8, -3)]
@@ -257,6 +257,7 @@ def bench_five_link(n: int) -> dict:
 
 def scipy_one(chain, case, guess) -> dict:
     """scipy.optimize.root(hybr) from one guess on bench_solve's shooting residual."""
+    import bench_solve  # the scipy shooting baseline, reused as is
     from scipy.optimize import root
 
     t0 = time.perf_counter()
@@ -289,6 +290,8 @@ def same_gait(a, b) -> bool:
 def bench_scipy(k: int, seed: int, rtol: float, jax_full, n: int) -> dict:
     """scipy from k random guesses of the N = n grid, compared guess by guess with the
     jaxbrach batch result `jax_full` (a SearchResult on the same grid)."""
+    import bench_solve  # imported here: the timed worker processes never load scipy's solvers
+
     model, _ = two_link_problem()
     chain = bench_solve.NumpyChain.from_model(model)
     case = bench_solve.Case("two-link", "continuous", (0.0, 0.0))
@@ -408,27 +411,46 @@ def fresh_search(n: int, devices: int, workers: int | None = None) -> dict:
     return out
 
 
-def cli_search(n: int) -> dict:
-    """`jaxbrach search two-link` on the N-point grid in fresh processes, first with an
-    empty persistent compilation cache (cold), then again with the cache it filled (warm)."""
+def cli_search(n: int, repeats: int = CLI_REPEATS) -> dict:
+    """`jaxbrach search two-link` on the N-point grid in fresh processes, `repeats` times
+    with an empty persistent compilation cache (cold: each run its own new cache) and
+    `repeats` times with a cache filled by a previous run (warm); the medians are reported
+    (this machine's timings vary by +-20 % from run to run)."""
     import tempfile
 
-    out: dict = {"n": n}
-    with tempfile.TemporaryDirectory() as cache:
+    out: dict = {"n": n, "repeats": repeats}
+    lo, hi = ENERGY
+    cmd = [sys.executable, "-m", "jaxbrach", "search", "two-link", "--gait", "continuous"]
+    cmd += ["--grid", str(n), "--energy", f"{lo},{hi}", "--json", "--no-progress"]
+
+    def once(cache: str, key: str, i: int) -> dict:
+        print(f"[cli] jaxbrach search N = {n}, {key} cache, run {i + 1} ...", file=sys.stderr)
         env = dict(os.environ, JAXBRACH_CACHE_DIR=cache)
-        lo, hi = ENERGY
-        cmd = [sys.executable, "-m", "jaxbrach", "search", "two-link", "--gait", "continuous"]
-        cmd += ["--grid", str(n), "--energy", f"{lo},{hi}", "--json", "--no-progress"]
-        for key in ("cold", "warm"):
-            print(f"[cli] jaxbrach search N = {n}, {key} cache ...", file=sys.stderr, flush=True)
-            t0 = time.perf_counter()
-            p = subprocess.run(cmd, capture_output=True, text=True, env=env)
-            wall = time.perf_counter() - t0
-            if p.returncode != 0:
-                out[key] = {"wall_s": wall, "error": p.stderr[-2000:]}
-                continue
-            doc = json.loads(p.stdout)
-            out[key] = {"wall_s": wall, "n_distinct": doc["n_distinct"], "rc": p.returncode}
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        wall = time.perf_counter() - t0
+        if p.returncode != 0:
+            return {"wall_s": wall, "error": p.stderr[-2000:]}
+        return {"wall_s": wall, "n_distinct": json.loads(p.stdout)["n_distinct"], "rc": 0}
+
+    with tempfile.TemporaryDirectory() as root:
+        runs = {"cold": [], "warm": []}
+        for i in range(repeats):
+            cache = os.path.join(root, f"cache{i}")
+            runs["cold"].append(once(cache, "cold", i))
+            runs["warm"].append(once(cache, "warm", i))
+    for key, rs in runs.items():
+        bad = [r for r in rs if "error" in r]
+        if bad:
+            out[key] = bad[0]
+            continue
+        walls = [r["wall_s"] for r in rs]
+        out[key] = {
+            "wall_s": statistics.median(walls),
+            "wall_s_runs": walls,
+            "n_distinct": rs[0]["n_distinct"],
+            "rc": 0,
+        }
     return out
 
 
@@ -580,9 +602,10 @@ def print_report(rep: dict) -> None:
             if "error" in run:
                 print(f"    {key} compilation cache: FAILED\n{run['error']}")
                 continue
+            runs = ", ".join(f"{w:.1f}" for w in run.get("wall_s_runs", [run["wall_s"]]))
             print(
-                f"    {key} compilation cache: {run['wall_s']:.1f} s, {run['n_distinct']} "
-                f"distinct gaits, ratio {run['ratio']:.1f}x"
+                f"    {key} compilation cache: median {run['wall_s']:.1f} s ({runs}), "
+                f"{run['n_distinct']} distinct gaits, ratio {run['ratio']:.1f}x"
             )
     dev = rep.get("devices")
     if dev:
