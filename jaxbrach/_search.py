@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import lineax as lx
 import numpy as np
 
+from ._exported import exported_program
 from ._jit import jit
 from ._model import Chain
 from ._phases import Integrator
@@ -330,33 +331,46 @@ def batch_newton(
     static += (np.asarray(settings.loose_tol, np.float64),)
     static += (strategy, settings.resolved_batch_size(gait))
 
+    programs: dict = {}  # id(device) -> the compiled chunk program for it
+    exported: list = [None]  # the chunk program from the on-disk store (`_exported`), if on
+    static_leaves = jax.tree.leaves(eqx.filter(static, eqx.is_array))
+
     def run_chunk(i, dev):
         start, stop = starts[i], min(starts[i] + size, N)
         chunk = np.empty((size, n_p))
         chunk[: stop - start] = params[start:stop]
         chunk[stop - start :] = np.nan  # padding: coded NONFINITE at once, discarded
-        p, r, k, c, (tr, ts, y) = jax.block_until_ready(
-            _batch_chunk(*static, jax.device_put(chunk, dev))
-        )
+        x = jax.device_put(chunk, dev)
+        prog = programs[id(dev)]
+        res = prog(*static_leaves, x) if exported[0] is not None else prog(*static, x)
+        p, r, k, c, (tr, ts, y) = jax.block_until_ready(res)
         out = (p, r, k, c, tr, ts, y)
         return [np.asarray(x)[: stop - start] for x in out]
 
     traced = threading.Event()
 
     def prepare(dev):
-        """Trace, lower and compile the chunk program for `dev` before any chunk runs, so
-        that `on_traced` can start other tracing while XLA compiles (GIL released) and a
-        device's extra workers start as soon as the program exists."""
+        """Trace (or load from the on-disk store), lower and compile the chunk program for
+        `dev` before any chunk runs, so that `on_traced` can start other tracing while XLA
+        compiles (GIL released) and a device's extra workers start as soon as the program
+        exists."""
         if dev is not devices[0]:
             traced.wait()  # trace once (on the first device); lower + compile per device
         first = not traced.is_set()
+        x0 = jax.device_put(np.zeros((size, n_p)), dev)
         try:
-            lowered = _batch_chunk.lower(*static, jax.device_put(np.zeros((size, n_p)), dev))
+            if first:
+                fn = _batch_chunk.__wrapped__
+                exported[0] = exported_program("search-chunk", fn, (*static, x0))
+            if exported[0] is not None:
+                lowered = exported[0].lower(*static_leaves, x0)
+            else:
+                lowered = _batch_chunk.lower(*static, x0)
         finally:
             traced.set()  # also on failure: never leave the other devices waiting
         if first and on_traced is not None:
             on_traced()
-        lowered.compile()
+        programs[id(dev)] = lowered.compile()
 
     out_p = np.empty((N, n_p))
     out_r, out_k, out_c = np.empty(N), np.empty(N, int), np.empty(N, int)

@@ -265,3 +265,43 @@ def test_cli_search_json(tmp_path, capsys):
     assert main(["search", "five-link", "--gait", "ricochet", "--release", "22.3"]) == 2
     assert "--box" in capsys.readouterr().err
     assert main(["search", "two-link", "--gait", "continuous", "--box", "1:2"]) == 2
+
+
+def test_stored_program_gives_the_same_results_and_is_not_retraced(
+    small_search, tmp_path, monkeypatch
+):
+    """With the compilation cache on, the chunk program is stored (jax.export) and a later
+    process loads it instead of tracing: same codes and bit-identical roots either way."""
+    import jax.monitoring
+
+    from jaxbrach import _exported
+
+    model, rates, *_ = small_search
+    gait = Gait("continuous")
+    monkeypatch.setattr(_exported, "_cache_dir", lambda: tmp_path / "exported")
+    monkeypatch.setattr(_exported, "_LOADED", {})
+    traced = []
+
+    def listen(event, duration, **kw):
+        if event.endswith("jaxpr_trace_duration"):
+            traced.append(kw.get("fun_name"))
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        store = batch_newton(model, gait, rates, settings=SETTINGS)  # traces and stores
+        files = list((tmp_path / "exported").glob("search-chunk-*.bin"))
+        stored_traces = list(traced)
+        monkeypatch.setattr(_exported, "_LOADED", {})  # as a new process: load the file
+        traced.clear()
+        load = batch_newton(model, gait, rates, settings=SETTINGS)
+        load_traces = list(traced)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    monkeypatch.setattr(_exported, "_cache_dir", lambda: None)
+    plain = batch_newton(model, gait, rates, settings=SETTINGS)  # traced as usual
+    assert len(files) == 1
+    assert "flat" in stored_traces and "flat" not in load_traces
+    for r in (store, load):
+        np.testing.assert_array_equal(r.code, plain.code)
+        np.testing.assert_array_equal(r.params, plain.params)
+        np.testing.assert_array_equal(r.residual, plain.residual)

@@ -1,0 +1,116 @@
+"""Traced programs kept on disk beside JAX's compilation cache (`jax.export`).
+
+JAX's persistent compilation cache skips XLA's compile on a later run, but every new
+process still traces and lowers the program first: 1.4-2 s for the search's chunk program
+(a Newton over diffrax solves, differentiated).  `exported_program` stores the lowered
+program (StableHLO, serialised by `jax.export`) under `<compilation cache>/exported/`, so
+that a later process deserialises it in milliseconds and only compiles it, which the
+compilation cache then answers.
+
+The file name is a hash of everything the program depends on: the structure and static
+values of the arguments, the shapes and dtypes of the arrays, the source of jaxbrach and
+the versions of jax, jaxlib, equinox, diffrax, optimistix and lineax.  Array *values* are
+arguments of the stored program.  Compiled with the same XLA options as `_jit.jit`, the
+stored program gives bit-identical results (tested).  Any failure to store or load falls
+back to tracing.  Only active when the compilation cache is on (the command line, or
+`jaxbrach.enable_compilation_cache()`); JAXBRACH_EXPORTED=off switches it off.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib.metadata
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import numpy as np
+
+from ._jit import XLA_OPTIONS
+
+_PACKAGES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax")
+_LOADED: dict[str, Callable] = {}  # key -> jitted program, so a process loads each once
+
+
+def _cache_dir() -> Path | None:
+    if os.environ.get("JAXBRACH_EXPORTED", "").lower() in ("off", "0", "false", "none"):
+        return None
+    path = jax.config.jax_compilation_cache_dir
+    return Path(path) / "exported" if path else None
+
+
+@functools.cache
+def _code_fingerprint() -> str:
+    h = hashlib.sha256()
+    for f in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    for pkg in _PACKAGES:
+        try:
+            h.update(f"{pkg}={importlib.metadata.version(pkg)}".encode())
+        except importlib.metadata.PackageNotFoundError:
+            h.update(pkg.encode())
+    h.update(repr(sorted(XLA_OPTIONS.items())).encode())
+    return h.hexdigest()
+
+
+def _spec(x) -> jax.ShapeDtypeStruct:
+    dtype = x.dtype if hasattr(x, "dtype") else np.asarray(x).dtype
+    return jax.ShapeDtypeStruct(np.shape(x), dtype)
+
+
+def program_key(name: str, args: tuple) -> str:
+    """A hash of what the program traced from `args` depends on (not the array values)."""
+    dynamic, static = eqx.partition(args, eqx.is_array)
+    h = hashlib.sha256(_code_fingerprint().encode())
+    h.update(name.encode())
+    h.update(str(jax.tree.structure(args)).encode())
+    h.update(repr(jax.tree.leaves(static)).encode())
+    for leaf in jax.tree.leaves(dynamic):
+        spec = _spec(leaf)
+        h.update(f"{spec.shape}{spec.dtype}".encode())
+    h.update(jax.default_backend().encode())
+    return h.hexdigest()[:32]
+
+
+def exported_program(name: str, fn: Callable, args: tuple) -> Callable | None:
+    """A function of `args`' array leaves (in `jax.tree.leaves` order) that runs
+    `fn(*args)` from the stored program, storing it first if it is not there yet.
+
+    Returns None when the compilation cache is off or the program cannot be stored (then
+    call `fn` as usual).
+    """
+    folder = _cache_dir()
+    if folder is None:
+        return None
+    key = program_key(name, args)
+    if key in _LOADED:
+        return _LOADED[key]
+    dynamic, static = eqx.partition(args, eqx.is_array)
+    leaves, treedef = jax.tree.flatten(dynamic)
+    path = folder / f"{name}-{key}.bin"
+    exported = None
+    if path.exists():
+        try:
+            exported = jax.export.deserialize(bytearray(path.read_bytes()))
+        except Exception:  # noqa: BLE001  (a damaged or foreign file: trace anew)
+            exported = None
+    if exported is None:
+
+        def flat(*xs):
+            return fn(*eqx.combine(jax.tree.unflatten(treedef, xs), static))
+
+        try:
+            exported = jax.export.export(jax.jit(flat))(*[_spec(x) for x in leaves])
+            blob = exported.serialize()
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_bytes(blob)
+            os.replace(tmp, path)  # atomic: a concurrent reader sees all or nothing
+        except Exception:  # noqa: BLE001  (not exportable here: trace as usual)
+            return None
+    _LOADED[key] = jax.jit(exported.call, compiler_options=XLA_OPTIONS)
+    return _LOADED[key]
