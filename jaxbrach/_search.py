@@ -290,7 +290,9 @@ def batch_newton(
     memory).  Each device has `settings.workers` threads that take the next unstarted
     chunk, run it on their device and hand the result back, so all devices (and, on CPU,
     all cores) work at once: XLA releases the GIL while a program runs.  Every guess is
-    independent, so the results do not depend on the device or worker count.
+    independent, so the results do not depend on the device or worker count.  With the
+    compilation cache on, the traced program is kept on disk too (`_exported`): a later
+    process loads it instead of tracing it, with bit-identical results.
 
     (Why not `shard_map`: with equinox <= 0.13.8 any optimistix root find -- diffrax's
     event-time Newton and its implicit JVP -- fails inside `shard_map` ("Closure-converted
@@ -331,7 +333,7 @@ def batch_newton(
     static += (np.asarray(settings.loose_tol, np.float64),)
     static += (strategy, settings.resolved_batch_size(gait))
 
-    programs: dict = {}  # id(device) -> the compiled chunk program for it
+    programs: dict = {}  # id(device) -> (its compiled chunk program, from the store?)
     exported: list = [None]  # the chunk program from the on-disk store (`_exported`), if on
     static_leaves = jax.tree.leaves(eqx.filter(static, eqx.is_array))
 
@@ -341,8 +343,8 @@ def batch_newton(
         chunk[: stop - start] = params[start:stop]
         chunk[stop - start :] = np.nan  # padding: coded NONFINITE at once, discarded
         x = jax.device_put(chunk, dev)
-        prog = programs[id(dev)]
-        res = prog(*static_leaves, x) if exported[0] is not None else prog(*static, x)
+        prog, stored = programs[id(dev)]
+        res = prog(*static_leaves, x) if stored else prog(*static, x)
         p, r, k, c, (tr, ts, y) = jax.block_until_ready(res)
         out = (p, r, k, c, tr, ts, y)
         return [np.asarray(x)[: stop - start] for x in out]
@@ -359,18 +361,22 @@ def batch_newton(
         first = not traced.is_set()
         x0 = jax.device_put(np.zeros((size, n_p)), dev)
         try:
-            if first:
+            if first and all(d.platform == jax.default_backend() for d in devices):
                 fn = _batch_chunk.__wrapped__
                 exported[0] = exported_program("search-chunk", fn, (*static, x0))
-            if exported[0] is not None:
-                lowered = exported[0].lower(*static_leaves, x0)
-            else:
+            lowered, stored = None, exported[0] is not None
+            if stored:
+                try:
+                    lowered = exported[0].lower(*static_leaves, x0)
+                except Exception:  # noqa: BLE001  (a stored program that does not fit: trace)
+                    stored = False
+            if not stored:
                 lowered = _batch_chunk.lower(*static, x0)
         finally:
             traced.set()  # also on failure: never leave the other devices waiting
         if first and on_traced is not None:
             on_traced()
-        programs[id(dev)] = lowered.compile()
+        programs[id(dev)] = (lowered.compile(), stored)
 
     out_p = np.empty((N, n_p))
     out_r, out_k, out_c = np.empty(N), np.empty(N, int), np.empty(N, int)
