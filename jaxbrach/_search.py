@@ -59,7 +59,7 @@ class SearchSettings(eqx.Module):
             clipped to [integrator.rtol, loose_tol], and a root is accepted only from a
             step at integrator.rtol.  Measured on the 2-core CI machine, interleaved runs:
             two-link grid 0.51 vs 0.83 ms/guess, five-link ricochet box 23 vs 43 ms/guess,
-            the same distinct roots, converged fraction within 1 %.  Set it to
+            the same distinct roots, converged fraction within 1.5 %.  Set it to
             integrator.rtol for plain Newton.
         strategy: "map" (each member stops on its own; CPU default), "vmap" (whole chunk in
             lock-step; GPU default) or "auto".
