@@ -32,7 +32,7 @@ import numpy as np
 from ._jit import XLA_OPTIONS
 
 _PACKAGES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax")
-_LOADED: dict[str, Callable] = {}  # key -> jitted program, so a process loads each once
+_LOADED: dict[str, _Stored] = {}  # key -> program, so that a process loads each once
 
 
 def _cache_dir() -> Path | None:
@@ -76,12 +76,36 @@ def program_key(name: str, args: tuple) -> str:
     return h.hexdigest()[:32]
 
 
-def exported_program(name: str, fn: Callable, args: tuple) -> Callable | None:
-    """A function of `args`' array leaves (in `jax.tree.leaves` order) that runs
-    `fn(*args)` from the stored program, storing it first if it is not there yet.
+def _array_leaves(args: tuple) -> list:
+    return jax.tree.leaves(eqx.filter(args, eqx.is_array))
+
+
+class _Stored:
+    """A stored program with `fn`'s calling convention: `.lower(*args).compile()` gives a
+    function of the same `args` (their arrays go in, the rest is baked in)."""
+
+    def __init__(self, jitted):
+        self._jitted = jitted
+
+    def lower(self, *args) -> _StoredLowered:
+        return _StoredLowered(self._jitted.lower(*_array_leaves(args)))
+
+
+class _StoredLowered:
+    def __init__(self, lowered):
+        self._lowered = lowered
+
+    def compile(self) -> Callable:
+        compiled = self._lowered.compile()
+        return lambda *args: compiled(*_array_leaves(args))
+
+
+def exported_program(name: str, fn: Callable, args: tuple) -> _Stored | None:
+    """`fn` traced at `args` from the on-disk store, storing it first if it is not there
+    yet; use it as a jitted `fn`: `.lower(*args).compile()(*args)`.
 
     Returns None when the compilation cache is off or the program cannot be stored (then
-    call `fn` as usual).
+    use the jitted `fn` as usual).
     """
     folder = _cache_dir()
     if folder is None:
@@ -112,5 +136,5 @@ def exported_program(name: str, fn: Callable, args: tuple) -> Callable | None:
             os.replace(tmp, path)  # atomic: a concurrent reader sees all or nothing
         except Exception:  # noqa: BLE001  (not exportable here: trace as usual)
             return None
-    _LOADED[key] = jax.jit(exported.call, compiler_options=XLA_OPTIONS)
+    _LOADED[key] = _Stored(jax.jit(exported.call, compiler_options=XLA_OPTIONS))
     return _LOADED[key]

@@ -333,9 +333,8 @@ def batch_newton(
     static += (np.asarray(settings.loose_tol, np.float64),)
     static += (strategy, settings.resolved_batch_size(gait))
 
-    programs: dict = {}  # id(device) -> (its compiled chunk program, from the store?)
-    exported: list = [None]  # the chunk program from the on-disk store (`_exported`), if on
-    static_leaves = jax.tree.leaves(eqx.filter(static, eqx.is_array))
+    programs: dict = {}  # id(device) -> its compiled chunk program
+    stored: list = [None]  # the chunk program from the on-disk store (`_exported`), if on
 
     def run_chunk(i, dev):
         start, stop = starts[i], min(starts[i] + size, N)
@@ -343,9 +342,7 @@ def batch_newton(
         chunk[: stop - start] = params[start:stop]
         chunk[stop - start :] = np.nan  # padding: coded NONFINITE at once, discarded
         x = jax.device_put(chunk, dev)
-        prog, stored = programs[id(dev)]
-        res = prog(*static_leaves, x) if stored else prog(*static, x)
-        p, r, k, c, (tr, ts, y) = jax.block_until_ready(res)
+        p, r, k, c, (tr, ts, y) = jax.block_until_ready(programs[id(dev)](*static, x))
         out = (p, r, k, c, tr, ts, y)
         return [np.asarray(x)[: stop - start] for x in out]
 
@@ -363,20 +360,20 @@ def batch_newton(
         try:
             if first and all(d.platform == jax.default_backend() for d in devices):
                 fn = _batch_chunk.__wrapped__
-                exported[0] = exported_program("search-chunk", fn, (*static, x0))
-            lowered, stored = None, exported[0] is not None
-            if stored:
+                stored[0] = exported_program("search-chunk", fn, (*static, x0))
+            lowered = None
+            if stored[0] is not None:
                 try:
-                    lowered = exported[0].lower(*static_leaves, x0)
+                    lowered = stored[0].lower(*static, x0)
                 except Exception:  # noqa: BLE001  (a stored program that does not fit: trace)
-                    stored = False
-            if not stored:
+                    lowered = None
+            if lowered is None:
                 lowered = _batch_chunk.lower(*static, x0)
         finally:
             traced.set()  # also on failure: never leave the other devices waiting
         if first and on_traced is not None:
             on_traced()
-        programs[id(dev)] = (lowered.compile(), stored)
+        programs[id(dev)] = lowered.compile()
 
     out_p = np.empty((N, n_p))
     out_r, out_k, out_c = np.empty(N), np.empty(N, int), np.empty(N, int)
