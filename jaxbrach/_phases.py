@@ -24,8 +24,8 @@ class Integrator(eqx.Module):
             reached by then is reported as such.
         event_tol: tolerance of the root finder that locates event times.
         event_root: "newton" (default) or "bisection" (no linear solve in the primal
-            root find; neither runs inside `shard_map` with equinox 0.13.8, whose closure
-            conversion rejects the manual-mesh arguments -- equinox PR #1261).
+            root find).  Inside `shard_map` either needs
+            `_compat.sharding_blind_structure_checks` (equinox 0.13.8, PR #1261).
         adjoint: diffrax adjoint; `ForwardMode` for `jacfwd` (the default),
             `RecursiveCheckpointAdjoint` for `jacrev`.  (`DirectAdjoint` gives
             wrong reverse-mode derivatives here and is refused.)

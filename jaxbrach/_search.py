@@ -4,8 +4,9 @@ Each guess runs a *masked* Newton (its own loop: converged, diverged or failed m
 at once) so that one bad member never stalls or spoils the batch.  Under `lax.map` every
 member stops at its own time (best on CPU); under `vmap` the batch runs to its slowest
 member but uses wide SIMD/GPU lanes.  The batch is processed in fixed-size chunks (memory
-stays flat as N grows, one compiled program serves every chunk) that worker threads run on
-every JAX device at once, several per device on CPU (see `batch_newton`).
+stays flat as N grows, one compiled program serves every chunk); with several devices a
+chunk is sharded over all of them (`shard_map`), and on CPU several chunks run at once,
+one per worker thread (see `batch_newton`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import jax.numpy as jnp
 import lineax as lx
 import numpy as np
 
+from ._compat import sharding_blind_structure_checks
 from ._exported import exported_program
 from ._jit import jit
 from ._model import Chain
@@ -71,10 +73,10 @@ class SearchSettings(eqx.Module):
             programs without it take twice the XLA compile (five-link 12.5-14.2 s vs
             6.6-6.9 s, two-link 6.6 vs 3.7 s).
         chunk: guesses per compiled call.
-        workers: chunks run at once on each device, each by its own thread.  Default: on
-            CPU, the cores per CPU device (a CPU "device" is the host; one compiled program
-            runs on several cores at once, so a laptop uses every core without any XLA
-            flag); on accelerators 1.
+        workers: calls (each `chunk` rows per device) run at once, each by its own
+            thread.  Default: on CPU, the cores per CPU device (a CPU "device" runs one
+            program on one core, but several calls of it at once, so a laptop uses every
+            core without any XLA flag); on accelerators 1.
     """
 
     newton: Newton = Newton(max_steps=25, rate_bound=60.0, residual_tol=1e-6)
@@ -222,7 +224,7 @@ class BatchResult:
     strategy: str
     compile_s: float  # trace + lower + XLA compile, before the first chunk (all devices)
     elapsed_s: float
-    workers: int = 1  # chunks at once per device
+    workers: int = 1  # calls at once (each `chunk` rows per device)
 
     @property
     def converged(self) -> np.ndarray:
@@ -258,6 +260,29 @@ def _batch_chunk(
     return jax.lax.map(one, ps, batch_size=batch_size)
 
 
+_AXIS = "guesses"  # the mesh axis a batch is sharded over
+
+
+@jit
+def _sharded_batch_chunk(mesh: jax.sharding.Mesh, *args):
+    """`_batch_chunk` over every device of `mesh` at once (`shard_map`): each device runs
+    the one-device program on its own rows of the last argument, (devices * chunk, P), so
+    a member's result does not depend on the device count.  One program, compiled once
+    for all devices; no collective.  Trace and lower it inside
+    `sharding_blind_structure_checks()` (`_compat`)."""
+    P = jax.sharding.PartitionSpec
+    dynamic, static = eqx.partition(args[:-1], eqx.is_array)
+
+    def body(dynamic, ps):
+        return _batch_chunk.__wrapped__(*eqx.combine(dynamic, static), ps)
+
+    # check_vma=False: diffrax's and optimistix's loops carry values that shard_map's
+    # replication check cannot follow; every row is independent, so there is nothing to check.
+    return jax.shard_map(
+        body, mesh=mesh, in_specs=(P(), P(_AXIS)), out_specs=P(_AXIS), check_vma=False
+    )(dynamic, args[-1])
+
+
 def _traced_tolerances(newton: Newton, integ: Integrator):
     """Tolerances, bounds and end times as 0-d arrays: traced, not baked into the program."""
 
@@ -284,28 +309,31 @@ def batch_newton(
     progress: Callable[..., None] | None = None,
     on_traced: Callable[[], None] | None = None,
 ) -> BatchResult:
-    """Masked Newton from every row of `guesses` (N, n rates), spread over `devices`.
+    """Masked Newton from every row of `guesses` (N, n rates), sharded over `devices`.
 
-    The guesses are cut into fixed-size chunks (one compiled program, static shapes, flat
-    memory).  Each device has `settings.workers` threads that take the next unstarted
-    chunk, run it on their device and hand the result back, so all devices (and, on CPU,
-    all cores) work at once: XLA releases the GIL while a program runs.  Every guess is
-    independent, so the results do not depend on the device or worker count.  With the
-    compilation cache on, the traced program is kept on disk too (`_exported`): a later
-    process loads it instead of tracing it, with bit-identical results.
+    The guesses are cut into fixed-size calls of `settings.chunk` rows per device (one
+    compiled program, static shapes, flat memory).  With several devices one program runs
+    on all of them at once (`shard_map` over a one-axis mesh, compiled once): each device
+    runs the one-device program on its own rows, with no collective.  `settings.workers`
+    threads each take the next unstarted call, so on CPU several calls run at once (XLA
+    releases the GIL while a program runs).  Every guess is independent, so the results do
+    not depend on the device or worker count (codes identical; the roots bit-identical
+    for any worker count, and to round-off, 2e-13 measured, for any device count, because
+    XLA optimises a partitioned program a little differently).  With the compilation cache
+    on, the one-device traced program is kept on disk too (`_exported`): a later process
+    loads it instead of tracing it, with bit-identical results.
 
-    (Why not `shard_map`: with equinox <= 0.13.8 any optimistix root find -- diffrax's
-    event-time Newton and its implicit JVP -- fails inside `shard_map` ("Closure-converted
-    function called with different dynamic arguments"; equinox PR #1261, diffrax issue
-    #765).  Per-device chunks need no collective and work on every backend.)
+    (optimistix root finds -- diffrax's event location, its implicit JVP -- need
+    `_compat.sharding_blind_structure_checks` to trace inside `shard_map` with equinox
+    0.13.8 and lineax 0.1.1; equinox PR #1261.)
 
     Arguments:
         guesses: (N, n) initial rates; rows may be anything (NaN, huge): each gets a code.
         release_deg: ricochet release angle, held fixed.
         free: which of (rates..., release) are unknowns (default: all rates; release fixed).
-        devices: JAX devices to use (default: all).
-        on_traced: called once, when the first device's program is traced (while XLA
-            compiles it): a moment to start other tracing without contending for the GIL.
+        devices: JAX devices to use, all of one platform (default: all).
+        on_traced: called once, when the program is traced (while XLA compiles it): a
+            moment to start other tracing without contending for the GIL.
         progress: called as progress(done, total, n_converged, n_distinct) as chunks
             finish (distinct: converged rates grouped at a relative 1e-5, mirror images
             merged, before any polish).
@@ -325,55 +353,57 @@ def batch_newton(
     else:
         params = guesses
     devices = list(jax.devices()) if devices is None else list(devices)
+    if not devices or len({d.platform for d in devices}) > 1:
+        raise ValueError(
+            f"devices must be one or more JAX devices of one platform, got {devices}; "
+            "pick them with jax.devices('cpu') or jax.devices('gpu')"
+        )
     strategy = settings.resolved_strategy()
     anon, free = model.anonymous(), tuple(free)
-    size, N = settings.chunk, len(params)
+    size, N = settings.chunk * len(devices), len(params)  # `chunk` rows per device per call
     starts = list(range(0, N, size))
     static = (anon, gait, free, *_traced_tolerances(settings.newton, settings.integrator))
     static += (np.asarray(settings.loose_tol, np.float64),)
     static += (strategy, settings.resolved_batch_size(gait))
+    if len(devices) == 1:
+        mesh, placement = None, devices[0]
+    else:
+        mesh = jax.sharding.Mesh(np.array(devices), (_AXIS,))
+        placement = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(_AXIS))
+    lead = () if mesh is None else (mesh,)  # the sharded program's first argument
+    program: list = [None]  # the compiled chunk program (all devices)
 
-    programs: dict = {}  # id(device) -> its compiled chunk program
-    stored: list = [None]  # the chunk program from the on-disk store (`_exported`), if on
-
-    def run_chunk(i, dev):
+    def run_chunk(i):
         start, stop = starts[i], min(starts[i] + size, N)
         chunk = np.empty((size, n_p))
         chunk[: stop - start] = params[start:stop]
         chunk[stop - start :] = np.nan  # padding: coded NONFINITE at once, discarded
-        x = jax.device_put(chunk, dev)
-        p, r, k, c, (tr, ts, y) = jax.block_until_ready(programs[id(dev)](*static, x))
+        x = jax.device_put(chunk, placement)
+        p, r, k, c, (tr, ts, y) = jax.block_until_ready(program[0](*lead, *static, x))
         out = (p, r, k, c, tr, ts, y)
         return [np.asarray(x)[: stop - start] for x in out]
 
-    traced = threading.Event()
-
-    def prepare(dev):
-        """Trace (or load from the on-disk store), lower and compile the chunk program for
-        `dev` before any chunk runs, so that `on_traced` can start other tracing while XLA
-        compiles (GIL released) and a device's extra workers start as soon as the program
-        exists."""
-        if dev is not devices[0]:
-            traced.wait()  # trace once (on the first device); lower + compile per device
-        first = not traced.is_set()
-        x0 = jax.device_put(np.zeros((size, n_p)), dev)
-        try:
-            if first and all(d.platform == jax.default_backend() for d in devices):
-                fn = _batch_chunk.__wrapped__
-                stored[0] = exported_program("search-chunk", fn, (*static, x0))
-            lowered = None
-            if stored[0] is not None:
+    def prepare():
+        """Trace (or load from the on-disk store), lower and compile the chunk program
+        before any chunk runs, so that `on_traced` can start other tracing while XLA
+        compiles (GIL released)."""
+        x0 = jax.device_put(np.zeros((size, n_p)), placement)
+        lowered = None
+        if mesh is None and devices[0].platform == jax.default_backend():
+            stored = exported_program("search-chunk", _batch_chunk.__wrapped__, (*static, x0))
+            if stored is not None:
                 try:
-                    lowered = stored[0].lower(*static, x0)
+                    lowered = stored.lower(*static, x0)
                 except Exception:  # noqa: BLE001  (a stored program that does not fit: trace)
                     lowered = None
-            if lowered is None:
-                lowered = _batch_chunk.lower(*static, x0)
-        finally:
-            traced.set()  # also on failure: never leave the other devices waiting
-        if first and on_traced is not None:
+        if lowered is None and mesh is None:
+            lowered = _batch_chunk.lower(*static, x0)
+        elif lowered is None:
+            with sharding_blind_structure_checks():
+                lowered = _sharded_batch_chunk.lower(mesh, *static, x0)
+        if on_traced is not None:
             on_traced()
-        programs[id(dev)] = lowered.compile()
+        program[0] = lowered.compile()
 
     out_p = np.empty((N, n_p))
     out_r, out_k, out_c = np.empty(N), np.empty(N, int), np.empty(N, int)
@@ -384,10 +414,10 @@ def batch_newton(
     distinct = Deduplicator(DEDUP_BATCH_TOL)
     workers = settings.resolved_workers(devices)
     ready: list[float] = []
-    tasks = _run_on_devices(
-        run_chunk, len(starts), devices, workers, prepare, lambda: ready.append(time.perf_counter())
+    tasks = _run_pool(
+        run_chunk, len(starts), workers, prepare, lambda: ready.append(time.perf_counter())
     )
-    for i, dev, (p, r, k, c, tr, ts, y) in tasks:
+    for i, (p, r, k, c, tr, ts, y) in tasks:
         sl = slice(starts[i], starts[i] + len(c))
         out_p[sl], out_r[sl], out_k[sl], out_c[sl] = p, r, k, c
         out_tr[sl], out_ts[sl], out_y[sl] = tr, ts, y
@@ -411,74 +441,71 @@ def batch_newton(
     )
 
 
-def _run_on_devices(fn, n_tasks: int, devices, per_device: int = 1, prepare=None, on_ready=None):
-    """Yield (task, device, fn(task, device)) as tasks finish.
+def _run_pool(fn, n_tasks: int, workers: int = 1, prepare=None, on_ready=None):
+    """Yield (task, fn(task)) as tasks finish, `workers` threads each taking the next task.
 
-    `per_device` worker threads per device each take the next task.  `prepare(device)`
-    (compile, say) runs first on each device, by one of its workers; the device's other
-    workers start once it is done, and `on_ready()` is called then.  One worker in all:
-    inline, in order.  An exception in any worker stops the others after their current
-    task and is raised here.
+    `prepare()` (compile, say) runs first, in the first worker; the other workers start
+    once it is done, and `on_ready()` is called then.  One worker: inline, in order.  An
+    exception in any worker stops the others after their current task and is raised here.
     """
 
-    def ready(dev):
+    def ready():
         if prepare is not None:
-            prepare(dev)
+            prepare()
         if on_ready is not None:
             on_ready()
 
-    slots = [(dev, j) for dev in devices for j in range(per_device)]
-    if len(slots) == 1 or n_tasks <= 1:
+    if workers == 1 or n_tasks <= 1:
         if n_tasks:
-            ready(devices[0])
+            ready()
         for i in range(n_tasks):
-            yield i, devices[0], fn(i, devices[0])
+            yield i, fn(i)
         return
     tasks, results = queue.SimpleQueue(), queue.SimpleQueue()
     for i in range(n_tasks):
         tasks.put(i)
-    stop = threading.Event()
-    compiled = {id(dev): threading.Event() for dev in devices}
+    stop, prepared = threading.Event(), threading.Event()
 
-    def worker(dev, j):
+    def worker(j):
         if j > 0:
-            compiled[id(dev)].wait()
+            prepared.wait()
         try:
             if j == 0:
                 try:
-                    ready(dev)
+                    ready()
                 except BaseException as err:  # handed to the caller
-                    results.put((None, dev, None, err))
+                    stop.set()
+                    results.put((None, None, err))
                     return
-                compiled[id(dev)].set()
+                prepared.set()
             while not stop.is_set():
                 try:
                     i = tasks.get_nowait()
                 except queue.Empty:
                     return
                 try:
-                    res = fn(i, dev)
+                    res = fn(i)
                 except BaseException as err:  # handed to the caller
-                    results.put((i, dev, None, err))
+                    results.put((i, None, err))
                     return
-                results.put((i, dev, res, None))
+                results.put((i, res, None))
         finally:
-            compiled[id(dev)].set()  # never leave a device's other workers waiting
+            prepared.set()  # never leave the other workers waiting
 
-    threads = [threading.Thread(target=worker, args=s, daemon=True) for s in slots]
+    threads = [threading.Thread(target=worker, args=(j,), daemon=True) for j in range(workers)]
     for t in threads:
         t.start()
     try:
         for _ in range(n_tasks):
             while True:
                 try:
-                    i, dev, res, err = results.get(timeout=0.2)  # stays interruptible
+                    i, res, err = results.get(timeout=0.2)  # stays interruptible
                     break
                 except queue.Empty:
                     continue
             if err is not None:
                 raise err
-            yield i, dev, res
+            yield i, res
     finally:
         stop.set()
         for t in threads:

@@ -505,7 +505,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers",
         type=int,
         metavar="W",
-        help="chunks run at once per device (default: on CPU one per core, else 1)",
+        help="batch calls at once, a thread each (default: on CPU one per core per device, else 1)",
     )
     sp.add_argument("--out", metavar="DIR", help="write solution files, search.json, map.png")
     sp.add_argument("--no-figures", action="store_true", help="skip the map figure")

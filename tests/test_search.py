@@ -10,6 +10,7 @@ import textwrap
 import jax
 import numpy as np
 import pytest
+from jax.sharding import PartitionSpec as P
 
 import jaxbrach as jb
 from jaxbrach._search import (
@@ -18,7 +19,7 @@ from jaxbrach._search import (
     NONFINITE,
     OUT_OF_RANGE,
     SearchSettings,
-    _run_on_devices,
+    _run_pool,
     batch_newton,
     box_sample,
     canonical,
@@ -158,17 +159,25 @@ def test_box_sample_and_ricochet_batch():
 DEVICE_SCRIPT = textwrap.dedent("""
     import json, sys
     import numpy as np, jax, jaxbrach as jb
-    from jaxbrach._search import SearchSettings, batch_newton, energy_phase_grid
+    from jaxbrach._search import SearchSettings, batch_newton, box_sample, energy_phase_grid
     from jaxbrach._shooting import Gait
     rates, _, _ = energy_phase_grid(jb.two_link(), 40, (4.0, 16.0))
     res = batch_newton(jb.two_link(), Gait("continuous"), rates,
                        settings=SearchSettings(chunk=8))
-    print(json.dumps({"devices": res.devices, "params": res.params.tolist(),
-                      "code": res.code.tolist()}))
+    box = box_sample([(9.0, 11.0), (3.0, 4.0), (-7.5, -6.5)], 6)
+    ric = batch_newton(jb.three_link(), Gait("ricochet"), box, release_deg=20.0,
+                       settings=SearchSettings(chunk=2))
+    print(json.dumps({"devices": [res.devices, ric.devices],
+                      "params": res.params.tolist(), "code": res.code.tolist(),
+                      "ricochet_params": ric.params.tolist(), "ricochet_code": ric.code.tolist()}))
 """)
 
 
 def test_results_do_not_depend_on_device_count():
+    """One device, or two forced host devices (one `shard_map` program over both): the same
+    codes and the same roots, continuous (two-link) and ricochet (three-link).  (XLA
+    optimises the partitioned program a little differently: the two-link roots came out
+    bit-identical, the three-link ricochet ones within 2e-13.)"""
     out = {}
     for n in (1, 2):
         env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={n}")
@@ -181,9 +190,13 @@ def test_results_do_not_depend_on_device_count():
         )
         assert p.returncode == 0, p.stderr[-2000:]
         out[n] = json.loads(p.stdout.strip().splitlines()[-1])
-    assert out[1]["devices"] == 1 and out[2]["devices"] == 2
-    assert out[1]["code"] == out[2]["code"]
-    np.testing.assert_array_equal(np.array(out[1]["params"]), np.array(out[2]["params"]))
+    assert out[1]["devices"] == [1, 1] and out[2]["devices"] == [2, 2]
+    assert np.sum(np.array(out[1]["code"]) == CONVERGED) >= 20
+    assert np.sum(np.array(out[1]["ricochet_code"]) == CONVERGED) >= 3
+    for key in ("code", "ricochet_code"):
+        assert out[1][key] == out[2][key]
+    for key in ("params", "ricochet_params"):
+        np.testing.assert_allclose(np.array(out[1][key]), np.array(out[2][key]), rtol=0, atol=1e-12)
 
 
 def test_worker_threads_give_the_same_results():
@@ -217,18 +230,44 @@ def test_vmap_strategy_gives_the_map_results():
     np.testing.assert_allclose(res["vmap"].params[ok], res["map"].params[ok], rtol=0, atol=1e-12)
 
 
-def test_run_on_devices_yields_every_task_once_and_raises_errors():
-    devs = jax.devices()[:1]
-    got = sorted(i for i, _, r in _run_on_devices(lambda i, d: i * i, 9, devs, 3) if r == i * i)
+def test_run_pool_yields_every_task_once_and_raises_errors():
+    got = sorted(i for i, r in _run_pool(lambda i: i * i, 9, 3) if r == i * i)
     assert got == list(range(9))
 
-    def bad(i, d):
+    def bad(i):
         if i == 4:
             raise RuntimeError("task 4 failed")
         return i
 
     with pytest.raises(RuntimeError, match="task 4"):
-        list(_run_on_devices(bad, 9, devs, 2))
+        list(_run_pool(bad, 9, 2))
+
+    def no_program():
+        raise RuntimeError("compile failed")
+
+    ran = []
+    with pytest.raises(RuntimeError, match="compile failed"):
+        list(_run_pool(ran.append, 9, 2, prepare=no_program))
+    assert ran == []  # no task starts without its program
+
+
+def test_sharding_blind_checks_are_scoped():
+    import equinox._ad
+    import lineax._misc
+    import lineax._solver.misc
+
+    from jaxbrach._compat import sharding_blind_structure_checks
+
+    mesh = jax.sharding.Mesh(np.array(jax.devices()[:1]), ("x",))
+    s = jax.ShapeDtypeStruct((3,), np.float64, sharding=jax.sharding.NamedSharding(mesh, P()))
+    before = (equinox._ad._strip_weak_dtype, lineax._misc.strip_weak_dtype)
+    assert equinox._ad._strip_weak_dtype(s).sharding is not None
+    with sharding_blind_structure_checks():
+        for strip in (equinox._ad._strip_weak_dtype, lineax._solver.misc.strip_weak_dtype):
+            out = strip(s)
+            assert (out.shape, out.dtype, out.sharding) == ((3,), np.float64, None)
+    assert (equinox._ad._strip_weak_dtype, lineax._misc.strip_weak_dtype) == before
+    assert lineax._solver.misc.strip_weak_dtype is lineax._misc.strip_weak_dtype
 
 
 def test_cli_search_json(tmp_path, capsys):
