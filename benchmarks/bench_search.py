@@ -30,11 +30,12 @@ What is measured
    (target >= 30x at 4000, aim >= 100x); the in-process search time is reported too.
    Both methods' convergence counts on the sample (converged = max |residual| <= 1e-6,
    jaxbrach's batch criterion) and whether their roots agree, guess by guess.
-4. Devices and cores: the N = 4000 two-link search in fresh processes on one core
-   (1 device x 1 worker thread), on XLA_FLAGS=--xla_force_host_platform_device_count=2
-   (2 devices x 1 worker; target: >= 1.4x faster than one core) and with the defaults
-   (1 CPU device, one worker per core); the results must be the same.  The whole-command
-   ratio is also given for jaxbrach on one core, since the scipy way runs on one core.
+4. Devices and cores: the N = 4000 and 10^4 two-link searches in fresh processes on one
+   core (1 device x 1 worker thread), on XLA_FLAGS=--xla_force_host_platform_device_count=2
+   (2 devices x 1 worker: one shard_map program over both; target: >= 1.4x faster than one
+   core) and with the defaults (1 CPU device, one worker per core); the results must be the
+   same.  The whole-command ratio at N = 4000 is also given for jaxbrach on one core, since
+   the scipy way runs on one core.
 
 Everything runs one after another (never two timed things at once).  Nothing here uses
 JAX's persistent compilation cache.
@@ -69,7 +70,8 @@ BIG_SIZE = 100000
 RATIO_SIZES = (1000, 4000, 10000)  # whole-command ratios scipy / jaxbrach
 CLI_N = 4000  # `jaxbrach search` timed as a user runs it, cold and warm compilation cache
 CLI_REPEATS = 3  # fresh processes each, medians reported
-DEVICE_N = 4000
+DEVICE_N = 4000  # the one-core whole-command ratio
+DEVICE_SIZES = (4000, 10000)  # 1 vs 2 devices (each size must be in RATIO_SIZES)
 FIVE_LINK_N = 1000
 FIVE_LINK_BOX = [(10, 17), (-5, 0), (5, 11), (-4, 0), (-8, -3)]
 FIVE_LINK_RELEASE = 22.3
@@ -513,7 +515,7 @@ def print_search_table(title: str, rows: list[dict]) -> None:
             f"{fmt(r['ms_per_guess_warm'], '.2f'):>8}{fmt(r.get('peak_rss_mib'), '.0f'):>8}"
         )
     print(
-        "  wrk: chunks at once per device; guess/s, root/s, ms/guess: batch stage incl. its"
+        "  wrk: batch calls at once; guess/s, root/s, ms/guess: batch stage incl. its"
         " compile;\n  'batch comp s': trace + compile of the chunk program before the first"
         " chunk; 'all comp s':\n  trace + lower + XLA compile seconds (jax.monitoring) of the"
         " whole search, on any thread;\n  'warm ms': per guess after the compile; RSS: the"
@@ -607,10 +609,9 @@ def print_report(rep: dict) -> None:
                 f"    {key} compilation cache: median {run['wall_s']:.1f} s ({runs}), "
                 f"{run['n_distinct']} distinct gaits, ratio {run['ratio']:.1f}x"
             )
-    dev = rep.get("devices")
-    if dev:
+    for dev in rep.get("devices", []):
         print(
-            f"\ndevices, two-link search N = {DEVICE_N}, fresh processes (os.cpu_count() = "
+            f"\ndevices, two-link search N = {dev['n']}, fresh processes (os.cpu_count() = "
             f"{os.cpu_count()})"
         )
         for run in dev["runs"]:
@@ -639,11 +640,11 @@ def print_report(rep: dict) -> None:
                 f"{TARGET_DEVICE_SPEEDUP}x: {verdict}); same results: "
                 f"{d['same_results']}"
             )
-        if rep.get("single_core_ratio_n4000"):
-            print(
-                f"  whole-command ratio at N = {DEVICE_N} with jaxbrach on one core "
-                f"(scipy is one core): {rep['single_core_ratio_n4000']:.1f}x"
-            )
+    if rep.get("single_core_ratio_n4000"):
+        print(
+            f"  whole-command ratio at N = {DEVICE_N} with jaxbrach on one core "
+            f"(scipy is one core): {rep['single_core_ratio_n4000']:.1f}x"
+        )
 
 
 def machine_info() -> dict:
@@ -727,24 +728,26 @@ def main(argv=None) -> int:
     processes: dict = {}
     if not args.skip_processes:
         one = {n: fresh_search(n, 1) for n in RATIO_SIZES}  # the default: every core
-        single = fresh_search(DEVICE_N, 1, workers=1)  # one core
-        two = fresh_search(DEVICE_N, 2, workers=1)  # two host devices, one chunk each
         processes = one
-        dev: dict = {"runs": [single, two, one[DEVICE_N]]}
-        for key, b in (("two_devices", two), ("default", one[DEVICE_N])):
-            if "error" not in single and "error" not in b:
-                dev[key] = {
-                    "speedup_process": single["wall_s"] / b["wall_s"],
-                    "speedup_search": single["search_s"] / b["search_s"],
-                    "speedup_batch": single["batch_s"] / b["batch_s"],
-                    "speedup_batch_run": single["batch_run_s"] / b["batch_run_s"],
-                    "same_results": same_results(single, b),
-                }
-        if "error" not in single:
-            rep["single_core_ratio_n4000"] = (
-                rep["scipy"]["s_per_guess_mean"] * DEVICE_N / single["wall_s"]
-            )
-        rep["devices"] = {**dev, "runs": [strip_arrays(r) for r in dev["runs"]]}
+        rep["devices"] = []
+        for n in DEVICE_SIZES:
+            single = fresh_search(n, 1, workers=1)  # one core
+            two = fresh_search(n, 2, workers=1)  # two host devices, one chunk each
+            dev: dict = {"n": n, "runs": [single, two, one[n]]}
+            for key, b in (("two_devices", two), ("default", one[n])):
+                if "error" not in single and "error" not in b:
+                    dev[key] = {
+                        "speedup_process": single["wall_s"] / b["wall_s"],
+                        "speedup_search": single["search_s"] / b["search_s"],
+                        "speedup_batch": single["batch_s"] / b["batch_s"],
+                        "speedup_batch_run": single["batch_run_s"] / b["batch_run_s"],
+                        "same_results": same_results(single, b),
+                    }
+            if n == DEVICE_N and "error" not in single:
+                rep["single_core_ratio_n4000"] = (
+                    rep["scipy"]["s_per_guess_mean"] * DEVICE_N / single["wall_s"]
+                )
+            rep["devices"].append({**dev, "runs": [strip_arrays(r) for r in dev["runs"]]})
         rep["processes"] = [strip_arrays(r) for r in one.values()]
     in_process = {r["n"]: r["search_s"] for r in two_rows}
     rep["ratios"] = whole_command_ratios(rep["scipy"], processes, in_process)
