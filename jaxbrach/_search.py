@@ -317,9 +317,11 @@ def batch_newton(
     runs the one-device program on its own rows, with no collective.  `settings.workers`
     threads each take the next unstarted call, so on CPU several calls run at once (XLA
     releases the GIL while a program runs).  Every guess is independent, so the results do
-    not depend on the device or worker count (codes identical; the roots bit-identical
-    for any worker count, and to round-off, 2e-13 measured, for any device count, because
-    XLA optimises a partitioned program a little differently).  With the compilation cache
+    not depend on the device or worker count: the codes are identical, the roots
+    bit-identical for any worker count and equal to the batch's accuracy for any device
+    count (XLA optimises a partitioned program a little differently, and round-off can
+    move a Newton path within its tolerance; measured: bit-identical to 1.3e-6, the same
+    distinct gaits after the polish).  With the compilation cache
     on, the one-device traced program is kept on disk too (`_exported`): a later process
     loads it instead of tracing it, with bit-identical results.
 
