@@ -26,16 +26,17 @@ What is measured
    a root only from a step at that tolerance; scipy's `root` has no such knob).
    The mean time per guess is extrapolated to N and divided by the jaxbrach
    time *including compilation*: the wall time of a fresh `python bench_search.py --worker N`
-   process (imports, trace, compile, batch, dedup, polish, classify), at N = 1000 and 4000
-   (target >= 30x at 4000, aim >= 100x); the in-process search time is reported too.
+   process (imports, trace, compile, batch, dedup, polish, classify), at N = 1000, 4000 and
+   10^4, 10^5 with --big (target >= 30x at 4000, aim >= 100x); the in-process search time is
+   reported too.
    Both methods' convergence counts on the sample (converged = max |residual| <= 1e-6,
    jaxbrach's batch criterion) and whether their roots agree, guess by guess.
-4. Devices and cores: the N = 4000 and 10^4 two-link searches in fresh processes on one
-   core (1 device x 1 worker thread), on XLA_FLAGS=--xla_force_host_platform_device_count=2
-   (2 devices x 1 worker: one shard_map program over both; target: >= 1.4x faster than one
-   core) and with the defaults (1 CPU device, one worker per core); the results must be the
-   same.  The whole-command ratio at N = 4000 is also given for jaxbrach on one core, since
-   the scipy way runs on one core.
+4. Devices and cores: the N = 4000 and 10^4 (and 10^5 with --big) two-link searches in
+   fresh processes on one core (1 device x 1 worker thread), on
+   XLA_FLAGS=--xla_force_host_platform_device_count=2 (2 devices x 1 worker: one shard_map
+   program over both; target: >= 1.4x faster than one core) and with the defaults (1 CPU
+   device, one worker per core); the results must be the same.  The whole-command ratio at
+   N = 4000 is also given for jaxbrach on one core, since the scipy way runs on one core.
 
 Everything runs one after another (never two timed things at once).  Nothing here uses
 JAX's persistent compilation cache.
@@ -71,7 +72,7 @@ RATIO_SIZES = (1000, 4000, 10000)  # whole-command ratios scipy / jaxbrach
 CLI_N = 4000  # `jaxbrach search` timed as a user runs it, cold and warm compilation cache
 CLI_REPEATS = 3  # fresh processes each, medians reported
 DEVICE_N = 4000  # the one-core whole-command ratio
-DEVICE_SIZES = (4000, 10000)  # 1 vs 2 devices (each size must be in RATIO_SIZES)
+DEVICE_SIZES = (4000, 10000)  # 1 vs 2 devices (each in RATIO_SIZES); --big: also BIG_SIZE
 FIVE_LINK_N = 1000
 FIVE_LINK_BOX = [(10, 17), (-5, 0), (5, 11), (-4, 0), (-8, -3)]
 FIVE_LINK_RELEASE = 22.3
@@ -670,7 +671,7 @@ def machine_info() -> dict:
 def whole_command_ratios(scipy_res: dict, processes: dict, in_process: dict) -> list[dict]:
     rows = []
     mean, sem = scipy_res["s_per_guess_mean"], scipy_res["s_per_guess_sem"]
-    for n in RATIO_SIZES:
+    for n in sorted(set(RATIO_SIZES) | set(processes)):
         run = processes.get(n, {})
         jax_s = run.get("wall_s") if "error" not in run else None
         row = {
@@ -690,7 +691,11 @@ def whole_command_ratios(scipy_res: dict, processes: dict, in_process: dict) -> 
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--big", action="store_true", help=f"also N = {BIG_SIZE} (two-link)")
+    p.add_argument(
+        "--big",
+        action="store_true",
+        help=f"also N = {BIG_SIZE} (two-link: in process, whole process, 1 vs 2 devices)",
+    )
     p.add_argument("--json", default=str(DEFAULT_JSON), help="output JSON (default: %(default)s)")
     p.add_argument("--scipy-sample", type=int, default=100, help="scipy guesses (default 100)")
     p.add_argument("--scipy-rtol", type=float, help="scipy rtol = atol (default: the search's)")
@@ -727,10 +732,11 @@ def main(argv=None) -> int:
 
     processes: dict = {}
     if not args.skip_processes:
-        one = {n: fresh_search(n, 1) for n in RATIO_SIZES}  # the default: every core
+        big = (BIG_SIZE,) if args.big else ()
+        one = {n: fresh_search(n, 1) for n in RATIO_SIZES + big}  # the default: every core
         processes = one
         rep["devices"] = []
-        for n in DEVICE_SIZES:
+        for n in DEVICE_SIZES + big:
             single = fresh_search(n, 1, workers=1)  # one core
             two = fresh_search(n, 2, workers=1)  # two host devices, one chunk each
             dev: dict = {"n": n, "runs": [single, two, one[n]]}

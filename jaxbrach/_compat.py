@@ -13,8 +13,15 @@ find inside `shard_map` fails although shapes and dtypes agree:
 guard against calling a function with arguments of another *structure*; the sharding of a
 value never changes its structure.  `sharding_blind_structure_checks()` makes them compare
 shapes and dtypes only, while a program is traced and lowered, and puts the library
-functions back afterwards.  It changes no numerics: the patched functions only build the
-structures that are compared.
+functions back afterwards.
+
+The patched functions (equinox's `_strip_weak_dtype`, lineax's `strip_weak_dtype`) turn
+values into `ShapeDtypeStruct`s that drop the weak type, as before, and now the sharding as
+well.  Besides the checks, lineax uses them for its operators' input and output structures
+(to ravel, to build identities); those need shapes and dtypes only, so no number changes
+(tested: the sharded search gives the one-device codes and roots).  If a later equinox or
+lineax fixes this, the patch is harmless: it only drops what a fix would ignore.  If they
+rename the functions, nothing is patched, and a sharded search that fails says so.
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ import threading
 
 import jax
 
-_LOCK = threading.Lock()
+_LOCK = threading.RLock()  # re-entrant: a nested block is a no-op in effect
 _TARGETS = (("equinox._ad", "_strip_weak_dtype"), ("lineax._misc", "strip_weak_dtype"))
 
 
@@ -41,7 +48,8 @@ def sharding_blind_structure_checks():
     """Within this block, equinox's and lineax's structure checks ignore sharding.
 
     Every module of those packages that imported one of the functions by name is patched
-    too.  Holds a lock, so concurrent blocks (threads) do not undo each other's patch."""
+    too.  Holds a lock, so concurrent blocks (threads) do not undo each other's patch;
+    other threads that trace meanwhile see the looser checks too (no numbers change)."""
     with _LOCK:
         saved = []
         for module_name, attr in _TARGETS:

@@ -11,6 +11,7 @@ one per worker thread (see `batch_newton`).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -64,7 +65,7 @@ class SearchSettings(eqx.Module):
             the same distinct roots, converged fraction within 1.5 %.  Set it to
             integrator.rtol for plain Newton.
         strategy: "map" (each member stops on its own; CPU default), "vmap" (whole chunk in
-            lock-step; GPU default) or "auto".
+            lock-step; GPU default) or "auto" (by the platform of the devices searched on).
         batch_size: members vmapped together inside `lax.map` (strategy "map"), None for
             a plain loop over members (nothing vmapped), or "auto" (default): None for
             continuous-contact gaits, 1 for ricochet.  Measured (fresh processes, 2-core
@@ -72,11 +73,11 @@ class SearchSettings(eqx.Module):
             2.2-2.8 s and runs 0.37-0.41 instead of 0.55-0.57 ms/guess; but ricochet
             programs without it take twice the XLA compile (five-link 12.5-14.2 s vs
             6.6-6.9 s, two-link 6.6 vs 3.7 s).
-        chunk: guesses per compiled call.
-        workers: calls (each `chunk` rows per device) run at once, each by its own
-            thread.  Default: on CPU, the cores per CPU device (a CPU "device" runs one
-            program on one core, but several calls of it at once, so a laptop uses every
-            core without any XLA flag); on accelerators 1.
+        chunk: guesses per device per compiled call (a call takes chunk x devices).
+        workers: calls run at once, each by its own thread.  Default: on CPU, the cores
+            per device searched on (a CPU "device" runs a program on one core, but several
+            calls of it at once, so a laptop uses every core without any XLA flag); on
+            accelerators 1.  Every call waits for its slowest device.
     """
 
     newton: Newton = Newton(max_steps=25, rate_bound=60.0, residual_tol=1e-6)
@@ -94,9 +95,10 @@ class SearchSettings(eqx.Module):
     loose_tol: float = 1e-4
     workers: int | None = eqx.field(static=True, default=None)
 
-    def resolved_strategy(self) -> str:
+    def resolved_strategy(self, platform: str | None = None) -> str:
+        """The strategy for devices of `platform` (default: JAX's default backend)."""
         if self.strategy == "auto":
-            return "map" if jax.default_backend() == "cpu" else "vmap"
+            return "map" if (platform or jax.default_backend()) == "cpu" else "vmap"
         if self.strategy not in ("map", "vmap"):
             raise ValueError(f"strategy must be 'auto', 'map' or 'vmap', got {self.strategy!r}")
         return self.strategy
@@ -128,7 +130,7 @@ class SearchSettings(eqx.Module):
                 raise ValueError(f"workers must be >= 1, got {self.workers}")
             return self.workers
         if all(d.platform == "cpu" for d in devices):
-            return max(1, _cpu_cores() // len(jax.devices("cpu")))
+            return max(1, _cpu_cores() // len(devices))
         return 1
 
 
@@ -317,11 +319,11 @@ def batch_newton(
     runs the one-device program on its own rows, with no collective.  `settings.workers`
     threads each take the next unstarted call, so on CPU several calls run at once (XLA
     releases the GIL while a program runs).  Every guess is independent, so the results do
-    not depend on the device or worker count: the codes are identical, the roots
-    bit-identical for any worker count and equal to the batch's accuracy for any device
-    count (XLA optimises a partitioned program a little differently, and round-off can
-    move a Newton path within its tolerance; measured: bit-identical to 1.3e-6, the same
-    distinct gaits after the polish).  With the compilation cache
+    not depend on the worker count (bit-identical) nor on the device count beyond
+    round-off: XLA optimises a partitioned program a little differently, and round-off can
+    move a Newton path within its tolerance.  Measured with 1 and 2 devices: identical
+    codes, batch roots equal to between 0 (two-link, "map") and 1.3e-6 ("vmap"), polished
+    gaits to 1.2e-14.  With the compilation cache
     on, the one-device traced program is kept on disk too (`_exported`): a later process
     loads it instead of tracing it, with bit-identical results.
 
@@ -333,7 +335,7 @@ def batch_newton(
         guesses: (N, n) initial rates; rows may be anything (NaN, huge): each gets a code.
         release_deg: ricochet release angle, held fixed.
         free: which of (rates..., release) are unknowns (default: all rates; release fixed).
-        devices: JAX devices to use, all of one platform (default: all).
+        devices: distinct JAX devices of one platform (default: all of this process's).
         on_traced: called once, when the program is traced (while XLA compiles it): a
             moment to start other tracing without contending for the GIL.
         progress: called as progress(done, total, n_converged, n_distinct) as chunks
@@ -354,13 +356,13 @@ def batch_newton(
         params = np.concatenate([guesses, extra], axis=1)
     else:
         params = guesses
-    devices = list(jax.devices()) if devices is None else list(devices)
-    if not devices or len({d.platform for d in devices}) > 1:
+    devices = list(jax.local_devices()) if devices is None else list(devices)
+    if not devices or len({d.platform for d in devices}) > 1 or len(set(devices)) < len(devices):
         raise ValueError(
-            f"devices must be one or more JAX devices of one platform, got {devices}; "
-            "pick them with jax.devices('cpu') or jax.devices('gpu')"
+            f"devices must be distinct JAX devices of one platform, got {devices}; "
+            "pick them with jax.local_devices(backend='cpu') or ...(backend='gpu')"
         )
-    strategy = settings.resolved_strategy()
+    strategy = settings.resolved_strategy(devices[0].platform)
     anon, free = model.anonymous(), tuple(free)
     size, N = settings.chunk * len(devices), len(params)  # `chunk` rows per device per call
     starts = list(range(0, N, size))
@@ -401,8 +403,17 @@ def batch_newton(
         if lowered is None and mesh is None:
             lowered = _batch_chunk.lower(*static, x0)
         elif lowered is None:
-            with sharding_blind_structure_checks():
-                lowered = _sharded_batch_chunk.lower(mesh, *static, x0)
+            try:
+                with sharding_blind_structure_checks():
+                    lowered = _sharded_batch_chunk.lower(mesh, *static, x0)
+            except Exception as err:
+                raise RuntimeError(
+                    f"could not shard the search over {len(devices)} devices ({err}). "
+                    "Search on one device instead: devices=[jax.devices()[0]] (command "
+                    "line: without --xla_force_host_platform_device_count, or with "
+                    "CUDA_VISIBLE_DEVICES=0), and please report it with your equinox and "
+                    "lineax versions (jaxbrach._compat)."
+                ) from err
         if on_traced is not None:
             on_traced()
         program[0] = lowered.compile()
@@ -419,14 +430,15 @@ def batch_newton(
     tasks = _run_pool(
         run_chunk, len(starts), workers, prepare, lambda: ready.append(time.perf_counter())
     )
-    for i, (p, r, k, c, tr, ts, y) in tasks:
-        sl = slice(starts[i], starts[i] + len(c))
-        out_p[sl], out_r[sl], out_k[sl], out_c[sl] = p, r, k, c
-        out_tr[sl], out_ts[sl], out_y[sl] = tr, ts, y
-        done, n_conv = done + len(c), n_conv + int(np.sum(c == CONVERGED))
-        distinct.add(p[c == CONVERGED, : model.n])
-        if progress:
-            progress(done, N, n_conv, len(distinct))
+    with contextlib.closing(tasks):  # an error here (in `progress`, say) stops the workers
+        for i, (p, r, k, c, tr, ts, y) in tasks:
+            sl = slice(starts[i], starts[i] + len(c))
+            out_p[sl], out_r[sl], out_k[sl], out_c[sl] = p, r, k, c
+            out_tr[sl], out_ts[sl], out_y[sl] = tr, ts, y
+            done, n_conv = done + len(c), n_conv + int(np.sum(c == CONVERGED))
+            distinct.add(p[c == CONVERGED, : model.n])
+            if progress:
+                progress(done, N, n_conv, len(distinct))
     return BatchResult(
         out_p,
         out_r,
@@ -791,7 +803,7 @@ def search(
             reps[order],
             release_deg=release_deg,
             settings=settings.polishing(),
-            devices=None if devices is None else list(devices)[:1],
+            devices=devices,  # the same devices: the batch's compiled program
         )
         polished = Deduplicator(dedup_tol)
         for k, j in enumerate(order):

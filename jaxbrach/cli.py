@@ -500,12 +500,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="auto",
         help="per-guess loops (map, CPU default) or lock-step (vmap, GPU default)",
     )
-    sp.add_argument("--chunk", type=int, default=256, help="guesses per compiled call")
+    sp.add_argument("--chunk", type=int, default=256, help="guesses per device per compiled call")
     sp.add_argument(
         "--workers",
         type=int,
         metavar="W",
-        help="batch calls at once, a thread each (default: on CPU one per core per device, else 1)",
+        help="batch calls at once, a thread each (default: on CPU cores / devices, else 1)",
     )
     sp.add_argument("--out", metavar="DIR", help="write solution files, search.json, map.png")
     sp.add_argument("--no-figures", action="store_true", help="skip the map figure")

@@ -201,14 +201,15 @@ def test_results_do_not_depend_on_device_count():
     assert np.sum(np.array(out[1]["ricochet_code"]) == CONVERGED) >= 3
     for key in ("code", "vmap_code", "ricochet_code"):
         assert out[1][key] == out[2][key]
-    for key, code in (
-        ("params", "code"),
-        ("vmap_params", "vmap_code"),
-        ("ricochet_params", "ricochet_code"),
+    # "map": round-off only (measured 0 and 2e-13); "vmap": within the batch's accuracy
+    for key, code, tol in (
+        ("params", "code", 1e-12),
+        ("ricochet_params", "ricochet_code", 1e-12),
+        ("vmap_params", "vmap_code", DEDUP_BATCH_TOL),
     ):
         ok = np.array(out[1][code]) == CONVERGED
         one, two = np.array(out[1][key])[ok], np.array(out[2][key])[ok]
-        np.testing.assert_allclose(one, two, rtol=DEDUP_BATCH_TOL, atol=DEDUP_BATCH_TOL)
+        np.testing.assert_allclose(one, two, rtol=tol, atol=tol)
 
 
 def test_worker_threads_give_the_same_results():
@@ -224,6 +225,17 @@ def test_worker_threads_give_the_same_results():
     np.testing.assert_array_equal(one.params, two.params)
     with pytest.raises(ValueError, match="workers"):
         SearchSettings(workers=0).resolved_workers(jax.devices())
+
+
+def test_device_choices_follow_the_devices_searched_on():
+    dev = jax.devices("cpu")[0]
+    assert SearchSettings().resolved_strategy("cpu") == "map"
+    assert SearchSettings().resolved_strategy("gpu") == "vmap"
+    from jaxbrach._search import _cpu_cores
+
+    assert SearchSettings().resolved_workers([dev]) == _cpu_cores()  # one device: every core
+    with pytest.raises(ValueError, match="distinct JAX devices"):
+        batch_newton(jb.two_link(), Gait("continuous"), np.ones((2, 2)), devices=[dev, dev])
 
 
 def test_vmap_strategy_gives_the_map_results():
