@@ -377,15 +377,23 @@ def batch_newton(
     lead = () if mesh is None else (mesh,)  # the sharded program's first argument
     program: list = [None]  # the compiled chunk program (all devices)
 
+    # Device d of a call gets the call's rows d, d + n, d + 2n, ... (n devices): neighbouring
+    # guesses cost alike (a grid row is one energy) and a call lasts as long as its slowest
+    # device, so interleaving balances the devices (measured, two-link N = 2e4 on 2 host
+    # devices: 0.40 vs 0.43-0.45 ms/guess).  `perm` maps the sharded layout to the rows.
+    n_dev = len(devices)
+    perm = (np.arange(n_dev)[:, None] + n_dev * np.arange(settings.chunk)[None, :]).ravel()
+    unperm = np.argsort(perm)
+
     def run_chunk(i):
         start, stop = starts[i], min(starts[i] + size, N)
         chunk = np.empty((size, n_p))
         chunk[: stop - start] = params[start:stop]
         chunk[stop - start :] = np.nan  # padding: coded NONFINITE at once, discarded
-        x = jax.device_put(chunk, placement)
+        x = jax.device_put(chunk[perm], placement)
         p, r, k, c, (tr, ts, y) = jax.block_until_ready(program[0](*lead, *static, x))
         out = (p, r, k, c, tr, ts, y)
-        return [np.asarray(x)[: stop - start] for x in out]
+        return [np.asarray(x)[unperm][: stop - start] for x in out]
 
     def prepare():
         """Trace (or load from the on-disk store), lower and compile the chunk program
