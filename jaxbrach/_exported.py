@@ -8,8 +8,9 @@ that a later process deserialises it in milliseconds and only compiles it, which
 compilation cache then answers.
 
 The file name is a hash of everything the program depends on: the structure and static
-values of the arguments, the shapes and dtypes of the arrays, the source of jaxbrach and
-the versions of jax, jaxlib, equinox, diffrax, optimistix and lineax.  Array *values* are
+values of the arguments (a device mesh among them), the shapes, dtypes and multi-device
+shardings of the arrays, the source of jaxbrach and the versions of jax, jaxlib, equinox,
+diffrax, optimistix and lineax.  Array *values* are
 arguments of the stored program.  Compiled with the same XLA options as `_jit.jit`, the
 stored program gives bit-identical results (tested).  Any failure to store or load falls
 back to tracing.  Only active when the compilation cache is on (the command line, or
@@ -58,8 +59,12 @@ def _code_fingerprint() -> str:
 
 
 def _spec(x) -> jax.ShapeDtypeStruct:
+    """Shape and dtype, and the sharding of an array spread over several devices."""
     dtype = x.dtype if hasattr(x, "dtype") else np.asarray(x).dtype
-    return jax.ShapeDtypeStruct(np.shape(x), dtype)
+    sharding = getattr(x, "sharding", None)
+    if not isinstance(sharding, jax.sharding.NamedSharding) or len(sharding.device_set) < 2:
+        sharding = None
+    return jax.ShapeDtypeStruct(np.shape(x), dtype, sharding=sharding)
 
 
 def program_key(name: str, args: tuple) -> str:
@@ -71,7 +76,7 @@ def program_key(name: str, args: tuple) -> str:
     h.update(repr(jax.tree.leaves(static)).encode())
     for leaf in jax.tree.leaves(dynamic):
         spec = _spec(leaf)
-        h.update(f"{spec.shape}{spec.dtype}".encode())
+        h.update(f"{spec.shape}{spec.dtype}{spec.sharding}".encode())
     h.update(jax.default_backend().encode())
     return h.hexdigest()[:32]
 

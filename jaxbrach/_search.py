@@ -323,9 +323,9 @@ def batch_newton(
     round-off: XLA optimises a partitioned program a little differently, and round-off can
     move a Newton path within its tolerance.  Measured with 1 and 2 devices: identical
     codes, batch roots equal to between 0 (two-link, "map") and 1.3e-6 ("vmap"), polished
-    gaits to 1.2e-14.  With the compilation cache
-    on, the one-device traced program is kept on disk too (`_exported`): a later process
-    loads it instead of tracing it, with bit-identical results.
+    gaits to 1.2e-14.  With the compilation cache on, the traced program (sharded or not)
+    is kept on disk too (`_exported`): a later process loads it instead of tracing it,
+    with bit-identical results.
 
     (optimistix root finds -- diffrax's event location, its implicit JVP -- need
     `_compat.sharding_blind_structure_checks` to trace inside `shard_map` with equinox
@@ -400,20 +400,26 @@ def batch_newton(
         before any chunk runs, so that `on_traced` can start other tracing while XLA
         compiles (GIL released)."""
         x0 = jax.device_put(np.zeros((size, n_p)), placement)
+        fn, args = (
+            (_batch_chunk, (*static, x0))
+            if mesh is None
+            else (_sharded_batch_chunk, (mesh, *static, x0))
+        )
         lowered = None
-        if mesh is None and devices[0].platform == jax.default_backend():
-            stored = exported_program("search-chunk", _batch_chunk.__wrapped__, (*static, x0))
+        if devices[0].platform == jax.default_backend():
+            with contextlib.nullcontext() if mesh is None else sharding_blind_structure_checks():
+                stored = exported_program("search-chunk", fn.__wrapped__, args)
             if stored is not None:
                 try:
-                    lowered = stored.lower(*static, x0)
+                    lowered = stored.lower(*args)
                 except Exception:  # noqa: BLE001  (a stored program that does not fit: trace)
                     lowered = None
         if lowered is None and mesh is None:
-            lowered = _batch_chunk.lower(*static, x0)
+            lowered = _batch_chunk.lower(*args)
         elif lowered is None:
             try:
                 with sharding_blind_structure_checks():
-                    lowered = _sharded_batch_chunk.lower(mesh, *static, x0)
+                    lowered = _sharded_batch_chunk.lower(*args)
             except Exception as err:
                 raise RuntimeError(
                     f"could not shard the search over {len(devices)} devices ({err}). "

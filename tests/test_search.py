@@ -368,3 +368,54 @@ def test_stored_program_gives_the_same_results_and_is_not_retraced(
         np.testing.assert_array_equal(r.code, plain.code)
         np.testing.assert_array_equal(r.params, plain.params)
         np.testing.assert_array_equal(r.residual, plain.residual)
+
+
+STORED_SHARDED_SCRIPT = textwrap.dedent("""
+    import json, sys
+    from pathlib import Path
+    import numpy as np, jax, jax.monitoring, jaxbrach as jb
+    from jaxbrach import _exported
+    from jaxbrach._search import SearchSettings, batch_newton, energy_phase_grid
+    from jaxbrach._shooting import Gait
+    folder = Path(sys.argv[1])
+    _exported._cache_dir = lambda: folder
+    rates, _, _ = energy_phase_grid(jb.two_link(), 40, (4.0, 16.0))
+    traced = []
+    jax.monitoring.register_event_duration_secs_listener(
+        lambda event, duration, **kw: traced.append(kw.get("fun_name"))
+        if event.endswith("jaxpr_trace_duration") else None)
+    def run():
+        traced.clear()
+        r = batch_newton(jb.two_link(), Gait("continuous"), rates,
+                         settings=SearchSettings(chunk=8))
+        return {"devices": r.devices, "params": r.params.tolist(), "code": r.code.tolist(),
+                "residual": r.residual.tolist(), "traced": "flat" in traced}
+    store = run()  # traces and stores
+    _exported._LOADED.clear()  # as a new process: load the file
+    load = run()
+    _exported._cache_dir = lambda: None
+    plain = run()  # traced as usual
+    files = [p.name for p in folder.glob("search-chunk-*.bin")]
+    print(json.dumps({"store": store, "load": load, "plain": plain, "files": files}))
+""")
+
+
+def test_stored_sharded_program_gives_the_same_results(tmp_path):
+    """Two host devices: the `shard_map` chunk program is stored and loaded like the
+    one-device one, with bit-identical results."""
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    p = subprocess.run(
+        [sys.executable, "-c", STORED_SHARDED_SCRIPT, str(tmp_path)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+    )
+    assert p.returncode == 0, p.stderr[-2000:]
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert len(out["files"]) == 1
+    assert out["store"]["devices"] == 2
+    assert out["store"]["traced"] and not out["load"]["traced"]
+    for run in ("store", "load"):
+        for key in ("code", "params", "residual"):  # NaN == NaN here
+            np.testing.assert_array_equal(np.array(out[run][key]), np.array(out["plain"][key]))
