@@ -405,22 +405,26 @@ def batch_newton(
             if mesh is None
             else (_sharded_batch_chunk, (mesh, *static, x0))
         )
+
+        def checks():  # what tracing the sharded program needs (`_compat`)
+            return contextlib.nullcontext() if mesh is None else sharding_blind_structure_checks()
+
         lowered = None
         if devices[0].platform == jax.default_backend():
-            with contextlib.nullcontext() if mesh is None else sharding_blind_structure_checks():
+            with checks():
                 stored = exported_program("search-chunk", fn.__wrapped__, args)
             if stored is not None:
                 try:
                     lowered = stored.lower(*args)
                 except Exception:  # noqa: BLE001  (a stored program that does not fit: trace)
                     lowered = None
-        if lowered is None and mesh is None:
-            lowered = _batch_chunk.lower(*args)
-        elif lowered is None:
+        if lowered is None:
             try:
-                with sharding_blind_structure_checks():
-                    lowered = _sharded_batch_chunk.lower(*args)
+                with checks():
+                    lowered = fn.lower(*args)
             except Exception as err:
+                if mesh is None:
+                    raise
                 raise RuntimeError(
                     f"could not shard the search over {len(devices)} devices ({err}). "
                     "Search on one device instead: devices=[jax.devices()[0]] (command "
