@@ -10,9 +10,9 @@ compilation cache then answers.
 The file name is a hash of everything the program depends on: the structure and static
 values of the arguments (a device mesh among them), the shapes, dtypes and multi-device
 shardings of the arrays, the source of jaxbrach and the versions of jax, jaxlib, equinox,
-diffrax, optimistix and lineax.  Array *values* are
-arguments of the stored program.  Compiled with the same XLA options as `_jit.jit`, the
-stored program gives bit-identical results (tested).  Any failure to store or load falls
+diffrax, optimistix and lineax.  Array *values* are arguments of the stored program.
+Compiled with the same XLA options as `_jit.jit`, the stored program gives bit-identical
+results (tested, on one device and sharded over two).  Any failure to store or load falls
 back to tracing.  Only active when the compilation cache is on (the command line, or
 `jaxbrach.enable_compilation_cache()`); JAXBRACH_EXPORTED=off switches it off.
 """

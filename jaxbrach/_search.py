@@ -364,12 +364,13 @@ def batch_newton(
         )
     strategy = settings.resolved_strategy(devices[0].platform)
     anon, free = model.anonymous(), tuple(free)
-    size, N = settings.chunk * len(devices), len(params)  # `chunk` rows per device per call
+    n_dev = len(devices)
+    size, N = settings.chunk * n_dev, len(params)  # `chunk` rows per device per call
     starts = list(range(0, N, size))
     static = (anon, gait, free, *_traced_tolerances(settings.newton, settings.integrator))
     static += (np.asarray(settings.loose_tol, np.float64),)
     static += (strategy, settings.resolved_batch_size(gait))
-    if len(devices) == 1:
+    if n_dev == 1:
         mesh, placement = None, devices[0]
     else:
         mesh = jax.sharding.Mesh(np.array(devices), (_AXIS,))
@@ -381,7 +382,6 @@ def batch_newton(
     # guesses cost alike (a grid row is one energy) and a call lasts as long as its slowest
     # device, so interleaving balances the devices (measured, two-link N = 2e4 on 2 host
     # devices: 0.40 vs 0.43-0.45 ms/guess).  `perm` maps the sharded layout to the rows.
-    n_dev = len(devices)
     perm = (np.arange(n_dev)[:, None] + n_dev * np.arange(settings.chunk)[None, :]).ravel()
     unperm = np.argsort(perm)
 
@@ -426,7 +426,7 @@ def batch_newton(
                 if mesh is None:
                     raise
                 raise RuntimeError(
-                    f"could not shard the search over {len(devices)} devices ({err}). "
+                    f"could not shard the search over {n_dev} devices ({err}). "
                     "Search on one device instead: devices=[jax.devices()[0]] (command "
                     "line: without --xla_force_host_platform_device_count, or with "
                     "CUDA_VISIBLE_DEVICES=0), and please report it with your equinox and "

@@ -157,6 +157,16 @@ def test_box_sample_and_ricochet_batch():
     np.testing.assert_allclose(reps[0], published, atol=1e-5)
 
 
+def _run_on_host_devices(script: str, n: int, *args: str) -> dict:
+    """Run `script` in a fresh process with `n` forced host devices; its last line (JSON)."""
+    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={n}")
+    p = subprocess.run(
+        [sys.executable, "-c", script, *args], capture_output=True, text=True, env=env, timeout=900
+    )
+    assert p.returncode == 0, p.stderr[-2000:]
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
 DEVICE_SCRIPT = textwrap.dedent("""
     import json, sys
     import numpy as np, jax, jaxbrach as jb
@@ -184,18 +194,7 @@ def test_results_do_not_depend_on_device_count():
     agree to the batch's accuracy, not bit for bit: measured, "map" two-link bit-identical,
     three-link ricochet within 2e-13, "vmap" two-link within 1.3e-6 (round-off moved a
     Newton path within its tolerance)."""
-    out = {}
-    for n in (1, 2):
-        env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={n}")
-        p = subprocess.run(
-            [sys.executable, "-c", DEVICE_SCRIPT],
-            capture_output=True,
-            text=True,
-            env=env,
-            timeout=900,
-        )
-        assert p.returncode == 0, p.stderr[-2000:]
-        out[n] = json.loads(p.stdout.strip().splitlines()[-1])
+    out = {n: _run_on_host_devices(DEVICE_SCRIPT, n) for n in (1, 2)}
     assert out[1]["devices"] == [1, 1, 1] and out[2]["devices"] == [2, 2, 2]
     assert np.sum(np.array(out[1]["code"]) == CONVERGED) >= 20
     assert np.sum(np.array(out[1]["ricochet_code"]) == CONVERGED) >= 3
@@ -403,16 +402,7 @@ STORED_SHARDED_SCRIPT = textwrap.dedent("""
 def test_stored_sharded_program_gives_the_same_results(tmp_path):
     """Two host devices: the `shard_map` chunk program is stored and loaded like the
     one-device one, with bit-identical results."""
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
-    p = subprocess.run(
-        [sys.executable, "-c", STORED_SHARDED_SCRIPT, str(tmp_path)],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=900,
-    )
-    assert p.returncode == 0, p.stderr[-2000:]
-    out = json.loads(p.stdout.strip().splitlines()[-1])
+    out = _run_on_host_devices(STORED_SHARDED_SCRIPT, 2, str(tmp_path))
     assert len(out["files"]) == 1
     assert out["store"]["devices"] == 2
     assert out["store"]["traced"] and not out["load"]["traced"]
