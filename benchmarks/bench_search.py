@@ -4,7 +4,7 @@ What is measured
 ----------------
 1. Two-link continuous contact on the published energy x phase grid (mid-swing kinetic
    energy 1..40 J, phase 0..pi), N = 1000 and 10000 guesses (and 100000 with --big):
-   `jaxbrach._search.search` (the masked batched Newton `batch_newton`, then dedup,
+   `jaxbrach.search` (the masked batched Newton `batch_newton`, then dedup,
    polish of every distinct root by `solve`, classification) in this process.  Reported:
    guesses/s and roots/s (converged guesses per second) of the batch stage, distinct
    solutions, the first chunk (`BatchResult.compile_s` = trace + compile + first chunk),
@@ -146,13 +146,13 @@ class CompileTimer:
 
 def two_link_problem():
     import jaxbrach as jb
-    from jaxbrach._shooting import Gait
+    from jaxbrach.gait.shooting import Gait
 
     return jb.two_link(), Gait("continuous")
 
 
 def two_link_grid(n: int) -> np.ndarray:
-    from jaxbrach._search import energy_phase_grid
+    from jaxbrach.searcher import energy_phase_grid
 
     model, _ = two_link_problem()
     rates, _, _ = energy_phase_grid(model, n, ENERGY)
@@ -186,7 +186,7 @@ def batch_stats(batch, n: int, chunk: int) -> dict:
 
 def run_search(model, gait, guesses, release_deg=None, workers=None) -> tuple[dict, object]:
     """One `search` call, timed: batch stage, compile events, polish, distinct roots."""
-    from jaxbrach._search import SearchSettings, search
+    from jaxbrach.searcher import SearchSettings, search
 
     settings = SearchSettings(workers=workers)
     with CompileTimer() as ct:
@@ -230,7 +230,7 @@ def bench_two_link(sizes) -> tuple[list[dict], object]:
 
 def bench_second_call(n: int) -> dict:
     """A second `batch_newton` call on the same guesses: does it reuse the compiled program?"""
-    from jaxbrach._search import SearchSettings, batch_newton
+    from jaxbrach.searcher import SearchSettings, batch_newton
 
     print(f"[two-link] second batch_newton call, N = {n} ...", file=sys.stderr, flush=True)
     model, gait = two_link_problem()
@@ -244,8 +244,8 @@ def bench_second_call(n: int) -> dict:
 
 def bench_five_link(n: int) -> dict:
     import jaxbrach as jb
-    from jaxbrach._search import box_sample
-    from jaxbrach._shooting import Gait
+    from jaxbrach.gait.shooting import Gait
+    from jaxbrach.searcher import box_sample
 
     print(f"[five-link] search N = {n} ...", file=sys.stderr, flush=True)
     row, _ = run_search(
@@ -284,7 +284,7 @@ def scipy_one(chain, case, guess) -> dict:
 
 def same_gait(a, b) -> bool:
     """Same rates up to AGREE_TOL, a mirror image (all rates negated) counting as the same."""
-    from jaxbrach._search import canonical
+    from jaxbrach.searcher import canonical
 
     a, b = canonical(np.asarray(a, float))[0], canonical(np.asarray(b, float))[0]
     return bool(np.max(np.abs(a - b) / (1 + np.abs(b))) <= AGREE_TOL)
@@ -423,7 +423,7 @@ def cli_search(n: int, repeats: int = CLI_REPEATS) -> dict:
 
     out: dict = {"n": n, "repeats": repeats}
     lo, hi = ENERGY
-    cmd = [sys.executable, "-m", "jaxbrach", "search", "two-link", "--gait", "continuous"]
+    cmd = [sys.executable, "-m", "jaxbrach", "searcher", "two-link", "--gait", "continuous"]
     cmd += ["--grid", str(n), "--energy", f"{lo},{hi}", "--json", "--no-progress"]
 
     def once(cache: str, key: str, i: int) -> dict:
@@ -713,7 +713,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     if args.worker:
         return worker(args.worker, args.worker_threads)
-    from jaxbrach._search import SearchSettings
+    from jaxbrach.searcher import SearchSettings
 
     settings = SearchSettings()
     assert ROOT_TOL == float(settings.newton.residual_tol), "keep ROOT_TOL = the batch criterion"

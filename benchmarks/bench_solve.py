@@ -9,7 +9,7 @@ What is compared
    * five-link ricochet, release 22.3 deg, guess (13.7, -2.48, 7.93, -1.70, -5.64),
      section at the flight apex.
 
-   jaxbrach: `jaxbrach._solve.solve` (diffrax Dopri8 at rtol = atol = 1e-12, events
+   jaxbrach: `jaxbrach.solver.solve.solve` (diffrax Dopri8 at rtol = atol = 1e-12, events
    located by Newton, optimistix Newton with forward-mode autodiff Jacobians, all
    jit-compiled).  The first call traces and compiles; warm calls are timed with
    `jax.block_until_ready` and the median of --repeats is reported.  "Compile" is the
@@ -316,7 +316,7 @@ def bench_jax(case: Case, repeats: int) -> tuple[dict, object]:
     import jax
 
     import jaxbrach as jb
-    from jaxbrach._solve import RESULTS, solve
+    from jaxbrach.solver.solve import RESULTS, solve
 
     model = jb.get_model(case.model)
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach._phases import Integrator, run_to_time
+from jaxbrach.hybrid.phases import Integrator, run_to_time
 
 from .conftest import MODEL_NAMES
 
@@ -54,7 +54,7 @@ def test_mass_matrix_spd(model, free):
 def test_unrolled_cholesky_solves_the_mass_matrix(model, free):
     """The unrolled Cholesky (the search's mass solve): backward error at rounding level and
     the LAPACK answer to within the condition number."""
-    from jaxbrach._model import solve_spd
+    from jaxbrach.model.chain import solve_spd
 
     for seed in range(3):
         q, dq = random_state(model, free, seed)

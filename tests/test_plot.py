@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach import _plot
-from jaxbrach._shooting import Gait
-from jaxbrach._solve import solve
-from jaxbrach._stride import FLIGHT, simulate_strides
+from jaxbrach import viz as _plot
+from jaxbrach.analysis.stride import FLIGHT, simulate_strides
+from jaxbrach.gait.shooting import Gait
+from jaxbrach.solver.solve import solve
 
 
 def _record(model, gait, guess, release_deg=None):

@@ -13,14 +13,14 @@ import pytest
 from jax.sharding import PartitionSpec as P
 
 import jaxbrach as jb
-from jaxbrach._search import (
+from jaxbrach.gait.shooting import Gait
+from jaxbrach.searcher import (
     CONVERGED,
     DEDUP_BATCH_TOL,
     NO_SECTION,
     NONFINITE,
     OUT_OF_RANGE,
     SearchSettings,
-    _run_pool,
     batch_newton,
     box_sample,
     canonical,
@@ -29,7 +29,7 @@ from jaxbrach._search import (
     mid_swing_kinetic_energy,
     search,
 )
-from jaxbrach._shooting import Gait
+from jaxbrach.searcher.pool import _run_pool
 
 PUBLISHED_TWO_LINK = np.array([1.5505189108055, 11.733043896405])
 SETTINGS = SearchSettings(chunk=64)
@@ -170,8 +170,8 @@ def _run_on_host_devices(script: str, n: int, *args: str) -> dict:
 DEVICE_SCRIPT = textwrap.dedent("""
     import json, sys
     import numpy as np, jax, jaxbrach as jb
-    from jaxbrach._search import SearchSettings, batch_newton, box_sample, energy_phase_grid
-    from jaxbrach._shooting import Gait
+    from jaxbrach.searcher import SearchSettings, batch_newton, box_sample, energy_phase_grid
+    from jaxbrach.gait.shooting import Gait
     rates, _, _ = energy_phase_grid(jb.two_link(), 40, (4.0, 16.0))
     res = batch_newton(jb.two_link(), Gait("continuous"), rates,
                        settings=SearchSettings(chunk=8))
@@ -230,7 +230,7 @@ def test_device_choices_follow_the_devices_searched_on():
     dev = jax.devices("cpu")[0]
     assert SearchSettings().resolved_strategy("cpu") == "map"
     assert SearchSettings().resolved_strategy("gpu") == "vmap"
-    from jaxbrach._search import _cpu_cores
+    from jaxbrach.searcher.batch import _cpu_cores
 
     assert SearchSettings().resolved_workers([dev]) == _cpu_cores()  # one device: every core
     with pytest.raises(ValueError, match="distinct JAX devices"):
@@ -279,7 +279,7 @@ def test_sharding_blind_checks_are_scoped():
     import lineax._misc
     import lineax._solver.misc
 
-    from jaxbrach._compat import sharding_blind_structure_checks
+    from jaxbrach.infra.compat import sharding_blind_structure_checks
 
     mesh = jax.sharding.Mesh(np.array(jax.devices()[:1]), ("x",))
     s = jax.ShapeDtypeStruct((3,), np.float64, sharding=jax.sharding.NamedSharding(mesh, P()))
@@ -298,7 +298,7 @@ def test_cli_search_json(tmp_path, capsys):
 
     rc = main(
         [
-            "search",
+            "searcher",
             "two-link",
             "--gait",
             "continuous",
@@ -324,9 +324,9 @@ def test_cli_search_json(tmp_path, capsys):
     assert (tmp_path / "gallery.png").stat().st_size > 10_000
     assert (tmp_path / "solution-1.json").exists()
     # bad input at the edge
-    assert main(["search", "five-link", "--gait", "ricochet", "--release", "22.3"]) == 2
+    assert main(["searcher", "five-link", "--gait", "ricochet", "--release", "22.3"]) == 2
     assert "--box" in capsys.readouterr().err
-    assert main(["search", "two-link", "--gait", "continuous", "--box", "1:2"]) == 2
+    assert main(["searcher", "two-link", "--gait", "continuous", "--box", "1:2"]) == 2
 
 
 def test_stored_program_gives_the_same_results_and_is_not_retraced(
@@ -336,7 +336,7 @@ def test_stored_program_gives_the_same_results_and_is_not_retraced(
     process loads it instead of tracing: same codes and bit-identical roots either way."""
     import jax.monitoring
 
-    from jaxbrach import _exported
+    from jaxbrach.infra import exported as _exported
 
     model, rates, *_ = small_search
     gait = Gait("continuous")
@@ -373,9 +373,9 @@ STORED_SHARDED_SCRIPT = textwrap.dedent("""
     import json, sys
     from pathlib import Path
     import numpy as np, jax, jax.monitoring, jaxbrach as jb
-    from jaxbrach import _exported
-    from jaxbrach._search import SearchSettings, batch_newton, energy_phase_grid
-    from jaxbrach._shooting import Gait
+    from jaxbrach.infra import exported as _exported
+    from jaxbrach.searcher import SearchSettings, batch_newton, energy_phase_grid
+    from jaxbrach.gait.shooting import Gait
     folder = Path(sys.argv[1])
     _exported._cache_dir = lambda: folder
     rates, _, _ = energy_phase_grid(jb.two_link(), 40, (4.0, 16.0))

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach._phases import Integrator
-from jaxbrach._reproduce import PUBLISHED
-from jaxbrach._shooting import STATUS_NO_SECTION, Gait, half_stride
-from jaxbrach._solve import RESULTS, Newton, jacobian, solve
-from jaxbrach._symmetry import condition_labels, section_label
+from jaxbrach.gait.shooting import STATUS_NO_SECTION, Gait, half_stride
+from jaxbrach.gait.symmetry import condition_labels, section_label
+from jaxbrach.hybrid.phases import Integrator
+from jaxbrach.reproduce.run import PUBLISHED
+from jaxbrach.solver.solve import RESULTS, Newton, jacobian, solve
 
 # MODELS.md, "The conditions at the section"
 TABLE = {
@@ -174,8 +174,8 @@ def test_two_link_later_crossings():
 def test_second_half_is_the_mirror_of_the_first(case, reproduced):
     """Rebuild the second half of the stride by S∘M (mirror + time reversal + hand swap) and
     compare it with direct integration past the section."""
-    from jaxbrach._phases import Integrator, run_to_time
-    from jaxbrach._symmetry import apply_sm
+    from jaxbrach.gait.symmetry import apply_sm, wrap
+    from jaxbrach.hybrid.phases import Integrator, run_to_time
 
     model_name, gait_name = case.split("-link-")
     pub, row, model, gait, report = reproduced[(model_name + "-link", gait_name)]
@@ -199,15 +199,15 @@ def test_second_half_is_the_mirror_of_the_first(case, reproduced):
         fwd = run_to_time(model, False, y_new, ts, ts + s, tight).ys[-1]
         # in the new hand's labels the second half is M of the first, time reversed
         # (equivalently S∘M in the old labels, since S is an involution)
-        want = np.concatenate([np.asarray(jb._symmetry.wrap(-back[:n])), back[n:]])
+        want = np.concatenate([np.asarray(wrap(-back[:n])), back[n:]])
     got = np.asarray(fwd).copy()
     k = 2 if free else 0
-    got[k : k + n] = np.asarray(jb._symmetry.wrap(got[k : k + n]))
+    got[k : k + n] = np.asarray(wrap(got[k : k + n]))
     np.testing.assert_allclose(got, want, atol=1e-8)
 
 
 def test_reproduce_table_lists_every_gait(reproduced):
-    from jaxbrach._reproduce import format_table, ok
+    from jaxbrach.reproduce.run import format_table, ok
 
     rows = []
     for pub, row, *_ in reproduced.values():
@@ -221,7 +221,7 @@ def test_reproduce_table_lists_every_gait(reproduced):
 
 def test_reproduce_writes_figures(reproduced, tmp_path):
     """reproduce --out: snapshots of every gait, the five-link animation, a summary page."""
-    from jaxbrach._reproduce import write_figures
+    from jaxbrach.reproduce.run import write_figures
 
     solved = [
         (pub, model, gait, report)

@@ -30,7 +30,7 @@ import equinox as eqx
 import jax
 import numpy as np
 
-from ._jit import XLA_OPTIONS
+from .jit import XLA_OPTIONS
 
 _PACKAGES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax")
 _LOADED: dict[str, _Stored] = {}  # key -> program, so that a process loads each once
@@ -46,8 +46,9 @@ def _cache_dir() -> Path | None:
 @functools.cache
 def _code_fingerprint() -> str:
     h = hashlib.sha256()
-    for f in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(f.name.encode())
+    package = Path(__file__).resolve().parent.parent  # the whole package, every room
+    for f in sorted(package.rglob("*.py")):
+        h.update(f.relative_to(package).as_posix().encode())
         h.update(f.read_bytes())
     for pkg in _PACKAGES:
         try:

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ._builders import MODELS
-from ._model import Chain
-from ._segments import Link
-from ._shooting import Gait
+from ..gait.shooting import Gait
+from ..model.builders import MODELS
+from ..model.chain import Chain
+from ..model.segments import Link
 
 FORMAT = "jaxbrach-solution/1"
 

@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 
-from ._model import Chain
-from ._shooting import Gait
-from ._solve import RESULTS, Solution
-from ._stride import StrideRecord, simulate_strides
+from ..gait.shooting import Gait
+from ..model.chain import Chain
+from ..solver.solve import RESULTS, Solution
+from .stride import StrideRecord, simulate_strides
 
 
 def verify(model: Chain, gait: Gait, sol: Solution, strides: int = 3) -> StrideRecord:
@@ -66,8 +66,8 @@ def record_from_solution(
     """Simulate the strides of a saved solution (rates and release as saved; no Newton)."""
     import jax.numpy as jnp
 
-    from ._phases import Integrator
-    from ._shooting import shooting_residual
+    from ..gait.shooting import shooting_residual
+    from ..hybrid.phases import Integrator
 
     rates = [float(r) for r in doc["rates"]]
     if len(rates) != model.n:

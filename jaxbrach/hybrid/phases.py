@@ -10,7 +10,7 @@ import diffrax
 import equinox as eqx
 import optimistix as optx
 
-from ._model import Chain
+from ..model.chain import Chain
 
 
 class Integrator(eqx.Module):

@@ -5,10 +5,10 @@ from __future__ import annotations
 import equinox as eqx
 import jax.numpy as jnp
 
-from . import _phases as ph
-from ._jit import jit
-from ._model import Chain
-from ._symmetry import continuous_section_uses_rate, fix_conditions
+from ..hybrid import phases as ph
+from ..infra.jit import jit
+from ..model.chain import Chain
+from .symmetry import continuous_section_uses_rate, fix_conditions
 
 GAITS = ("continuous", "ricochet")
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from ._model import Chain
+from ..model.chain import Chain
 
 
 def swap_pairs(chain: Chain) -> tuple[tuple[int, int], ...]:

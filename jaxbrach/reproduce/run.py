@@ -9,13 +9,13 @@ import time
 
 import numpy as np
 
-from ._builders import get_model
-from ._closed_form import point_mass_continuous, point_mass_ricochet
-from ._io import save_solution
-from ._phases import precise
-from ._report import solution_report
-from ._shooting import Gait
-from ._solve import solve
+from ..analysis.report import solution_report
+from ..files.solution import save_solution
+from ..gait.shooting import Gait
+from ..hybrid.phases import precise
+from ..model.builders import get_model
+from ..model.closed_form import point_mass_continuous, point_mass_ricochet
+from ..solver.solve import solve
 
 
 @dataclasses.dataclass(frozen=True)
@@ -194,10 +194,10 @@ def reproduce(
 def write_figures(out_dir, solved, progress=None) -> list[str]:
     """Snapshot figure of every gait, the five-link animation and a summary page."""
     try:
-        from . import _plot
+        from .. import viz as _plot
     except ImportError:  # plotting not available
         return []
-    from ._report import record_from_solution
+    from ..analysis.report import record_from_solution
 
     files, items = [], []
     for pub, model, gait, report in solved:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ._model import Chain
-from ._segments import (
+from .chain import Chain
+from .segments import (
     Link,
     cylinder_of_mass,
     glue,

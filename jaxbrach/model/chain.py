@@ -27,8 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._jit import jit
-from ._segments import Link
+from ..infra.jit import jit
+from .segments import Link
 
 G = 9.81
 

@@ -17,11 +17,11 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ._jit import jit
-from ._model import Chain
-from ._phases import Integrator, run_to_time
-from ._shooting import Gait, initial_state
-from ._symmetry import swap_pairs
+from ..gait.shooting import Gait, initial_state
+from ..gait.symmetry import swap_pairs
+from ..hybrid.phases import Integrator, run_to_time
+from ..infra.jit import jit
+from ..model.chain import Chain
 
 PINNED, FLIGHT = 0, 1
 

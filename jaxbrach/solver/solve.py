@@ -13,11 +13,11 @@ import lineax as lx
 import numpy as np
 import optimistix as optx
 
-from ._jit import jit
-from ._model import Chain
-from ._phases import Integrator
-from ._shooting import STATUS_NO_RELEASE, STATUS_NO_SECTION, Gait, HalfStride, residual
-from ._symmetry import condition_labels, n_conditions
+from ..gait.shooting import STATUS_NO_RELEASE, STATUS_NO_SECTION, Gait, HalfStride, residual
+from ..gait.symmetry import condition_labels, n_conditions
+from ..hybrid.phases import Integrator
+from ..infra.jit import jit
+from ..model.chain import Chain
 
 
 class RESULTS(eqx.Enumeration):

@@ -1,0 +1,5 @@
+"""The `jaxbrach` command line: one module per command (contract: shared/spec/CLI.md)."""
+
+from .main import build_parser as build_parser
+from .main import entry as entry
+from .main import main as main

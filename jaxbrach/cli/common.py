@@ -1,0 +1,121 @@
+"""Shared pieces of the command line: bad input, numbers, output, model and gait arguments."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class BadInput(Exception):
+    """Bad input at the CLI edge: exit 2 with a one-line message."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, no usage dump
+        raise BadInput(f"{message} (see `{self.prog} --help`)")
+
+
+def _floats(text: str, what: str) -> list[float]:
+    try:
+        vals = [float(x) for x in text.split(",") if x.strip() != ""]
+    except ValueError:
+        raise BadInput(f"{what} must be comma-separated numbers, got {text!r}") from None
+    if not vals:
+        raise BadInput(f"{what} is empty")
+    if not all(math.isfinite(v) for v in vals):
+        raise BadInput(f"{what} must be finite numbers, got {text!r}")
+    return vals
+
+
+def _emit(obj: dict, as_json: bool, text: str) -> None:
+    if as_json:
+        print(json.dumps(obj))
+    else:
+        print(text)
+
+
+def _progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _model(name):
+    from ..model.builders import get_model
+
+    try:
+        return get_model(name)
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+
+
+def _fix_rates(items, n) -> dict[int, float]:
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise BadInput(f"--fix-rate takes I=VALUE (1-based rate index), got {item!r}")
+        i, v = item.split("=", 1)
+        try:
+            idx, val = int(i), float(v)
+        except ValueError:
+            raise BadInput(f"--fix-rate takes I=VALUE (1-based rate index), got {item!r}") from None
+        if not 1 <= idx <= n:
+            raise BadInput(f"--fix-rate index {idx} out of range: this model has rates 1..{n}")
+        if not math.isfinite(val):
+            raise BadInput(f"--fix-rate value must be finite, got {v!r}")
+        out[idx - 1] = val
+    return out
+
+
+def _check_gait_args(args):
+    if args.gait == "ricochet":
+        if args.release is None:
+            raise BadInput("the ricochet gait needs --release DEG (release angle, 0 < DEG < 180)")
+        if not (math.isfinite(args.release) and 0 < args.release < 180):
+            raise BadInput(f"--release must be in (0, 180) degrees, got {args.release}")
+    elif args.release is not None:
+        raise BadInput("--release applies to --gait ricochet only")
+    if args.crossing is not None and args.crossing < 1:
+        raise BadInput(f"--crossing must be >= 1, got {args.crossing}")
+    if args.crossing is not None and args.gait == "ricochet" and args.crossing != 1:
+        raise BadInput("--crossing applies to --gait continuous only")
+
+
+def _box(text, n):
+    pairs = []
+    for part in text.split(","):
+        try:
+            lo, hi = (float(v) for v in part.split(":"))
+        except ValueError:
+            raise BadInput(
+                f"--box takes LO:HI,LO:HI,... (one pair per rate), got {text!r}"
+            ) from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise BadInput(f"--box pairs need finite LO < HI, got {part!r}")
+        pairs.append((lo, hi))
+    if len(pairs) != n:
+        raise BadInput(f"--box needs {n} LO:HI pairs (one per rate), got {len(pairs)}")
+    return pairs
+
+
+def _add_gait_args(sp) -> None:
+    """MODEL, --gait, --release, --crossing: shared by the commands that solve gaits."""
+    from ..gait.shooting import GAITS
+    from ..model.builders import MODELS
+
+    sp.add_argument("model", metavar="MODEL", help="one of: " + ", ".join(MODELS))
+    sp.add_argument("--gait", required=True, choices=GAITS)
+    sp.add_argument(
+        "--release",
+        type=float,
+        metavar="DEG",
+        help="ricochet release angle theta_rel (degrees), held fixed",
+    )
+    sp.add_argument(
+        "--crossing",
+        type=int,
+        metavar="K",
+        help="continuous contact: section at the K-th crossing (default 1)",
+    )

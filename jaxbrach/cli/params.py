@@ -1,0 +1,62 @@
+"""`jaxbrach params`: a model's parameters."""
+
+from __future__ import annotations
+
+from .common import (
+    EXIT_OK,
+    _emit,
+    _model,
+)
+
+
+def cmd_params(args) -> int:
+    from ..model.builders import get_model
+
+    model = _model(args.model)
+    links = []
+    for i, name in enumerate(model.link_names):
+        links.append(
+            {
+                "name": name,
+                "length": float(model.lengths[i]),
+                "mass": float(model.masses[i]),
+                "com": float(model.coms[i]),
+                "inertia": float(model.inertias[i]),
+            }
+        )
+    obj = {"model": model.name, "total_mass": float(model.total_mass), "links": links}
+    if float(model.shoulder_mass):
+        obj["shoulder_mass"] = float(model.shoulder_mass)
+    del get_model
+    lines = [f"{model.name}: total mass {obj['total_mass']:.15g} kg"]
+    lines.append(
+        f"  {'link':<20} {'length (m)':>11} {'mass (kg)':>19} {'com (m)':>19} "
+        f"{'inertia (kg m^2)':>22}"
+    )
+    for lk in links:
+        lines.append(
+            f"  {lk['name']:<20} {lk['length']:>11.6g} {lk['mass']:>19.16g} "
+            f"{lk['com']:>19.16g} {lk['inertia']:>22.16g}"
+        )
+    if "shoulder_mass" in obj:
+        lines.append(f"  point mass at the shoulder: {obj['shoulder_mass']:.16g} kg")
+    lines.append(
+        "  com: from the link's shoulder-side end (the elbow for forearms); "
+        "inertia about the link's COM"
+    )
+    _emit(obj, args.json, "\n".join(lines))
+    return EXIT_OK
+
+
+def add_parser(sub) -> None:
+    """Register `jaxbrach params`."""
+    from ..model.builders import MODELS
+
+    sp = sub.add_parser(
+        "params",
+        help="print a model's derived parameters",
+        description="Print the derived link parameters of a model.",
+    )
+    sp.add_argument("model", metavar="MODEL", help="one of: " + ", ".join(MODELS))
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.set_defaults(func=cmd_params)

@@ -1,0 +1,50 @@
+"""`jaxbrach reproduce`: the main job."""
+
+from __future__ import annotations
+
+import time
+
+from .common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    BadInput,
+    _emit,
+    _progress,
+)
+
+
+def cmd_reproduce(args) -> int:
+    from ..reproduce.run import format_table, reproduce
+
+    if args.strides < 1:
+        raise BadInput(f"--strides must be >= 1, got {args.strides}")
+    t0 = time.perf_counter()
+    res = reproduce(args.out, strides=args.strides, progress=_progress, figures=not args.no_figures)
+    res["elapsed_s"] = time.perf_counter() - t0
+    text = format_table(res)
+    if res["files"]:
+        text += f"\n\nwrote {len(res['files'])} files to {args.out}"
+    text += (
+        f"\n{'all gaits reproduced' if res['all_ok'] else 'SOME GAITS FAILED'} "
+        f"in {res['elapsed_s']:.1f} s"
+    )
+    _emit(res, args.json, text)
+    return EXIT_OK if res["all_ok"] else EXIT_FAILED
+
+
+def add_parser(sub) -> None:
+    """Register `jaxbrach reproduce`."""
+
+    sp = sub.add_parser(
+        "reproduce",
+        help="solve every published gait and compare (the main job)",
+        description="Solve every published gait of MODELS.md from 3-significant-digit "
+        "guesses; print published vs. found rates; write solution files and figures.",
+    )
+    sp.add_argument(
+        "--out", metavar="DIR", default=None, help="directory for solution files and figures"
+    )
+    sp.add_argument("--strides", type=int, default=3, help="strides simulated per gait")
+    sp.add_argument("--no-figures", action="store_true", help="skip figures/animation")
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.set_defaults(func=cmd_reproduce)

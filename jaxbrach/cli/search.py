@@ -1,0 +1,174 @@
+"""`jaxbrach search`: Newton from many guesses."""
+
+from __future__ import annotations
+
+import json
+import os
+
+from .common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    BadInput,
+    _add_gait_args,
+    _box,
+    _check_gait_args,
+    _emit,
+    _floats,
+    _model,
+)
+
+
+def cmd_search(args) -> int:
+    import numpy as np
+
+    from ..files.solution import save_solution
+    from ..gait.shooting import Gait
+    from ..searcher import (
+        SearchSettings,
+        box_sample,
+        energy_phase_grid,
+        mid_swing_kinetic_energy,
+        search,
+    )
+    from ..searcher.run import _progress_bar
+
+    model = _model(args.model)
+    _check_gait_args(args)
+    if args.grid < 1:
+        raise BadInput(f"--grid must be >= 1, got {args.grid}")
+    gait = Gait(args.gait, crossing=args.crossing or 1)
+    energy = phase = None
+    if args.box:
+        guesses = box_sample(_box(args.box, model.n), args.grid, seed=args.seed)
+    elif model.n == 2:
+        lo_hi = _floats(args.energy, "--energy") if args.energy else [0.5, 30.0]
+        if len(lo_hi) != 2 or not 0 < lo_hi[0] < lo_hi[1]:
+            raise BadInput(f"--energy takes LO,HI with 0 < LO < HI, got {args.energy!r}")
+        guesses, energy, phase = energy_phase_grid(model, args.grid, tuple(lo_hi))
+    else:
+        raise BadInput(
+            f"{model.name} has {model.n} rates: the energy x phase grid is for two-rate models; "
+            "give --box LO:HI,... (one pair per rate)"
+        )
+    if args.energy and args.box:
+        raise BadInput("give either --energy (grid) or --box (sample), not both")
+    if args.chunk < 1 or (args.workers is not None and args.workers < 1):
+        raise BadInput("--chunk and --workers must be >= 1")
+    settings = SearchSettings(strategy=args.strategy, chunk=args.chunk, workers=args.workers)
+    bar = None if args.no_progress else _progress_bar(len(guesses))
+    res = search(model, gait, guesses, release_deg=args.release, settings=settings, progress=bar)
+    out = res.summary()
+    out.update(
+        {
+            "model": model.name,
+            "gait": gait.kind,
+            "release_deg": args.release,
+            "crossing": gait.crossing if not gait.ricochet else None,
+            "files": [],
+        }
+    )
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        for k, s in enumerate(res.solutions):
+            rep = dict(s, model=model.name, gait=gait.kind, converged=True)
+            out["files"].append(
+                save_solution(os.path.join(args.out, f"solution-{k + 1}.json"), model, gait, rep)
+            )
+        if energy is None:
+            energy = mid_swing_kinetic_energy(model, guesses)
+            phase = np.arctan2(guesses[:, 0], guesses[:, 1]) if model.n == 2 else None
+        if phase is not None and not args.no_figures:
+            from .. import viz as _plot
+
+            out["files"].append(
+                _plot.plot_search_map(
+                    energy,
+                    phase,
+                    res.labels,
+                    res.batch.code,
+                    os.path.join(args.out, "map.png"),
+                    solutions=res.solutions,
+                    title=f"{model.name} {gait.kind}: {len(guesses)} guesses",
+                )
+            )
+        if res.solutions and not args.no_figures:
+            from .. import viz as _plot
+            from ..analysis.report import record_from_solution
+
+            items = []
+            for k, sol in enumerate(res.solutions[:9]):
+                rec = record_from_solution(model, gait, sol, strides=1, samples=33)
+                tag = " (gibbon-like)" if sol["gibbon_like"] else ""
+                items.append((f"gait {k + 1}{tag}", model, rec))
+            out["files"].append(_plot.plot_summary(items, os.path.join(args.out, "gallery.png")))
+        path = os.path.join(args.out, "search.json")
+        with open(path, "w") as f:
+            json.dump(out, f, indent=1)
+        out["files"].append(path)
+    lines = [
+        f"{model.name} {gait.kind}: {out['n_guesses']} guesses, {out['n_converged']} "
+        f"converged, {out['n_distinct']} distinct gaits in {out['elapsed_s']:.1f} s "
+        f"({out['devices']} device(s) x {out['workers']} worker(s), {out['strategy']})",
+        "  codes: " + ", ".join(f"{k} {v}" for k, v in out["codes"].items() if v),
+    ]
+    for k, s in enumerate(res.solutions):
+        rates = ", ".join(f"{r:.10g}" for r in s["rates"])
+        tags = ", ".join(
+            t
+            for t, on in (
+                ("gibbon-like", s["gibbon_like"]),
+                ("over the top", s["over_the_top"]),
+                ("no progress", not s["forward"]),
+            )
+            if on
+        )
+        lines.append(
+            f"  {k + 1:>3}. [{rates}]  L = {s['stride_length']:.4f} m, "
+            f"T = {s['stride_period']:.4f} s, E = {s['energy']:.4g} J, "
+            f"{s['count']} guess{'es' if s['count'] != 1 else ''}" + (f"  ({tags})" if tags else "")
+        )
+    if out["files"]:
+        lines.append(f"  wrote {len(out['files'])} files to {args.out}")
+    _emit(out, args.json, "\n".join(lines))
+    return EXIT_OK if res.solutions else EXIT_FAILED
+
+
+def add_parser(sub) -> None:
+    """Register `jaxbrach search`."""
+
+    sp = sub.add_parser(
+        "searcher",
+        help="Newton from a grid of guesses at once, deduplicated and classified",
+        description="Batched Newton from many guesses (the published energy x phase grid for "
+        "two-rate models, or a low-discrepancy sample of a box of rates), deduplicated "
+        "(mirror images merged), polished and classified.",
+    )
+    _add_gait_args(sp)
+    sp.add_argument(
+        "--grid", type=int, default=2000, metavar="N", help="total number of guesses (default 2000)"
+    )
+    sp.add_argument(
+        "--energy",
+        metavar="LO,HI",
+        help="kinetic energy range at mid-swing (J) of the grid (default 0.5,30)",
+    )
+    sp.add_argument("--box", metavar="LO:HI,...", help="sample this box of rates instead")
+    sp.add_argument("--seed", type=int, default=0, help="seed of the box sample")
+    sp.add_argument(
+        "--strategy",
+        choices=("auto", "map", "vmap"),
+        default="auto",
+        help="per-guess loops (map, CPU default) or lock-step (vmap, GPU default)",
+    )
+    sp.add_argument("--chunk", type=int, default=256, help="guesses per device per compiled call")
+    sp.add_argument(
+        "--workers",
+        type=int,
+        metavar="W",
+        help="batch calls at once, a thread each (default: on CPU cores / devices, else 1)",
+    )
+    sp.add_argument("--out", metavar="DIR", help="write solution files, search.json, map.png")
+    sp.add_argument("--no-figures", action="store_true", help="skip the map figure")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.set_defaults(func=cmd_search)

@@ -1,0 +1,69 @@
+"""Deduplication of roots: the same gait within a tolerance, mirror images merged."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def canonical(rates: np.ndarray) -> np.ndarray:
+    """Mirror image (all rates negated) counts as the same gait: make rate 1 >= 0."""
+    rates = np.atleast_2d(rates)
+    sign = np.where(rates[:, :1] < 0, -1.0, 1.0)
+    return rates * sign
+
+
+class Deduplicator:
+    """Groups solutions as they arrive: the same gait within a relative tolerance on the
+    rates, mirror images (all rates negated) merged.
+
+    `add(rows)` returns each row's label (index into `reps`); rows close to a known
+    representative are assigned in one vectorised step, only new gaits loop.
+    """
+
+    def __init__(self, tol: float = 1e-6):
+        self.tol = tol
+        self.reps: np.ndarray | None = None
+
+    def _nearest(self, x: np.ndarray):
+        diff = np.abs(self.reps[None, :, :] - x[:, None, :]) / (1.0 + np.abs(x[:, None, :]))
+        d = np.max(diff, axis=-1)
+        j = np.argmin(d, axis=1)
+        return j, d[np.arange(len(x)), j]
+
+    def add(self, rows) -> np.ndarray:
+        x = canonical(np.asarray(rows, float))
+        labels = np.full(len(x), -1)
+        if len(x) == 0:
+            return labels
+        if self.reps is None:
+            self.reps = np.empty((0, x.shape[1]))
+        for start in range(0, len(x), 4096):  # bounded (block x reps) distance matrices
+            blk = slice(start, start + 4096)
+            if len(self.reps):
+                j, d = self._nearest(x[blk])
+                labels[blk] = np.where(d <= self.tol, j, -1)
+            for i in start + np.flatnonzero(labels[blk] < 0):
+                if len(self.reps):
+                    j, d = self._nearest(x[i : i + 1])
+                    if d[0] <= self.tol:
+                        labels[i] = j[0]
+                        continue
+                self.reps = np.concatenate([self.reps, x[i : i + 1]])
+                labels[i] = len(self.reps) - 1
+        return labels
+
+    def __len__(self) -> int:
+        return 0 if self.reps is None else len(self.reps)
+
+
+def deduplicate(params: np.ndarray, tol: float = 1e-6):
+    """Group equal solutions (relative tolerance on the rates, mirror images merged).
+
+    Returns (representatives (K, P), labels (N,) in 0..K-1, counts (K,)).
+    """
+    params = np.asarray(params)
+    if len(params) == 0:
+        return params, np.zeros(0, int), np.zeros(0, int)
+    dd = Deduplicator(tol)
+    labels = dd.add(params)
+    return dd.reps, labels, np.bincount(labels, minlength=len(dd))

@@ -1,0 +1,171 @@
+"""The search: batched Newton, then dedup, polish, verification and classification."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import threading
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ..gait.shooting import Gait
+from ..model.chain import Chain
+from .batch import CONVERGED, DEDUP_BATCH_TOL, BatchResult, SearchSettings, batch_newton
+from .classify import classify
+from .dedup import Deduplicator, deduplicate
+from .guesses import mid_swing_kinetic_energy
+
+
+def _progress_bar(total: int, stream=sys.stderr):
+    t0 = time.perf_counter()
+
+    def show(done, total_, n_conv, n_distinct=None):
+        dt = time.perf_counter() - t0
+        rate = done / dt if dt > 0 else 0.0
+        frac = done / max(total_, 1)
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        dist = "" if n_distinct is None else f", {n_distinct} distinct"
+        stream.write(
+            f"\r[{bar}] {done}/{total_} guesses, {n_conv} converged{dist}, {rate:.0f} guesses/s "
+        )
+        if done >= total_:
+            stream.write("\n")
+        stream.flush()
+
+    return show
+
+
+# ------------------------------------------------------------------ search API
+@dataclasses.dataclass
+class SearchResult:
+    """A deduplicated, classified batched search.
+
+    batch: per-guess results; labels: (N,) index into `solutions` (-1: not converged or not
+    confirmed by the polish); solutions: list of dicts (polished rates, residual, class data).
+    """
+
+    batch: BatchResult
+    guesses: np.ndarray
+    labels: np.ndarray
+    solutions: list
+    elapsed_s: float
+
+    def summary(self) -> dict:
+        return {
+            "n_guesses": int(len(self.guesses)),
+            "n_converged": int(np.sum(self.batch.converged)),
+            "n_distinct": len(self.solutions),
+            "elapsed_s": self.elapsed_s,
+            "devices": self.batch.devices,
+            "workers": self.batch.workers,
+            "strategy": self.batch.strategy,
+            "compile_s": self.batch.compile_s,
+            "codes": self.batch.counts(),
+            "solutions": self.solutions,
+        }
+
+
+def _warm_verification(model: Chain, gait: Gait, guesses, release_deg) -> None:
+    """Run the verification's programs once on a throwaway input, so that they are traced
+    and compiled (the results are discarded; any failure here is harmless)."""
+    from ..analysis.stride import simulate_strides
+    from ..solver.solve import make_params
+
+    try:
+        row = np.clip(np.nan_to_num(np.asarray(guesses[0], float)), -10.0, 10.0)
+        p0, _ = make_params(model, gait, row, release_deg)
+        simulate_strides(model, gait, np.asarray(p0), 0.05, 0.1, strides=1)
+    except Exception:  # noqa: BLE001  (a warm-up only; the real run reports errors)
+        pass
+
+
+def _entry(model: Chain, gait: Gait, batch: BatchResult, i: int, release_deg, count: int):
+    """A search result: polished member i of `batch`, verified over one simulated stride
+    and classified."""
+    from ..analysis.stride import simulate_strides
+
+    n = model.n
+    p = batch.params[i]
+    rec = simulate_strides(model, gait, p, batch.t_release[i], batch.t_section[i], strides=1)
+    m = rec.metrics()
+    return {
+        "rates": [float(x) for x in p[:n]],
+        "residual": float(batch.residual[i]),
+        "crossing": gait.crossing if not gait.ricochet else None,
+        "release_deg": release_deg,
+        "stride_length": m["stride_length"],
+        "stride_period": m["stride_period"],
+        "section_time": float(batch.t_section[i]),
+        "energy": m["energy"],
+        "kinetic_energy_mid_swing": float(mid_swing_kinetic_energy(model, p[:n])[0]),
+        "energy_drift": m["energy_drift"],
+        "catch_speed": m["catch_speed"],
+        "periodicity_error": m["periodicity_error"],
+        "count": count,
+        **classify(model, gait, p, batch.t_release[i], batch.y_section[i], m["stride_length"]),
+    }
+
+
+def search(
+    model: Chain,
+    gait: Gait,
+    guesses,
+    *,
+    release_deg: float | None = None,
+    settings: SearchSettings = SearchSettings(),
+    devices=None,
+    progress: Callable | None = None,
+    dedup_tol: float = 1e-6,
+    max_distinct: int = 200,
+) -> SearchResult:
+    """Newton from every guess, then deduplicate (mirror images merged), polish every
+    distinct root at tight tolerances (the same compiled program: Tsit5 at 1e-12, max
+    |residual| <= 1e-10), verify it over one simulated stride and classify it.
+    """
+    t0 = time.perf_counter()
+    guesses = np.asarray(guesses, float)
+    # Trace and compile the verification's programs on another thread once the batch
+    # program is traced (XLA compiles and batch runs release the GIL): ~2 s of CPU time in
+    # a two-link search.  The polish needs no compile: it runs the batch's program.
+    warm = threading.Thread(
+        target=_warm_verification, args=(model, gait, guesses, release_deg), daemon=True
+    )
+    batch = batch_newton(
+        model,
+        gait,
+        guesses,
+        release_deg=release_deg,
+        settings=settings,
+        devices=devices,
+        progress=progress,
+        on_traced=warm.start,
+    )
+    if warm.ident is not None:
+        warm.join()
+    conv = np.flatnonzero(batch.converged)
+    reps, lab, counts = deduplicate(batch.params[conv][:, : model.n], tol=DEDUP_BATCH_TOL)
+    labels = np.full(len(guesses), -1)
+    order = np.argsort(-counts, kind="stable")[:max_distinct]
+    solutions = []
+    if len(order):
+        pol = batch_newton(
+            model,
+            gait,
+            reps[order],
+            release_deg=release_deg,
+            settings=settings.polishing(),
+            devices=devices,  # the same devices: the batch's compiled program
+        )
+        polished = Deduplicator(dedup_tol)
+        for k, j in enumerate(order):
+            if pol.code[k] != CONVERGED:  # a batch cluster that does not polish: dropped
+                continue
+            label = polished.add(pol.params[k : k + 1, : model.n])[0]
+            if label < len(solutions):  # two batch clusters polished to one root
+                solutions[label]["count"] += int(counts[j])
+            else:
+                solutions.append(_entry(model, gait, pol, k, release_deg, int(counts[j])))
+            labels[conv[lab == j]] = label
+    return SearchResult(batch, guesses, labels, solutions, time.perf_counter() - t0)
