@@ -3,18 +3,53 @@
 Importing jaxbrach switches JAX to float64 (`jax_enable_x64`).  The public names
 below are loaded lazily, so that `jaxbrach --help` is quick and the command line
 can configure equinox before it is imported.
+
+Importing jaxbrach also switches equinox's runtime checks (`eqx.error_if`, behind every
+optimistix and diffrax solve) to NaN mode, unless the environment variable EQX_ON_ERROR is
+set (then that choice stands, whatever it is).  jaxbrach reports every failure as a result
+code; with equinox's default ("raise") every check is a host callback: batched searches run
+~3x slower and compiled programs cannot go into JAX's persistent compilation cache.
+equinox (0.13.8) reads EQX_ON_ERROR once, when it is imported, into
+`equinox._config.EQX_ON_ERROR`, copied into `equinox._errors.EQX_ON_ERROR`, which every check
+reads when it is traced.  So jaxbrach sets the environment variable (for an equinox imported
+later, and for subprocesses) and, if equinox is imported already, those module values too:
+the mode is the same whichever of the two is imported first.  Only programs traced before
+jaxbrach was imported keep the mode they were traced with.
 """
 
 import importlib
 import os as _os
 import sys as _sys
 
-# jaxbrach reports every failure as a result code, so equinox's runtime checks are switched
-# to NaN mode unless you chose otherwise (set EQX_ON_ERROR before importing jaxbrach).  With
-# the default ("raise") every check is a host callback: batched searches run ~3x slower and
-# compiled programs cannot go into JAX's persistent compilation cache.
-if "equinox" not in _sys.modules:
-    _os.environ.setdefault("EQX_ON_ERROR", "nan")
+_EQX_ERROR_MODE = "nan"  # equinox's runtime checks under jaxbrach (see above)
+
+
+def _set_equinox_error_mode(mode: str) -> None:
+    if "EQX_ON_ERROR" in _os.environ:
+        return  # the user's explicit choice
+    _os.environ["EQX_ON_ERROR"] = mode  # read by an equinox imported later
+    if "equinox" not in _sys.modules:
+        return
+    errors = _sys.modules.get("equinox._errors")
+    if errors is None or not hasattr(errors, "EQX_ON_ERROR"):
+        import warnings
+
+        warnings.warn(
+            f"jaxbrach: cannot set equinox's error mode to {mode!r} (equinox "
+            f"{getattr(_sys.modules['equinox'], '__version__', '?')} was imported before "
+            "jaxbrach and has no equinox._errors.EQX_ON_ERROR); import jaxbrach first, or "
+            f"set EQX_ON_ERROR={mode} in the environment",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return
+    errors.EQX_ON_ERROR = mode  # what every check reads when it is traced
+    config = _sys.modules.get("equinox._config")
+    if config is not None:
+        config.EQX_ON_ERROR = mode  # the same value as the module equinox read it into
+
+
+_set_equinox_error_mode(_EQX_ERROR_MODE)
 
 import jax as _jax  # noqa: E402
 

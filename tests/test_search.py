@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import warnings
 
 import jax
 import numpy as np
@@ -274,23 +275,137 @@ def test_run_pool_yields_every_task_once_and_raises_errors():
     assert ran == []  # no task starts without its program
 
 
-def test_sharding_blind_checks_are_scoped():
+def test_dedup_blocks_do_not_change_the_groups(monkeypatch):
+    """Rows are compared with the representatives DEDUP_BLOCK at a time: any block size
+    gives the same representatives, labels and counts."""
+    from jaxbrach.searcher import dedup
+
+    rng = np.random.default_rng(0)
+    base = rng.normal(size=(7, 3)) * 5
+    x = base[rng.integers(0, 7, 50)] * (1 + 1e-9 * rng.normal(size=(50, 3)))
+    x[::3] *= -1  # mirror images
+    whole = deduplicate(x, tol=1e-6)
+    assert dedup.DEDUP_BLOCK >= len(x) and len(whole[0]) == 7
+    for block in (1, 4, 7):
+        monkeypatch.setattr(dedup, "DEDUP_BLOCK", block)
+        for a, b in zip(whole, deduplicate(x, tol=1e-6)):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_forward_means_a_stride_longer_than_the_threshold(small_search):
+    """`forward` (and so `gibbon_like`) is a stride length above FORWARD_MIN_STRIDE (m)."""
+    from jaxbrach.searcher.classify import FORWARD_MIN_STRIDE, classify
+
+    model, rates, _, _, res = small_search
+    b, gait = res.batch, Gait("continuous")
+    i = np.flatnonzero(b.converged)[0]
+    for length, forward in [
+        (None, False),
+        (-0.5, False),
+        (0.0, False),
+        (FORWARD_MIN_STRIDE, False),
+        (1.001 * FORWARD_MIN_STRIDE, True),
+        (0.5, True),
+    ]:
+        c = classify(model, gait, b.params[i], b.t_release[i], b.y_section[i], length)
+        assert c["forward"] is forward, length
+    assert all(s["forward"] == (s["stride_length"] > FORWARD_MIN_STRIDE) for s in res.solutions)
+    assert any(s["forward"] for s in res.solutions)  # the published gait moves on
+
+
+def test_verification_warm_up_reports_its_failure(small_search):
+    """A warm-up that fails says so (it only costs compile time later); one that works is
+    silent."""
+    from jaxbrach.searcher.run import _warm_verification
+
+    model, rates, *_ = small_search
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _warm_verification(model, Gait("continuous"), rates, None)
+        _warm_verification(model, Gait("continuous"), rates[:0], None)  # nothing to warm
+    with pytest.warns(RuntimeWarning, match="warming up the verification.*ValueError.*3"):
+        _warm_verification(model, Gait("continuous"), np.zeros((1, 3)), None)
+
+
+def _sharded_structs():
+    mesh = jax.sharding.Mesh(np.array(jax.devices()[:1]), ("x",))
+    sharding = jax.sharding.NamedSharding(mesh, P())
+    return {
+        "a": jax.ShapeDtypeStruct((3,), np.float64, sharding=sharding, weak_type=True),
+        "b": [jax.ShapeDtypeStruct((), np.int32, sharding=sharding)],
+    }
+
+
+def test_sharding_blind_checks_wrap_the_library_functions_and_are_scoped():
+    """Inside the block the library functions are wrappers of themselves (`__wrapped__`)
+    whose output differs from the original's in the sharding only; outside (and after a
+    nested block) the library's own functions are back."""
     import equinox._ad
     import lineax._misc
+    import lineax._solve
     import lineax._solver.misc
 
     from jaxbrach.infra.compat import sharding_blind_structure_checks
 
-    mesh = jax.sharding.Mesh(np.array(jax.devices()[:1]), ("x",))
-    s = jax.ShapeDtypeStruct((3,), np.float64, sharding=jax.sharding.NamedSharding(mesh, P()))
-    before = (equinox._ad._strip_weak_dtype, lineax._misc.strip_weak_dtype)
-    assert equinox._ad._strip_weak_dtype(s).sharding is not None
-    with sharding_blind_structure_checks():
-        for strip in (equinox._ad._strip_weak_dtype, lineax._solver.misc.strip_weak_dtype):
-            out = strip(s)
-            assert (out.shape, out.dtype, out.sharding) == ((3,), np.float64, None)
-    assert (equinox._ad._strip_weak_dtype, lineax._misc.strip_weak_dtype) == before
+    def fields(s):
+        return (s.shape, s.dtype, s.weak_type, s.manual_axis_type, s.is_ref)
+
+    places = [
+        (equinox._ad, "_strip_weak_dtype"),
+        (lineax._misc, "strip_weak_dtype"),
+        (lineax._solver.misc, "strip_weak_dtype"),
+        (lineax._solve, "strip_weak_dtype"),
+    ]
+    originals = [getattr(m, a) for m, a in places]
+    tree = _sharded_structs()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the installed versions: no warning
+        with sharding_blind_structure_checks():
+            for (module, attr), original in zip(places, originals):
+                patched = getattr(module, attr)
+                assert patched is not original and patched.__wrapped__ is original
+                ref, out = original(tree), patched(tree)
+                assert jax.tree.structure(out) == jax.tree.structure(ref)
+                for r, o in zip(jax.tree.leaves(ref), jax.tree.leaves(out)):
+                    assert r.sharding is not None and o.sharding is None
+                    assert fields(o) == fields(r)
+            inner = [getattr(m, a) for m, a in places]
+            with sharding_blind_structure_checks():  # nested: not wrapped twice
+                assert [getattr(m, a) for m, a in places] == inner
+            assert [getattr(m, a) for m, a in places] == inner
+    for (module, attr), original in zip(places, originals):
+        assert getattr(module, attr) is original
     assert lineax._solver.misc.strip_weak_dtype is lineax._misc.strip_weak_dtype
+
+
+def test_sharding_blind_checks_warn_when_the_libraries_change(monkeypatch):
+    """A function gone, or one that no longer returns ShapeDtypeStructs: a warning naming
+    it and the versions, and that function is left alone (the other one is still wrapped)."""
+    import equinox._ad
+    import lineax._misc
+
+    from jaxbrach.infra.compat import sharding_blind_structure_checks
+
+    original = equinox._ad._strip_weak_dtype
+    monkeypatch.delattr(lineax._misc, "strip_weak_dtype")
+    with pytest.warns(
+        RuntimeWarning, match=r"lineax\._misc\.strip_weak_dtype does not exist.*lineax 0"
+    ):
+        with sharding_blind_structure_checks():
+            assert equinox._ad._strip_weak_dtype.__wrapped__ is original
+    assert equinox._ad._strip_weak_dtype is original
+    monkeypatch.undo()
+
+    def changed(tree):
+        return jax.tree.map(lambda x: (x.shape, x.dtype), tree)
+
+    monkeypatch.setattr(equinox._ad, "_strip_weak_dtype", changed)
+    with pytest.warns(
+        RuntimeWarning, match=r"_strip_weak_dtype no longer returns ShapeDtype.*equinox 0"
+    ):
+        with sharding_blind_structure_checks():
+            assert equinox._ad._strip_weak_dtype is changed
+    assert equinox._ad._strip_weak_dtype is changed
 
 
 def test_cli_search_json(tmp_path, capsys):
@@ -367,6 +482,53 @@ def test_stored_program_gives_the_same_results_and_is_not_retraced(
         np.testing.assert_array_equal(r.code, plain.code)
         np.testing.assert_array_equal(r.params, plain.params)
         np.testing.assert_array_equal(r.residual, plain.residual)
+
+
+def test_stored_program_failures_warn_and_fall_back(tmp_path, monkeypatch):
+    """A damaged file, a program jax.export refuses, a folder that cannot be written: each
+    says so (RuntimeWarning), and the program still runs (or is traced as usual)."""
+    import jax.numpy as jnp
+
+    from jaxbrach.infra import exported as _exported
+
+    monkeypatch.setattr(_exported, "_LOADED", {})
+    monkeypatch.setattr(_exported, "_UNEXPORTABLE", set())
+    folder = tmp_path / "exported"
+    monkeypatch.setattr(_exported, "_cache_dir", lambda: folder)
+    args = (jnp.arange(3.0),)
+
+    def double(x):
+        return 2 * x
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # storing and loading a sound file: no warning
+        _exported.exported_program("double", double, args)
+        (path,) = folder.glob("double-*.bin")
+        _exported._LOADED.clear()
+        _exported.exported_program("double", double, args)
+    path.write_bytes(b"not a program")
+    _exported._LOADED.clear()
+    with pytest.warns(RuntimeWarning, match="cannot load the stored program"):
+        stored = _exported.exported_program("double", double, args)
+    np.testing.assert_array_equal(stored.lower(*args).compile()(*args), [0.0, 2.0, 4.0])
+    assert jax.export.deserialize(bytearray(path.read_bytes()))  # stored again
+
+    traced = []
+
+    def refused(x):
+        traced.append(1)
+        raise TypeError("not exportable")
+
+    with pytest.warns(RuntimeWarning, match="cannot export the program 'refused'.*TypeError"):
+        assert _exported.exported_program("refused", refused, args) is None
+    assert _exported.exported_program("refused", refused, args) is None  # not retried
+    assert len(traced) == 1
+
+    (tmp_path / "a-file").write_text("")
+    monkeypatch.setattr(_exported, "_cache_dir", lambda: tmp_path / "a-file" / "exported")
+    with pytest.warns(RuntimeWarning, match="cannot store the program 'triple'"):
+        stored = _exported.exported_program("triple", lambda x: 3 * x, args)
+    np.testing.assert_array_equal(stored.lower(*args).compile()(*args), [0.0, 3.0, 6.0])
 
 
 STORED_SHARDED_SCRIPT = textwrap.dedent("""

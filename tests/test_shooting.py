@@ -127,10 +127,15 @@ def test_result_codes():
     # one Newton step from a rough guess is not enough
     sol = solve(two, "continuous", [1.6, 11.0], newton=Newton(max_steps=1))
     assert sol.result == RESULTS.newton_failed
-    # from rest, Newton escapes and finds a different (genuine) two-link gait
+    # from rest, Newton escapes and finds a different (genuine) two-link gait (measured:
+    # rates (3.5606, 10.1960) in 8 steps, max |residual| 4e-14)
     sol = solve(two, "continuous", [0.0, 0.0])
-    if bool(sol.converged):
-        assert float(sol.residual_max) <= 1e-10
+    assert bool(sol.converged), sol.result_name
+    assert float(sol.residual_max) <= 1e-10
+    assert float(np.max(np.abs(np.asarray(sol.residual)))) <= 1e-10
+    rates = np.asarray(sol.params)[:2]
+    assert np.all(np.isfinite(rates)) and np.max(np.abs(rates)) > 1.0  # not at rest
+    assert np.max(np.abs(rates - np.array([1.5505189108055, 11.733043896405]))) > 0.1
 
 
 @pytest.mark.parametrize(

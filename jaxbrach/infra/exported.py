@@ -13,16 +13,20 @@ shardings of the arrays, the source of jaxbrach and the versions of jax, jaxlib,
 diffrax, optimistix and lineax.  Array *values* are arguments of the stored program.
 Compiled with the same XLA options as `_jit.jit`, the stored program gives bit-identical
 results (tested, on one device and sharded over two).  Any failure to store or load falls
-back to tracing.  Only active when the compilation cache is on (the command line, or
-`jaxbrach.enable_compilation_cache()`); JAXBRACH_EXPORTED=off switches it off.
+back to tracing, with a `RuntimeWarning` that says why (a program that cannot be exported is
+not tried again in the same process).  Only active when the compilation cache is on (the
+command line, or `jaxbrach.enable_compilation_cache()`); JAXBRACH_EXPORTED=off switches it
+off.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import importlib.metadata
 import os
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -34,6 +38,7 @@ from .jit import XLA_OPTIONS
 
 _PACKAGES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax")
 _LOADED: dict[str, _Stored] = {}  # key -> program, so that a process loads each once
+_UNEXPORTABLE: set[str] = set()  # keys whose export failed: traced as usual, not retried
 
 
 def _cache_dir() -> Path | None:
@@ -82,6 +87,10 @@ def program_key(name: str, args: tuple) -> str:
     return h.hexdigest()[:32]
 
 
+def _warn(message: str) -> None:
+    warnings.warn(f"jaxbrach.infra.exported: {message}", RuntimeWarning, stacklevel=3)
+
+
 def _array_leaves(args: tuple) -> list:
     return jax.tree.leaves(eqx.filter(args, eqx.is_array))
 
@@ -119,6 +128,8 @@ def exported_program(name: str, fn: Callable, args: tuple) -> _Stored | None:
     key = program_key(name, args)
     if key in _LOADED:
         return _LOADED[key]
+    if key in _UNEXPORTABLE:
+        return None
     dynamic, static = eqx.partition(args, eqx.is_array)
     leaves, treedef = jax.tree.flatten(dynamic)
     path = folder / f"{name}-{key}.bin"
@@ -126,7 +137,11 @@ def exported_program(name: str, fn: Callable, args: tuple) -> _Stored | None:
     if path.exists():
         try:
             exported = jax.export.deserialize(bytearray(path.read_bytes()))
-        except Exception:  # noqa: BLE001  (a damaged or foreign file: trace anew)
+        except Exception as e:  # noqa: BLE001  (unreadable, damaged or foreign: trace anew)
+            _warn(
+                f"cannot load the stored program {path} ({type(e).__name__}: {e}); "
+                "tracing it anew and storing it again"
+            )
             exported = None
     if exported is None:
 
@@ -136,11 +151,24 @@ def exported_program(name: str, fn: Callable, args: tuple) -> _Stored | None:
         try:
             exported = jax.export.export(jax.jit(flat))(*[_spec(x) for x in leaves])
             blob = exported.serialize()
+        except Exception as e:  # noqa: BLE001  (jax.export refuses many things: trace)
+            _UNEXPORTABLE.add(key)
+            _warn(
+                f"cannot export the program {name!r} ({type(e).__name__}: {e}); it is "
+                "traced as usual in every process"
+            )
+            return None
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        try:
             folder.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
             tmp.write_bytes(blob)
             os.replace(tmp, path)  # atomic: a concurrent reader sees all or nothing
-        except Exception:  # noqa: BLE001  (not exportable here: trace as usual)
-            return None
+        except OSError as e:  # a read-only or full disk: use it, but only in this process
+            _warn(
+                f"cannot store the program {name!r} in {folder} ({e}); a later process "
+                "traces it again"
+            )
+            with contextlib.suppress(OSError):  # (warned above)
+                tmp.unlink(missing_ok=True)
     _LOADED[key] = _Stored(jax.jit(exported.call, compiler_options=XLA_OPTIONS))
     return _LOADED[key]

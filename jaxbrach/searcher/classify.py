@@ -8,6 +8,11 @@ import numpy as np
 from ..gait.shooting import Gait
 from ..model.chain import Chain
 
+# metres: a gait is "forward" when its stride length (from one handhold to the next, along
+# the ceiling) exceeds 1 mm; a shorter or backward stride is no progress
+FORWARD_MIN_STRIDE = 1e-3
+FLIP_SLACK = 1e-9  # rad: round-off allowed when counting whole flips (rotation / 2 pi)
+
 
 def classify(model: Chain, gait: Gait, params, t_release, y_section, stride_length) -> dict:
     """Forward progress, turns of the support link, over-the-top swings, flips in flight."""
@@ -29,8 +34,8 @@ def classify(model: Chain, gait: Gait, params, t_release, y_section, stride_leng
         ref = model.torso_index() if model.has_torso else 0
         ysec = np.asarray(y_section)
         rot = 2 * abs(float(ysec[2 + ref]) - float(ys[-1, ref]))
-        flips = int(np.floor((rot + 1e-9) / (2 * np.pi)))
-    forward = bool(stride_length is not None and stride_length > 1e-3)
+        flips = int(np.floor((rot + FLIP_SLACK) / (2 * np.pi)))
+    forward = bool(stride_length is not None and stride_length > FORWARD_MIN_STRIDE)
     return {
         "forward": forward,
         "turns": turns,

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+DEDUP_BLOCK = 4096  # rows compared at a time: bounds the (block x reps x P) distance array
+
 
 def canonical(rates: np.ndarray) -> np.ndarray:
     """Mirror image (all rates negated) counts as the same gait: make rate 1 >= 0."""
@@ -37,8 +39,8 @@ class Deduplicator:
             return labels
         if self.reps is None:
             self.reps = np.empty((0, x.shape[1]))
-        for start in range(0, len(x), 4096):  # bounded (block x reps) distance matrices
-            blk = slice(start, start + 4096)
+        for start in range(0, len(x), DEDUP_BLOCK):  # bounded (block x reps) distances
+            blk = slice(start, start + DEDUP_BLOCK)
             if len(self.reps):
                 j, d = self._nearest(x[blk])
                 labels[blk] = np.where(d <= self.tol, j, -1)

@@ -6,6 +6,7 @@ import dataclasses
 import sys
 import threading
 import time
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -17,6 +18,14 @@ from .classify import classify
 from .dedup import Deduplicator, deduplicate
 from .guesses import mid_swing_kinetic_energy
 
+PROGRESS_BAR_WIDTH = 30  # characters of the progress bar
+VERIFY_STRIDES = 1  # strides simulated to verify (and measure) each distinct root
+# The verification's warm-up runs its programs on a throwaway stride (any values compile the
+# same programs; only shapes, dtypes and the gait matter): the first guess, made tame.
+WARM_RATES_CLIP = 10.0  # rad/s: its rates (NaN -> 0) clipped to +-this
+WARM_T_RELEASE = 0.05  # s: release time of the throwaway stride
+WARM_T_SECTION = 0.1  # s: its section time (after the release)
+
 
 def _progress_bar(total: int, stream=sys.stderr):
     t0 = time.perf_counter()
@@ -25,7 +34,8 @@ def _progress_bar(total: int, stream=sys.stderr):
         dt = time.perf_counter() - t0
         rate = done / dt if dt > 0 else 0.0
         frac = done / max(total_, 1)
-        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        filled = int(PROGRESS_BAR_WIDTH * frac)
+        bar = "#" * filled + "-" * (PROGRESS_BAR_WIDTH - filled)
         dist = "" if n_distinct is None else f", {n_distinct} distinct"
         stream.write(
             f"\r[{bar}] {done}/{total_} guesses, {n_conv} converged{dist}, {rate:.0f} guesses/s "
@@ -69,16 +79,28 @@ class SearchResult:
 
 def _warm_verification(model: Chain, gait: Gait, guesses, release_deg) -> None:
     """Run the verification's programs once on a throwaway input, so that they are traced
-    and compiled (the results are discarded; any failure here is harmless)."""
+    and compiled (the results are discarded).  A failure here only costs time: the
+    programs then compile when the verification first runs them; it is reported as a
+    RuntimeWarning (the verification itself reports its own errors)."""
     from ..analysis.stride import simulate_strides
     from ..solver.solve import make_params
 
+    if len(guesses) == 0:
+        return  # nothing to search, nothing to verify
     try:
-        row = np.clip(np.nan_to_num(np.asarray(guesses[0], float)), -10.0, 10.0)
+        row = np.nan_to_num(np.asarray(guesses[0], float))  # NaN -> 0, +-inf -> +-huge
+        row = np.clip(row, -WARM_RATES_CLIP, WARM_RATES_CLIP)
         p0, _ = make_params(model, gait, row, release_deg)
-        simulate_strides(model, gait, np.asarray(p0), 0.05, 0.1, strides=1)
-    except Exception:  # noqa: BLE001  (a warm-up only; the real run reports errors)
-        pass
+        simulate_strides(
+            model, gait, np.asarray(p0), WARM_T_RELEASE, WARM_T_SECTION, strides=VERIFY_STRIDES
+        )
+    except Exception as e:  # noqa: BLE001  (a warm-up only: any failure just costs time)
+        warnings.warn(
+            f"jaxbrach.searcher: warming up the verification's programs failed "
+            f"({type(e).__name__}: {e}); they compile when the verification runs instead",
+            RuntimeWarning,
+            stacklevel=2,
+        )
 
 
 def _entry(model: Chain, gait: Gait, batch: BatchResult, i: int, release_deg, count: int):
@@ -88,7 +110,9 @@ def _entry(model: Chain, gait: Gait, batch: BatchResult, i: int, release_deg, co
 
     n = model.n
     p = batch.params[i]
-    rec = simulate_strides(model, gait, p, batch.t_release[i], batch.t_section[i], strides=1)
+    rec = simulate_strides(
+        model, gait, p, batch.t_release[i], batch.t_section[i], strides=VERIFY_STRIDES
+    )
     m = rec.metrics()
     return {
         "rates": [float(x) for x in p[:n]],
