@@ -38,6 +38,7 @@ def solution_report(model: Chain, gait: Gait, sol: Solution, strides: int = 3) -
         "iterations": int(sol.iterations),
         "section_time": float(sol.half.t_section),
         "release_time": float(sol.half.t_release) if gait.ricochet else None,
+        "parameters": model.parameters(),
     }
     keys = (
         "stride_period",

@@ -42,13 +42,41 @@ def _progress(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def _model(name):
+def _model(name, sets=None):
+    """The embedded model `name` with the `--set NAME=VALUE` items applied."""
     from ..model.builders import get_model
 
     try:
-        return get_model(name)
+        return get_model(name, _parse_sets(sets))
     except ValueError as e:
         raise BadInput(str(e)) from None
+
+
+def _parse_sets(items) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in items or []:
+        name, eq, value = item.partition("=")
+        if not eq or not name.strip():
+            raise BadInput(f"--set takes NAME=VALUE (see `jaxbrach params MODEL`), got {item!r}")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise BadInput(
+                f"--set {name.strip()}: the value must be a number, got {value!r}"
+            ) from None
+        if not math.isfinite(out[name.strip()]):
+            raise BadInput(f"--set {name.strip()}: the value must be finite, got {value!r}")
+    return out
+
+
+def add_set_arg(sp) -> None:
+    """--set NAME=VALUE (repeatable): a named physical parameter of the model."""
+    sp.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="set a named model parameter (SI; names: `jaxbrach params MODEL`); repeatable",
+    )
 
 
 def _fix_rates(items, n) -> dict[int, float]:
@@ -119,3 +147,4 @@ def _add_gait_args(sp) -> None:
         metavar="K",
         help="continuous contact: section at the K-th crossing (default 1)",
     )
+    add_set_arg(sp)

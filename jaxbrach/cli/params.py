@@ -6,13 +6,12 @@ from .common import (
     EXIT_OK,
     _emit,
     _model,
+    add_set_arg,
 )
 
 
 def cmd_params(args) -> int:
-    from ..model.builders import get_model
-
-    model = _model(args.model)
+    model = _model(args.model, args.set)
     links = []
     for i, name in enumerate(model.link_names):
         links.append(
@@ -27,7 +26,7 @@ def cmd_params(args) -> int:
     obj = {"model": model.name, "total_mass": float(model.total_mass), "links": links}
     if float(model.shoulder_mass):
         obj["shoulder_mass"] = float(model.shoulder_mass)
-    del get_model
+    obj["parameters"] = model.parameters()
     lines = [f"{model.name}: total mass {obj['total_mass']:.15g} kg"]
     lines.append(
         f"  {'link':<20} {'length (m)':>11} {'mass (kg)':>19} {'com (m)':>19} "
@@ -44,6 +43,8 @@ def cmd_params(args) -> int:
         "  com: from the link's shoulder-side end (the elbow for forearms); "
         "inertia about the link's COM"
     )
+    lines.append("  parameters (--set NAME=VALUE):")
+    lines += [f"    {k:<18} {v:.16g}" for k, v in obj["parameters"].items()]
     _emit(obj, args.json, "\n".join(lines))
     return EXIT_OK
 
@@ -59,4 +60,5 @@ def add_parser(sub) -> None:
     )
     sp.add_argument("model", metavar="MODEL", help="one of: " + ", ".join(MODELS))
     sp.add_argument("--json", action="store_true", help="print one JSON object")
+    add_set_arg(sp)
     sp.set_defaults(func=cmd_params)

@@ -32,7 +32,7 @@ def cmd_search(args) -> int:
     )
     from ..searcher.run import _progress_bar
 
-    model = _model(args.model)
+    model = _model(args.model, args.set)
     _check_gait_args(args)
     if args.grid < 1:
         raise BadInput(f"--grid must be >= 1, got {args.grid}")

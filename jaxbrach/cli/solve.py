@@ -43,7 +43,7 @@ def cmd_solve(args) -> int:
     from ..gait.shooting import Gait
     from ..solver.solve import solve
 
-    model = _model(args.model)
+    model = _model(args.model, args.set)
     _check_gait_args(args)
     if args.strides < 1:
         raise BadInput(f"--strides must be >= 1, got {args.strides}")

@@ -11,48 +11,32 @@ import numpy as np
 from ..gait.shooting import Gait
 from ..model.builders import MODELS
 from ..model.chain import Chain
+from ..model.parameters import Structure
 from ..model.segments import Link
 
 FORMAT = "jaxbrach-solution/1"
 
 
 def chain_to_dict(chain: Chain) -> dict:
-    """The chain's defining links (one arm from the shoulder out, torso, shoulder mass)."""
-    k = chain.n_arm
-    arm = []
-    for a in range(k):
-        i = k - 1 - a  # support link i is arm link a
-        arm.append(
-            {
-                "name": chain.link_names[i].removeprefix("support "),
-                "length": float(chain.lengths[i]),
-                "mass": float(chain.masses[i]),
-                "com": float(chain.coms[i]),
-                "inertia": float(chain.inertias[i]),
-            }
-        )
-    torso = None
-    t = chain.torso_index()
-    if t is not None:
-        torso = {
-            "name": chain.link_names[t],
-            "length": float(chain.lengths[t]),
-            "mass": float(chain.masses[t]),
-            "com": float(chain.coms[t]),
-            "inertia": float(chain.inertias[t]),
-        }
+    """Everything that rebuilds the chain: its name, structure and named parameters."""
     return {
         "name": chain.name,
-        "arm": arm,
-        "torso": torso,
-        "shoulder_mass": float(chain.shoulder_mass),
+        "structure": chain.structure.to_dict(),
         "joint_names": list(chain.joint_names),
-        "g": float(chain.g),
+        "parameters": chain.parameters(),
     }
 
 
 def chain_from_dict(d: dict) -> Chain:
-    return Chain.build(
+    """The chain of `chain_to_dict` (or of an older file's list of links).
+
+    Raises:
+        ValueError: if the parameters are unknown or invalid for the structure.
+    """
+    if "structure" in d:
+        structure = Structure.from_dict(d["structure"])
+        return Chain.from_structure(d["name"], structure, d["parameters"], d["joint_names"])
+    return Chain.build(  # files written before named parameters: the links themselves
         d["name"],
         [Link(**a) for a in d["arm"]],
         torso=Link(**d["torso"]) if d.get("torso") else None,
@@ -81,6 +65,7 @@ def save_solution(path, chain: Chain, gait: Gait, report: dict) -> str:
     doc = {
         "format": FORMAT,
         "model": chain.name,
+        "parameters": chain.parameters(),
         "model_params": chain_to_dict(chain),
         "gait": gait.kind,
         "crossing": gait.crossing,
@@ -109,7 +94,7 @@ def load_solution(path) -> tuple[Chain, Gait, dict]:
     if "model_params" in doc:
         chain = chain_from_dict(doc["model_params"])
     elif doc.get("model") in MODELS:
-        chain = MODELS[doc["model"]]()
+        chain = MODELS[doc["model"]]().replace(doc.get("parameters") or {})
     else:
         raise ValueError(f"{path}: unknown model {doc.get('model')!r} and no model_params")
     gait = Gait(doc["gait"], crossing=int(doc.get("crossing") or 1))

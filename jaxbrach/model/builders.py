@@ -37,22 +37,34 @@ def upper_arm_link() -> Link:
 
 
 def two_link() -> Chain:
-    """Two arms; each carries half the torso link's mass as a point mass at the shoulder."""
-    half_torso = point_mass("half torso", torso_link().mass / 2)
-    arm = glue("arm", arm_link(), (half_torso, 0.0))
-    return Chain.build("two-link", [arm])
+    """Two arms; each carries half the torso link's mass as a point mass at the shoulder.
+
+    Parameters: `arm.*` are the bare (three-link) arm's, `shoulder.mass` the whole torso
+    link's mass; the links are the combined published two-link arm (MODELS.md)."""
+    return Chain.build(
+        "two-link",
+        [arm_link()],
+        shoulder_mass=torso_link().mass,
+        shoulder_in_arms=True,
+        part_names=("arm",),
+    )
 
 
 def three_link() -> Chain:
-    return Chain.build("three-link", [arm_link()], torso=torso_link())
+    return Chain.build("three-link", [arm_link()], torso=torso_link(), part_names=("arm",))
 
 
-def five_link() -> Chain:
+def five_link(compliance: float = 1.0) -> Chain:
+    """Forearms, upper arms and torso.  `compliance` is the elbows' (`elbow.compliance`):
+    1 = free pin joints (the five-link model), 0 = locked (the three-link arm exactly)."""
     return Chain.build(
         "five-link",
         [upper_arm_link(), forearm_link()],
         torso=torso_link(),
         joint_names=("elbow", "hand"),
+        part_names=("upper", "forearm"),
+        compliant_joint=0,
+        compliance=compliance,
     )
 
 
@@ -61,7 +73,7 @@ def rigid_body(
 ) -> Chain:
     """A rigid body (a cylinder hinged at its top face) on massless arms."""
     body = cylinder_of_mass("body", length, radius, mass)
-    return Chain.build("rigid-body", [massless("arm", arm_length)], torso=body)
+    return Chain.build("rigid-body", [massless("arm", arm_length)], torso=body, torso_part="body")
 
 
 def point_mass_model(arm_length: float | None = None, mass: float | None = None) -> Chain:
@@ -73,7 +85,9 @@ def point_mass_model(arm_length: float | None = None, mass: float | None = None)
         arm_length = arm_link().length
     if mass is None:
         mass = 2 * arm_link().mass + torso_link().mass
-    return Chain.build("point-mass", [massless("arm", arm_length)], shoulder_mass=mass)
+    return Chain.build(
+        "point-mass", [massless("arm", arm_length)], shoulder_mass=mass, shoulder_param="mass.mass"
+    )
 
 
 def custom_chain(
@@ -104,13 +118,15 @@ MODELS: dict[str, Callable[[], Chain]] = {
 }
 
 
-def get_model(name: str) -> Chain:
-    """The embedded model of that name.
+def get_model(name: str, parameters: dict | None = None) -> Chain:
+    """The embedded model of that name, with some named parameters replaced.
 
     Raises:
-        ValueError: for an unknown name, listing the known ones.
+        ValueError: for an unknown name (listing the known ones), an unknown parameter name
+            (listing the model's) or an invalid value (with its range).
     """
     try:
-        return MODELS[name]()
+        model = MODELS[name]()
     except KeyError:
         raise ValueError(f"unknown model {name!r}; known models: {', '.join(MODELS)}") from None
+    return model.replace(parameters) if parameters else model

@@ -28,22 +28,42 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..infra.jit import jit
+from .linalg import (
+    _cholesky_solve,
+    _cholesky_unrolled,
+    _null_and_right_inverse,
+    _rows,
+    _spd,
+    solve_spd,
+)
+from .parameters import (
+    Structure,
+    check_names,
+    compliance_reference,
+    state_arrays,
+    structure_from_links,
+    validate,
+)
 from .segments import Link
 
 G = 9.81
 
 
 class Chain(eqx.Module):
-    """A planar brachiating chain: parameters as arrays, structure as static fields.
+    """A planar brachiating chain: a static structure and named physical parameters.
 
-    Build one with `Chain.build` (or a builder such as `jaxbrach.five_link()`).
+    Build one with `Chain.build` (or a builder such as `jaxbrach.five_link()`); read its
+    parameters with `chain.parameters()` and replace them by name with `chain.replace(...)`
+    (`jaxbrach.model.parameters` describes the names).
 
-    Fields (arrays, one entry per *state* link, in MODELS.md order):
-        lengths, masses, coms, inertias: as for `Link`; `coms` is measured from
-            the link's shoulder-side end.
-        shoulder_mass: a point mass at the shoulder (kg).
-        arm_reach: length of one whole arm (m); the reach of a massless swing arm.
-        g: gravity (m/s^2).
+    Fields:
+        structure: which parts exist (static; `parameters.Structure`).
+        params: {NAME: 0-d array}, one entry per physical part (an arm part is used by both
+            arms); arrays, so they can be traced and differentiated.
+
+    Derived (properties, one entry per *state* link in MODELS.md order): `lengths`,
+    `masses`, `coms` (from the link's shoulder-side end), `inertias`; and `shoulder_mass`,
+    `arm_reach` (one whole arm), `g`.
     """
 
     name: str = eqx.field(static=True)
@@ -53,13 +73,8 @@ class Chain(eqx.Module):
     has_swing_arm: bool = eqx.field(static=True)
     has_torso: bool = eqx.field(static=True)
     flight_dof: tuple[bool, ...] = eqx.field(static=True)
-    lengths: Float[Array, " n"]
-    masses: Float[Array, " n"]
-    coms: Float[Array, " n"]
-    inertias: Float[Array, " n"]
-    shoulder_mass: Float[Array, ""]
-    arm_reach: Float[Array, ""]
-    g: Float[Array, ""]
+    structure: Structure = eqx.field(static=True)
+    params: dict[str, Float[Array, ""]]
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -71,66 +86,130 @@ class Chain(eqx.Module):
         shoulder_mass: float = 0.0,
         joint_names: Sequence[str] | None = None,
         g: float = G,
+        *,
+        part_names: Sequence[str] | None = None,
+        torso_part: str | None = None,
+        shoulder_param: str = "shoulder.mass",
+        shoulder_in_arms: bool = False,
+        compliant_joint: int | None = None,
+        compliance: float = 1.0,
     ) -> Chain:
-        """Build a chain from one arm (links listed from the shoulder outward),
-        an optional torso hinged at the shoulder and an optional shoulder point mass.
+        """Build a chain from one arm (links listed from the shoulder outward), an optional
+        torso hinged at the shoulder and an optional shoulder point mass.
 
-        Both arms are copies of `arm` (the hand-swap symmetry needs them equal).
-        If every arm link is massless the swing arm is not a degree of freedom
-        and is left out of the state (it is placed for free at the catch).
+        Both arms use the same arm parts (the hand-swap symmetry needs them equal).  A
+        massless link is a massless part (a distance constraint, only a length); if every
+        arm link is massless the swing arm is not a degree of freedom and is left out of the
+        state (it is placed for free at the catch).
+
+        Arguments:
+            part_names: parameter names of the arm parts (default: the link names, spaces
+                as underscores); torso_part likewise (default: the torso link's name).
+            shoulder_param: the name of the shoulder mass parameter (if shoulder_mass > 0).
+            shoulder_in_arms: the two-link convention (see `parameters.Structure`).
+            compliant_joint: index of the arm joint (between arm links a and a + 1) given a
+                relative-rotation inertia, named `<joint name>.compliance`, value
+                `compliance` (1 = free pin joint, 0 = locked).
 
         Raises:
-            ValueError: for an empty arm, a chain with no mass, or a link whose
-                motion moves no mass in the pinned swing.
+            ValueError: for an empty arm, a chain with no mass, a link whose motion moves no
+                mass in the pinned swing, or invalid values.
         """
-        arm = tuple(arm)
-        if not arm:
-            raise ValueError("a chain needs at least one arm link")
-        if joint_names is None:
-            joint_names = tuple(f"joint {i + 1}" for i in range(len(arm) - 1)) + ("hand",)
-        joint_names = tuple(joint_names)
-        if len(joint_names) != len(arm):
-            raise ValueError(
-                f"joint_names needs one name per arm link ({len(arm)}), got {len(joint_names)}"
-            )
-        has_swing = not all(link.massless for link in arm)
-        has_torso = torso is not None
-        support = arm[::-1]
-        links = list(support) + (list(arm) if has_swing else []) + ([torso] if has_torso else [])
-        k = len(arm)
-        names = tuple(
-            [f"support {link.name}" for link in support]
-            + ([f"swing {link.name}" for link in arm] if has_swing else [])
-            + ([torso.name] if has_torso else [])
+        structure, values, joint_names = structure_from_links(
+            arm,
+            torso,
+            shoulder_mass,
+            joint_names,
+            g,
+            part_names=part_names,
+            torso_part=torso_part,
+            shoulder_param=shoulder_param,
+            shoulder_in_arms=shoulder_in_arms,
+            compliant_joint=compliant_joint,
+            compliance=compliance,
         )
-        total = sum(link.mass for link in links) + shoulder_mass
-        if total <= 0:
-            raise ValueError("the chain has no mass: give a link or the shoulder some mass")
-        chain = cls(
+        return cls.from_structure(name, structure, values, joint_names)
+
+    @classmethod
+    def from_structure(
+        cls, name: str, structure: Structure, values: dict, joint_names: Sequence[str]
+    ) -> Chain:
+        """A chain from its structure and parameter values (checked when concrete)."""
+        check_names(structure, values, name)
+        missing = [n for n in structure.names() if n not in values]
+        if missing:
+            raise ValueError(f"{name}: missing parameter(s) {', '.join(missing)}")
+        validate(structure, values)
+        labels = structure.arm_labels
+        has_swing = structure.has_swing_arm
+        link_names = tuple(
+            [f"support {lab}" for lab in labels[::-1]]
+            + ([f"swing {lab}" for lab in labels] if has_swing else [])
+            + ([structure.torso_label] if structure.torso_part is not None else [])
+        )
+        return cls(
             name=name,
-            link_names=names,
-            joint_names=joint_names,
-            n_arm=k,
+            link_names=link_names,
+            joint_names=tuple(joint_names),
+            n_arm=len(labels),
             has_swing_arm=has_swing,
-            has_torso=has_torso,
-            flight_dof=(True,) * len(links),
-            lengths=jnp.asarray([link.length for link in links], dtype=float),
-            masses=jnp.asarray([link.mass for link in links], dtype=float),
-            coms=jnp.asarray([link.com for link in links], dtype=float),
-            inertias=jnp.asarray([link.inertia for link in links], dtype=float),
-            shoulder_mass=jnp.asarray(shoulder_mass, dtype=float),
-            arm_reach=jnp.asarray(sum(link.length for link in arm), dtype=float),
-            g=jnp.asarray(g, dtype=float),
+            has_torso=structure.torso_part is not None,
+            flight_dof=structure.flight_dof(),
+            structure=structure,
+            params={k: jnp.asarray(values[k], dtype=float) for k in structure.names()},
         )
-        # Which links move mass: decided once, from the concrete parameters.
-        pinned, free = (np.asarray(w) for w in _column_weights(chain))
-        if np.any(pinned <= 0):
-            bad = [n for n, w in zip(names, pinned) if w <= 0]
-            raise ValueError(
-                f"link(s) {bad} move no mass in the pinned swing: give them mass or "
-                "something beyond them"
-            )
-        return dataclasses.replace(chain, flight_dof=tuple(bool(w > 0) for w in free))
+
+    # ------------------------------------------------------------- parameters
+    def parameters(self) -> dict[str, float]:
+        """The named physical parameters as floats (CLI.md names, display order)."""
+        return {k: float(self.params[k]) for k in self.structure.names()}
+
+    def replace(self, values: dict | None = None, /, **named) -> Chain:
+        """This chain with some parameters replaced by name, e.g.
+        `chain.replace({"torso.com": 0.0})`.  Values may be traced arrays (then they are
+        not range-checked); concrete ones are checked.
+
+        Raises:
+            ValueError: an unknown name (listing the valid ones) or an invalid value.
+        """
+        values = {**(values or {}), **named}
+        check_names(self.structure, values, self.name)
+        new = {**self.params, **{k: jnp.asarray(v, dtype=float) for k, v in values.items()}}
+        validate(self.structure, {**self.params, **values})
+        return dataclasses.replace(self, params=new)
+
+    @property
+    def _arrays(self):
+        return state_arrays(self.structure, self.params)
+
+    @property
+    def lengths(self) -> Float[Array, " n"]:
+        return self._arrays[0]
+
+    @property
+    def masses(self) -> Float[Array, " n"]:
+        return self._arrays[1]
+
+    @property
+    def coms(self) -> Float[Array, " n"]:
+        return self._arrays[2]
+
+    @property
+    def inertias(self) -> Float[Array, " n"]:
+        return self._arrays[3]
+
+    @property
+    def shoulder_mass(self) -> Float[Array, ""]:
+        return self._arrays[4]
+
+    @property
+    def arm_reach(self) -> Float[Array, ""]:
+        s = self.structure
+        return sum(self.params[f"{p}.length"] for p in s.arm_parts)
+
+    @property
+    def g(self) -> Float[Array, ""]:
+        return self.params["g"]
 
     # ------------------------------------------------------------- structure
     @property
@@ -212,11 +291,6 @@ class Chain(eqx.Module):
         A, m = self.body_levers()
         return (m @ A) / self.total_mass
 
-    def _column_weights(self, free: bool) -> Float[Array, " n"]:
-        A, m = self.body_levers()
-        L = A - self.shoulder_lever()[None, :] if free else A
-        return m @ (L**2) + self.inertias
-
     def mass_matrix_mid_swing(self) -> np.ndarray:
         """M(0) of the pinned chain (all angles 0), as NumPy: one compiled call."""
         return np.asarray(_mass_matrix_zero(self))
@@ -267,13 +341,66 @@ class Chain(eqx.Module):
         return jnp.concatenate([jnp.stack([f_x, f_y]), f_t])
 
     def accelerations(self, q, dq, free: bool = False, mass_solve: str = "lapack"):
-        """q'' from M(q) q'' = f(q, q'); `mass_solve` "unrolled" (`solve_spd`) or "lapack"."""
-        M, f = self.mass_matrix(q, free), self.forces(q, dq, free)
-        if mass_solve == "lapack":
-            return jnp.linalg.solve(M, f)
-        if mass_solve != "unrolled":
+        """q'' from M(q) q'' = f(q, q'); `mass_solve` "unrolled" (`solve_spd`) or "lapack".
+
+        With a compliant joint (the five-link elbows) see `_compliant_accelerations`."""
+        if mass_solve not in ("lapack", "unrolled"):
             raise ValueError(f"mass_solve must be 'unrolled' or 'lapack', got {mass_solve!r}")
-        return solve_spd(M, f)
+        M, f = self.mass_matrix(q, free), self.forces(q, dq, free)
+        if self.structure.compliant_joint is not None:
+            return self._compliant_accelerations(M, f, free)
+        return _spd(M, f, mass_solve)
+
+    def joint_rates_matrix(self, free: bool = False) -> np.ndarray:
+        """D (joints x nq): D q' is the relative rate of each compliant joint (one per arm,
+        both alike by the hand-swap symmetry); zero rows if there is none."""
+        s, k = self.structure, self.n_arm
+        nq = self.n + (2 if free else 0)
+        off = 2 if free else 0
+        if s.compliant_joint is None:
+            return np.zeros((0, nq))
+        a = s.compliant_joint
+        pairs = [(k - 1 - a, k - 2 - a)] + ([(k + a, k + a + 1)] if self.has_swing_arm else [])
+        D = np.zeros((len(pairs), nq))
+        for r, (inner, outer) in enumerate(pairs):
+            D[r, off + inner], D[r, off + outer] = -1.0, 1.0
+        return D
+
+    def joint_inertia(self):
+        """(J, c): the compliant joints' relative-rotation inertia J = J_ref (1 - c) / c
+        (inf at c = 0, the locked joint) and the compliance c."""
+        c = self.params[self.structure.compliance_param]
+        j_ref = compliance_reference(self.structure, self.params)
+        return j_ref * (1 - c) / c, c
+
+    def _compliant_accelerations(self, M, f, free: bool):
+        """q'' with a relative-rotation inertia J = J_ref (1 - c)/c at the compliant joints:
+        (M + J D^T D) q'' = f, written so that c = 0 (J = inf, locked) is regular.
+
+        With N a basis of D's null space and R = D^T (D D^T)^-1, q'' = N a + R b (b = D q''
+        the joints' relative accelerations).  Projected on N and (scaled by c) on R:
+            A a + B b = N^T f,   c B^T a + (c C + J_ref (1 - c)) b = c R^T f,
+        A = N^T M N, B = N^T M R, C = R^T M R.  Eliminating a leaves the SPD system
+            (c (C - B^T A^-1 B) + J_ref (1 - c)) b = c (R^T f - B^T A^-1 N^T f):
+        b = 0 at c = 0 (the locked three-link arm), exactly M q'' = f at c = 1 (J = 0).
+        Smooth in c on [0, 1], so derivatives with respect to the compliance exist at both
+        ends."""
+        D = self.joint_rates_matrix(free)
+        N, R = _null_and_right_inverse(D)
+        c = self.params[self.structure.compliance_param]
+        j_ref = compliance_reference(self.structure, self.params)
+        # N and R are constant 0/1/0.5 matrices: their products are written out as sums of
+        # rows (`_rows`), which XLA fuses with the unrolled Cholesky solves into one kernel
+        # (dense dots and LAPACK calls per stage made the five-link solve 2-3x slower).
+        NtM, RtM = _rows(N.T, M), _rows(R.T, M)
+        A, B, C = _rows(N.T, NtM.T).T, _rows(R.T, NtM.T).T, _rows(R.T, RtM.T).T
+        fa, fb = _rows(N.T, f), _rows(R.T, f)
+        LA = _cholesky_unrolled(A)
+        AiB = jnp.stack([_cholesky_solve(LA, B[:, j]) for j in range(B.shape[1])], axis=1)
+        Aifa = _cholesky_solve(LA, fa)
+        S = c * (C - B.T @ AiB) + j_ref * (1 - c) * jnp.eye(B.shape[1])
+        b = solve_spd(S, c * (fb - B.T @ Aifa))
+        return _rows(N, Aifa - AiB @ b) + _rows(R, b)
 
     def vector_field(self, free: bool, mass_solve: str = "lapack"):
         """The first-order vector field `f(t, y, args)` of the pinned or free chain."""
@@ -306,6 +433,11 @@ class Chain(eqx.Module):
         pos = base[None, :] + L @ u
         vel = dbase[None, :] + L @ du
         T = 0.5 * jnp.sum(m * jnp.sum(vel**2, axis=-1)) + 0.5 * jnp.sum(self.inertias * dtheta**2)
+        if self.structure.compliant_joint is not None:  # 1/2 J (relative rate)^2 per joint
+            rel = self.joint_rates_matrix(free=False) @ dtheta
+            J, _ = self.joint_inertia()
+            sq = jnp.sum(rel**2)
+            T = T + jnp.where(sq == 0, 0.0, 0.5 * J * sq)
         V = self.g * jnp.sum(m * pos[:, 1])
         return T, V
 
@@ -362,47 +494,6 @@ class Chain(eqx.Module):
             link_names=tuple(f"l{i}" for i in range(self.n)),
             joint_names=tuple(f"j{i}" for i in range(len(self.joint_names) - 1)) + ("hand",),
         )
-
-
-# Largest system solved by the unrolled Cholesky below; bigger ones go to LAPACK.
-_UNROLL_MAX = 12
-
-
-def solve_spd(M: Float[Array, "n n"], b: Float[Array, " n"]) -> Float[Array, " n"]:
-    """Solve M x = b for a small symmetric positive definite M (a mass matrix).
-
-    For n <= 12 this is a Cholesky factorisation unrolled at trace time into plain
-    arithmetic, which XLA fuses into the surrounding vector field.  `jnp.linalg.solve`
-    would call LAPACK (getrf + trsm) through a custom call at every stage of every step;
-    on CPU each call takes a global lock, which made the vector field 2-3x slower and
-    serialised concurrent programs (two devices ran no faster than one).  Under `vmap`
-    the unrolled form is elementwise over the batch, which also suits GPUs.  It costs
-    compile time, though (a five-link Dopri8 solve: +3.3 s), so single solves keep LAPACK
-    (`Integrator(mass_solve=...)`).
-    """
-    n = M.shape[-1]
-    if n > _UNROLL_MAX:
-        return jnp.linalg.solve(M, b)
-    L = [[None] * n for _ in range(n)]
-    for j in range(n):
-        d = jnp.sqrt(M[j, j] - sum(L[j][k] ** 2 for k in range(j)))
-        L[j][j] = d
-        for i in range(j + 1, n):
-            L[i][j] = (M[i, j] - sum(L[i][k] * L[j][k] for k in range(j))) / d
-    y = []
-    for i in range(n):
-        y.append((b[i] - sum(L[i][k] * y[k] for k in range(i))) / L[i][i])
-    x = [None] * n
-    for i in reversed(range(n)):
-        x[i] = (y[i] - sum(L[k][i] * x[k] for k in range(i + 1, n))) / L[i][i]
-    return jnp.stack(x)
-
-
-@jit
-def _column_weights(chain: Chain):
-    """(pinned, free) column weights in one compiled call (op by op, build would compile
-    some twenty tiny programs: ~0.5 s of a cold start)."""
-    return chain._column_weights(free=False), chain._column_weights(free=True)
 
 
 @jit
