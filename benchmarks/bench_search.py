@@ -146,16 +146,15 @@ class CompileTimer:
 
 def two_link_problem():
     import jaxbrach as jb
-    from jaxbrach.gait.shooting import Gait
 
-    return jb.two_link(), Gait("continuous")
+    return jb.two_link(), jb.Gait("continuous")
 
 
 def two_link_grid(n: int) -> np.ndarray:
-    from jaxbrach.searcher import energy_phase_grid
+    import jaxbrach as jb
 
     model, _ = two_link_problem()
-    rates, _, _ = energy_phase_grid(model, n, ENERGY)
+    rates, _, _ = jb.energy_phase_grid(model, n, ENERGY)
     return rates
 
 
@@ -186,12 +185,12 @@ def batch_stats(batch, n: int, chunk: int) -> dict:
 
 def run_search(model, gait, guesses, release_deg=None, workers=None) -> tuple[dict, object]:
     """One `search` call, timed: batch stage, compile events, polish, distinct roots."""
-    from jaxbrach.searcher import SearchSettings, search
+    import jaxbrach as jb
 
-    settings = SearchSettings(workers=workers)
+    settings = jb.SearchSettings(workers=workers)
     with CompileTimer() as ct:
         t0 = time.perf_counter()
-        full = search(model, gait, guesses, release_deg=release_deg, settings=settings)
+        full = jb.search(model, gait, guesses, release_deg=release_deg, settings=settings)
         wall = time.perf_counter() - t0
     summ = full.summary()
     out = batch_stats(full.batch, len(guesses), settings.chunk)
@@ -230,13 +229,13 @@ def bench_two_link(sizes) -> tuple[list[dict], object]:
 
 def bench_second_call(n: int) -> dict:
     """A second `batch_newton` call on the same guesses: does it reuse the compiled program?"""
-    from jaxbrach.searcher import SearchSettings, batch_newton
+    import jaxbrach as jb
 
     print(f"[two-link] second batch_newton call, N = {n} ...", file=sys.stderr, flush=True)
     model, gait = two_link_problem()
     with CompileTimer() as ct:
-        res = batch_newton(model, gait, two_link_grid(n))
-    out = batch_stats(res, n, SearchSettings().chunk)
+        res = jb.batch_newton(model, gait, two_link_grid(n))
+    out = batch_stats(res, n, jb.SearchSettings().chunk)
     out["compile_events"] = dict(ct.totals)
     out["recompiled"] = ct.totals["xla_compile_s"] > 0
     return out
@@ -244,12 +243,10 @@ def bench_second_call(n: int) -> dict:
 
 def bench_five_link(n: int) -> dict:
     import jaxbrach as jb
-    from jaxbrach.gait.shooting import Gait
-    from jaxbrach.searcher import box_sample
 
     print(f"[five-link] search N = {n} ...", file=sys.stderr, flush=True)
     row, _ = run_search(
-        jb.five_link(), Gait("ricochet"), box_sample(FIVE_LINK_BOX, n), FIVE_LINK_RELEASE
+        jb.five_link(), jb.Gait("ricochet"), jb.box_sample(FIVE_LINK_BOX, n), FIVE_LINK_RELEASE
     )
     row.update(box=FIVE_LINK_BOX, release_deg=FIVE_LINK_RELEASE)
     return row
@@ -284,10 +281,9 @@ def scipy_one(chain, case, guess) -> dict:
 
 def same_gait(a, b) -> bool:
     """Same rates up to AGREE_TOL, a mirror image (all rates negated) counting as the same."""
-    from jaxbrach.searcher import canonical
-
-    a, b = canonical(np.asarray(a, float))[0], canonical(np.asarray(b, float))[0]
-    return bool(np.max(np.abs(a - b) / (1 + np.abs(b))) <= AGREE_TOL)
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    d = min(np.max(np.abs(sign * a - b) / (1 + np.abs(b))) for sign in (1.0, -1.0))
+    return bool(d <= AGREE_TOL)
 
 
 def bench_scipy(k: int, seed: int, rtol: float, jax_full, n: int) -> dict:
@@ -423,7 +419,7 @@ def cli_search(n: int, repeats: int = CLI_REPEATS) -> dict:
 
     out: dict = {"n": n, "repeats": repeats}
     lo, hi = ENERGY
-    cmd = [sys.executable, "-m", "jaxbrach", "searcher", "two-link", "--gait", "continuous"]
+    cmd = [sys.executable, "-m", "jaxbrach", "search", "two-link", "--gait", "continuous"]
     cmd += ["--grid", str(n), "--energy", f"{lo},{hi}", "--json", "--no-progress"]
 
     def once(cache: str, key: str, i: int) -> dict:
@@ -713,9 +709,9 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     if args.worker:
         return worker(args.worker, args.worker_threads)
-    from jaxbrach.searcher import SearchSettings
+    import jaxbrach as jb
 
-    settings = SearchSettings()
+    settings = jb.SearchSettings()
     assert ROOT_TOL == float(settings.newton.residual_tol), "keep ROOT_TOL = the batch criterion"
     rtol = args.scipy_rtol or float(settings.integrator.rtol)
     sizes = TWO_LINK_SIZES + ((BIG_SIZE,) if args.big else ())

@@ -9,7 +9,7 @@ What is compared
    * five-link ricochet, release 22.3 deg, guess (13.7, -2.48, 7.93, -1.70, -5.64),
      section at the flight apex.
 
-   jaxbrach: `jaxbrach.solver.solve.solve` (diffrax Dopri8 at rtol = atol = 1e-12, events
+   jaxbrach: `jaxbrach.solve` (diffrax Dopri8 at rtol = atol = 1e-12, events
    located by Newton, optimistix Newton with forward-mode autodiff Jacobians, all
    jit-compiled).  The first call traces and compiles; warm calls are timed with
    `jax.block_until_ready` and the median of --repeats is reported.  "Compile" is the
@@ -316,13 +316,12 @@ def bench_jax(case: Case, repeats: int) -> tuple[dict, object]:
     import jax
 
     import jaxbrach as jb
-    from jaxbrach.solver.solve import RESULTS, solve
 
     model = jb.get_model(case.model)
 
     def call():
         t0 = time.perf_counter()
-        s = solve(model, case.gait, list(case.guess), release_deg=case.release_deg)
+        s = jb.solve(model, case.gait, list(case.guess), release_deg=case.release_deg)
         jax.block_until_ready(s.params)
         return s, time.perf_counter() - t0
 
@@ -338,7 +337,7 @@ def bench_jax(case: Case, repeats: int) -> tuple[dict, object]:
         "rates": params[: model.n].tolist(),
         "release_rad": float(params[model.n]) if case.release_deg is not None else None,
         "converged": bool(s.converged),
-        "result": RESULTS[s.result],
+        "result": jb.RESULTS[s.result],
         "iterations": int(s.iterations),
         "residual_max": float(s.residual_max),
         "section_time": float(s.half.t_section),

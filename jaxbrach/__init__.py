@@ -1,8 +1,10 @@
 """jaxbrach: collisionless periodic brachiation gaits by differentiable shooting in JAX.
 
 Importing jaxbrach switches JAX to float64 (`jax_enable_x64`).  The public names
-below are loaded lazily, so that `jaxbrach --help` is quick and the command line
-can configure equinox before it is imported.
+below (`_EXPORTS`) are loaded lazily, when first used, so that `jaxbrach --help` is quick
+and the command line can configure equinox before it is imported; `import jaxbrach` loads
+neither matplotlib nor scipy.  The same names are imported under `TYPE_CHECKING` for IDEs
+and type checkers (tests/test_public_api.py keeps the lists equal).
 
 Importing jaxbrach also switches equinox's runtime checks (`eqx.error_if`, behind every
 optimistix and diffrax solve) to NaN mode, unless the environment variable EQX_ON_ERROR is
@@ -20,6 +22,7 @@ jaxbrach was imported keep the mode they were traced with.
 import importlib
 import os as _os
 import sys as _sys
+from typing import TYPE_CHECKING
 
 _EQX_ERROR_MODE = "nan"  # equinox's runtime checks under jaxbrach (see above)
 
@@ -57,6 +60,9 @@ _jax.config.update("jax_enable_x64", True)
 
 __version__ = "0.1.0"
 
+# The public names: name -> "module" (the attribute of that name) or "module:attribute",
+# modules relative to this package.  The TYPE_CHECKING block and `__all__` below list the
+# same names for IDEs and type checkers (tests/test_public_api.py keeps the three equal).
 _EXPORTS = {
     "MODELS": "model.builders",
     "arm_link": "model.builders",
@@ -71,6 +77,7 @@ _EXPORTS = {
     "two_link": "model.builders",
     "upper_arm_link": "model.builders",
     "Chain": "model.chain",
+    "Structure": "model.parameters",
     "Link": "model.segments",
     "cylinder": "model.segments",
     "glue": "model.segments",
@@ -79,30 +86,174 @@ _EXPORTS = {
     "segment": "model.segments",
     "SEGMENTS": "model.segments",
     "Integrator": "hybrid.phases",
+    "precise": "hybrid.phases",
+    "condition_labels": "gait.symmetry",
     "Gait": "gait.shooting",
+    "residual": "gait.shooting",
+    "shooting_residual": "gait.shooting",
     "Newton": "solver.solve",
     "RESULTS": "solver.solve",
     "Solution": "solver.solve",
-    "solve": "solver.solve",
     "jacobian": "solver.solve",
-    "residual": "gait.shooting",
-    "shooting_residual": "gait.shooting",
     "result_name": "solver.solve",
-    "simulate_strides": "analysis.stride",
+    "solve": "solver.solve",
     "StrideRecord": "analysis.stride",
+    "simulate_strides": "analysis.stride",
     "solution_report": "analysis.report",
-    "save_solution": "files.solution",
     "load_solution": "files.solution",
-    "condition_labels": "gait.symmetry",
+    "save_solution": "files.solution",
+    "BatchResult": "searcher.batch",
+    "SEARCH_CODES": "searcher.batch:CODES",
+    "SearchSettings": "searcher.batch",
+    "batch_newton": "searcher.batch",
+    "deduplicate": "searcher.dedup",
+    "box_sample": "searcher.guesses",
+    "energy_phase_grid": "searcher.guesses",
+    "mid_swing_kinetic_energy": "searcher.guesses",
+    "SearchResult": "searcher.run",
+    "search": "searcher.run",
+    "animate": "viz.animation",
+    "frame_times": "viz.animation",
+    "energy_parts": "viz.figures",
+    "hand_distance": "viz.figures",
+    "plot_hand_distance": "viz.figures",
+    "plot_search_map": "viz.figures",
+    "plot_snapshots": "viz.figures",
+    "plot_summary": "viz.figures",
+    "snapshot_times": "viz.figures",
+    "Segment": "viz.poses",
+    "pose_at": "viz.poses",
+    "segments": "viz.poses",
     "enable_compilation_cache": "infra.cache",
-    "search": "searcher",
-    "batch_newton": "searcher",
-    "SearchSettings": "searcher",
-    "energy_phase_grid": "searcher",
-    "box_sample": "searcher",
 }
 
-__all__ = sorted(_EXPORTS)
+if TYPE_CHECKING:
+    from .analysis.report import solution_report as solution_report
+    from .analysis.stride import StrideRecord as StrideRecord
+    from .analysis.stride import simulate_strides as simulate_strides
+    from .files.solution import load_solution as load_solution
+    from .files.solution import save_solution as save_solution
+    from .gait.shooting import Gait as Gait
+    from .gait.shooting import residual as residual
+    from .gait.shooting import shooting_residual as shooting_residual
+    from .gait.symmetry import condition_labels as condition_labels
+    from .hybrid.phases import Integrator as Integrator
+    from .hybrid.phases import precise as precise
+    from .infra.cache import enable_compilation_cache as enable_compilation_cache
+    from .model.builders import MODELS as MODELS
+    from .model.builders import arm_link as arm_link
+    from .model.builders import custom_chain as custom_chain
+    from .model.builders import five_link as five_link
+    from .model.builders import forearm_link as forearm_link
+    from .model.builders import get_model as get_model
+    from .model.builders import point_mass_model as point_mass_model
+    from .model.builders import rigid_body as rigid_body
+    from .model.builders import three_link as three_link
+    from .model.builders import torso_link as torso_link
+    from .model.builders import two_link as two_link
+    from .model.builders import upper_arm_link as upper_arm_link
+    from .model.chain import Chain as Chain
+    from .model.parameters import Structure as Structure
+    from .model.segments import SEGMENTS as SEGMENTS
+    from .model.segments import Link as Link
+    from .model.segments import cylinder as cylinder
+    from .model.segments import glue as glue
+    from .model.segments import massless as massless
+    from .model.segments import point_mass as point_mass
+    from .model.segments import segment as segment
+    from .searcher.batch import CODES as SEARCH_CODES
+    from .searcher.batch import BatchResult as BatchResult
+    from .searcher.batch import SearchSettings as SearchSettings
+    from .searcher.batch import batch_newton as batch_newton
+    from .searcher.dedup import deduplicate as deduplicate
+    from .searcher.guesses import box_sample as box_sample
+    from .searcher.guesses import energy_phase_grid as energy_phase_grid
+    from .searcher.guesses import mid_swing_kinetic_energy as mid_swing_kinetic_energy
+    from .searcher.run import SearchResult as SearchResult
+    from .searcher.run import search as search
+    from .solver.solve import RESULTS as RESULTS
+    from .solver.solve import Newton as Newton
+    from .solver.solve import Solution as Solution
+    from .solver.solve import jacobian as jacobian
+    from .solver.solve import result_name as result_name
+    from .solver.solve import solve as solve
+    from .viz.animation import animate as animate
+    from .viz.animation import frame_times as frame_times
+    from .viz.figures import energy_parts as energy_parts
+    from .viz.figures import hand_distance as hand_distance
+    from .viz.figures import plot_hand_distance as plot_hand_distance
+    from .viz.figures import plot_search_map as plot_search_map
+    from .viz.figures import plot_snapshots as plot_snapshots
+    from .viz.figures import plot_summary as plot_summary
+    from .viz.figures import snapshot_times as snapshot_times
+    from .viz.poses import Segment as Segment
+    from .viz.poses import pose_at as pose_at
+    from .viz.poses import segments as segments
+
+# The same names, literally, for type checkers (`sorted(_EXPORTS)`, tested).
+__all__ = [
+    "BatchResult",
+    "Chain",
+    "Gait",
+    "Integrator",
+    "Link",
+    "MODELS",
+    "Newton",
+    "RESULTS",
+    "SEARCH_CODES",
+    "SEGMENTS",
+    "SearchResult",
+    "SearchSettings",
+    "Segment",
+    "Solution",
+    "StrideRecord",
+    "Structure",
+    "animate",
+    "arm_link",
+    "batch_newton",
+    "box_sample",
+    "condition_labels",
+    "custom_chain",
+    "cylinder",
+    "deduplicate",
+    "enable_compilation_cache",
+    "energy_parts",
+    "energy_phase_grid",
+    "five_link",
+    "forearm_link",
+    "frame_times",
+    "get_model",
+    "glue",
+    "hand_distance",
+    "jacobian",
+    "load_solution",
+    "massless",
+    "mid_swing_kinetic_energy",
+    "plot_hand_distance",
+    "plot_search_map",
+    "plot_snapshots",
+    "plot_summary",
+    "point_mass",
+    "point_mass_model",
+    "pose_at",
+    "precise",
+    "residual",
+    "result_name",
+    "rigid_body",
+    "save_solution",
+    "search",
+    "segment",
+    "segments",
+    "shooting_residual",
+    "simulate_strides",
+    "snapshot_times",
+    "solution_report",
+    "solve",
+    "three_link",
+    "torso_link",
+    "two_link",
+    "upper_arm_link",
+]
 
 
 def __getattr__(name):
@@ -110,10 +261,11 @@ def __getattr__(name):
         module = _EXPORTS[name]
     except KeyError:
         raise AttributeError(f"module 'jaxbrach' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    module, _, attribute = module.partition(":")
+    value = getattr(importlib.import_module(f".{module}", __name__), attribute or name)
     globals()[name] = value
     return value
 
 
 def __dir__():
-    return sorted(list(globals()) + __all__)
+    return sorted(set(globals()) | set(__all__))

@@ -413,7 +413,7 @@ def test_cli_search_json(tmp_path, capsys):
 
     rc = main(
         [
-            "searcher",
+            "search",
             "two-link",
             "--gait",
             "continuous",
@@ -439,9 +439,9 @@ def test_cli_search_json(tmp_path, capsys):
     assert (tmp_path / "gallery.png").stat().st_size > 10_000
     assert (tmp_path / "solution-1.json").exists()
     # bad input at the edge
-    assert main(["searcher", "five-link", "--gait", "ricochet", "--release", "22.3"]) == 2
+    assert main(["search", "five-link", "--gait", "ricochet", "--release", "22.3"]) == 2
     assert "--box" in capsys.readouterr().err
-    assert main(["searcher", "two-link", "--gait", "continuous", "--box", "1:2"]) == 2
+    assert main(["search", "two-link", "--gait", "continuous", "--box", "1:2"]) == 2
 
 
 def test_stored_program_gives_the_same_results_and_is_not_retraced(

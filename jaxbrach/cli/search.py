@@ -137,7 +137,7 @@ def add_parser(sub) -> None:
     """Register `jaxbrach search`."""
 
     sp = sub.add_parser(
-        "searcher",
+        "search",
         help="Newton from a grid of guesses at once, deduplicated and classified",
         description="Batched Newton from many guesses (the published energy x phase grid for "
         "two-rate models, or a low-discrepancy sample of a box of rates), deduplicated "

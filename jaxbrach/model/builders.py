@@ -33,6 +33,7 @@ def forearm_link() -> Link:
 
 
 def upper_arm_link() -> Link:
+    """The upper-arm cylinder alone, from the shoulder (0.24 m)."""
     return glue("upper arm", segment("upper arm"))
 
 
@@ -51,6 +52,7 @@ def two_link() -> Chain:
 
 
 def three_link() -> Chain:
+    """Two straight arms (upper arm + forearm + hand) and the torso, legs at its end."""
     return Chain.build("three-link", [arm_link()], torso=torso_link(), part_names=("arm",))
 
 

@@ -1,0 +1,137 @@
+"""The public API: `jaxbrach.__all__`, the lazy `_EXPORTS` and the TYPE_CHECKING imports agree,
+every name resolves and is documented, and `import jaxbrach` stays light."""
+
+import ast
+import importlib
+import inspect
+import json
+import os
+import pkgutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import jaxbrach as jb
+
+INIT = Path(jb.__file__)
+
+# Public functions without a docstring today (jaxbrach/model/builders.py); no new ones may
+# appear.  Remove a name here once it has its docstring.
+KNOWN_UNDOCUMENTED: set[str] = set()
+
+
+def _target(name: str) -> tuple[str, str]:
+    """(absolute module, attribute) that the public `name` is loaded from."""
+    module, _, attribute = jb._EXPORTS[name].partition(":")
+    return f"jaxbrach.{module}", attribute or name
+
+
+def _run(script: str) -> dict:
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    proc = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(script)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _type_checking_imports() -> dict[str, str]:
+    """name -> "module" or "module:attribute" (the `_EXPORTS` form) of every import under
+    `if TYPE_CHECKING:` in jaxbrach/__init__.py."""
+    tree = ast.parse(INIT.read_text())
+    blocks = [
+        node
+        for node in tree.body
+        if isinstance(node, ast.If)
+        and isinstance(node.test, ast.Name)
+        and node.test.id == "TYPE_CHECKING"
+    ]
+    assert len(blocks) == 1, "one `if TYPE_CHECKING:` block at module level"
+    out: dict[str, str] = {}
+    for node in blocks[0].body:
+        assert isinstance(node, ast.ImportFrom) and node.level == 1, ast.dump(node)
+        for alias in node.names:
+            assert alias.asname is not None, f"write `{alias.name} as {alias.name}` (re-export)"
+            assert alias.asname not in out, f"{alias.asname} imported twice"
+            renamed = "" if alias.asname == alias.name else f":{alias.name}"
+            out[alias.asname] = f"{node.module}{renamed}"
+    return out
+
+
+def test_type_checking_imports_are_the_exports():
+    assert _type_checking_imports() == jb._EXPORTS
+
+
+def test_all_and_dir_are_the_exports():
+    assert jb.__all__ == sorted(jb._EXPORTS)
+    listed = dir(jb)
+    assert listed == sorted(set(listed))
+    assert set(jb.__all__) <= set(listed)
+
+
+def test_every_public_name_resolves():
+    for name in jb.__all__:
+        module, attribute = _target(name)
+        assert getattr(jb, name) is getattr(importlib.import_module(module), attribute), name
+
+
+def test_public_functions_and_classes_have_docstrings():
+    missing = set()
+    for name in jb.__all__:
+        obj = getattr(jb, name)
+        if inspect.isclass(obj):
+            doc = obj.__dict__.get("__doc__")  # its own, not a base class's
+            if doc and doc.startswith(f"{obj.__name__}("):
+                doc = None  # the signature that dataclasses write in for a missing one
+        elif callable(obj):
+            doc = getattr(obj, "__doc__", None)
+        else:
+            continue  # constants (MODELS, SEGMENTS, SEARCH_CODES)
+        if not (doc and doc.strip()):
+            missing.add(name)
+    assert missing <= KNOWN_UNDOCUMENTED, sorted(missing - KNOWN_UNDOCUMENTED)
+
+
+def test_no_submodule_is_named_like_a_public_name():
+    """The import system sets `jaxbrach.<submodule>` when a submodule is imported: one named
+    like a public name (a room `solve/`) would replace the function `jb.solve`."""
+    submodules = {m.name for m in pkgutil.iter_modules(jb.__path__)}
+    assert not submodules & set(jb._EXPORTS), submodules & set(jb._EXPORTS)
+
+
+def test_public_names_survive_importing_every_submodule():
+    out = _run("""
+        import importlib, inspect, json, pkgutil
+        import jaxbrach.solver.solve, jaxbrach.searcher.run  # before jb.solve / jb.search
+        import jaxbrach as jb
+        first = {n: inspect.isfunction(getattr(jb, n)) for n in ("solve", "search")}
+        for m in pkgutil.walk_packages(jb.__path__, "jaxbrach."):
+            if not m.name.endswith(".__main__"):  # these run the command line
+                importlib.import_module(m.name)
+        wrong = []
+        for name, where in jb._EXPORTS.items():
+            module, _, attribute = where.partition(":")
+            value = getattr(importlib.import_module("jaxbrach." + module), attribute or name)
+            if getattr(jb, name) is not value:
+                wrong.append(name)
+        print(json.dumps({"first": first, "wrong": wrong,
+                          "solve": jb.solve is jaxbrach.solver.solve.solve,
+                          "search": jb.search is jaxbrach.searcher.run.search}))
+    """)
+    assert out["first"] == {"solve": True, "search": True}
+    assert out["solve"] and out["search"]
+    assert out["wrong"] == []
+
+
+def test_import_loads_neither_matplotlib_nor_scipy():
+    out = _run("""
+        import json, sys
+        import jaxbrach
+        print(json.dumps({m: m in sys.modules for m in ("matplotlib", "scipy")}))
+    """)
+    assert out == {"matplotlib": False, "scipy": False}
