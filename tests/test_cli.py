@@ -120,7 +120,7 @@ def test_solve_json_keys_and_save(tmp_path, capsys):
     assert doc["rates"] == pytest.approx([1.5505189108055, 11.733043896405], abs=1e-10)
     assert doc["stride_period"] == pytest.approx(2 * doc["section_time"], rel=1e-12)
     saved = json.loads(f.read_text())
-    assert saved["rates"] == doc["rates"] and saved["model_params"]["arm"]
+    assert saved["rates"] == doc["rates"] and saved["model_params"]["parameters"]["arm.mass"]
     # the solution file rebuilds the gait: plot and animate from it
     png, gif = tmp_path / "two.png", tmp_path / "two.gif"
     assert run(["plot", str(f), "--out", str(png)], capsys)[0] == 0

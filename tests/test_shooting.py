@@ -127,15 +127,15 @@ def test_result_codes():
     # one Newton step from a rough guess is not enough
     sol = solve(two, "continuous", [1.6, 11.0], newton=Newton(max_steps=1))
     assert sol.result == RESULTS.newton_failed
-    # from rest, Newton escapes and finds a different (genuine) two-link gait (measured:
-    # rates (3.5606, 10.1960) in 8 steps, max |residual| 4e-14)
-    sol = solve(two, "continuous", [0.0, 0.0])
+    # at rest the section is never reached: the same code as the search gives, not a
+    # meaningless residual driven to zero
+    assert solve(two, "continuous", [0.0, 0.0]).result_name == "no_section"
+    # from a rough guess Newton finds the other low-energy two-link gait (3.5606, 10.1960)
+    sol = solve(two, "continuous", [3.4, 10.4])
     assert bool(sol.converged), sol.result_name
     assert float(sol.residual_max) <= 1e-10
     assert float(np.max(np.abs(np.asarray(sol.residual)))) <= 1e-10
-    rates = np.asarray(sol.params)[:2]
-    assert np.all(np.isfinite(rates)) and np.max(np.abs(rates)) > 1.0  # not at rest
-    assert np.max(np.abs(rates - np.array([1.5505189108055, 11.733043896405]))) > 0.1
+    np.testing.assert_allclose(np.asarray(sol.params)[:2], [3.5606, 10.1960], atol=1e-4)
 
 
 @pytest.mark.parametrize(

@@ -33,7 +33,7 @@ def solution_report(model: Chain, gait: Gait, sol: Solution, strides: int = 3) -
         "crossing": gait.crossing if not gait.ricochet else None,
         "rates": [float(x) for x in p[: model.n]],
         "converged": converged,
-        "result": RESULTS[sol.result],
+        "result": "converged" if converged else RESULTS[sol.result],
         "residual": float(sol.residual_max),
         "iterations": int(sol.iterations),
         "section_time": float(sol.half.t_section),

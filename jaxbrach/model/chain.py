@@ -159,6 +159,12 @@ class Chain(eqx.Module):
             params={k: jnp.asarray(values[k], dtype=float) for k in structure.names()},
         )
 
+    def __hash__(self):
+        # equinox hashes the static part of a module it is handed as a function (e.g.
+        # `eqx.filter_jit(problem.residual)`), where `params` is a dict of None leaves: hash
+        # its items (a dict itself is unhashable).
+        return hash((type(self), self.name, self.structure, tuple(self.params.items())))
+
     # ------------------------------------------------------------- parameters
     def parameters(self) -> dict[str, float]:
         """The named physical parameters as floats (CLI.md names, display order)."""

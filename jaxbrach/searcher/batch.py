@@ -16,32 +16,47 @@ import dataclasses
 import math
 import os
 import time
+import warnings
 from collections.abc import Callable
 
 import diffrax
 import equinox as eqx
 import jax
-import jax.numpy as jnp
-import lineax as lx
 import numpy as np
 
-from ..gait.shooting import STATUS_NO_RELEASE, STATUS_NO_SECTION, Gait, residual
+from ..gait.problem import ShootingProblem, unknowns_from_mask
+from ..gait.shooting import Gait
 from ..hybrid.phases import Integrator
 from ..infra.compat import sharding_blind_structure_checks
 from ..infra.exported import exported_program
 from ..infra.jit import jit
 from ..model.chain import Chain
-from ..solver.solve import Newton, check_unknowns
+from ..solver.newton import Newton, newton_solve
+from ..solver.results import RESULT_NAMES, code
+from ..solver.solve import check_unknowns
 from .dedup import Deduplicator
 from .pool import _run_pool
 
 # Per-guess result codes (names are the RESULTS items whose messages explain them).
-CODES = ("successful", "newton_failed", "out_of_range", "no_release", "no_section", "nonfinite")
-CONVERGED, NEWTON_FAILED, OUT_OF_RANGE, NO_RELEASE, NO_SECTION, NONFINITE = range(6)
-_RUNNING = -1
+# Per-guess result codes: integer values of RESULTS (the same vocabulary as `solve`).
+CODES = RESULT_NAMES
+CONVERGED, NEWTON_FAILED, OUT_OF_RANGE = (
+    code("successful"),
+    code("newton_failed"),
+    code("out_of_range"),
+)
+NO_RELEASE, NO_SECTION, NONFINITE = code("no_release"), code("no_section"), code("not_finite")
+SINGULAR = code("singular")
+_REPORTED = (
+    "successful",
+    "newton_failed",
+    "out_of_range",
+    "no_release",
+    "no_section",
+    "not_finite",
+)
 DEDUP_BATCH_TOL = 1e-5  # batch roots (residual <= 1e-6) of one gait agree to this
 POLISH_TOL, POLISH_RESIDUAL_TOL = 1e-12, 1e-10  # the polish of every distinct root
-INEXACT_FACTOR = 1e-3  # inexact Newton: step k integrates at tolerance ~1e-3 * |residual_{k-1}|
 
 
 class SearchSettings(eqx.Module):
@@ -79,7 +94,14 @@ class SearchSettings(eqx.Module):
             accelerators 1.  Every call waits for its slowest device.
     """
 
-    newton: Newton = Newton(max_steps=25, rate_bound=60.0, residual_tol=1e-6)
+    newton: Newton = Newton(
+        max_steps=25,
+        rate_bound=60.0,
+        residual_tol=1e-6,
+        rtol=math.inf,
+        atol=math.inf,
+        method="newton",
+    )
     integrator: Integrator = Integrator(
         solver=diffrax.Tsit5(),
         rtol=1e-7,
@@ -143,69 +165,18 @@ def _cpu_cores() -> int:
 def masked_newton(
     model: Chain, gait: Gait, p0, free_idx, newton: Newton, integ: Integrator, loose=None
 ):
-    """Newton on one guess, stopping as soon as it converges, leaves the box, hits a
-    non-finite value or a phase never reaches its event.
+    """The Newton core (`solver.newton.newton_solve`) on one guess: it stops as soon as it
+    converges, leaves the box, hits a non-finite value or a phase never reaches its event.
 
-    `loose`: the loosest integration tolerance of the inexact Newton (see
-    `SearchSettings.loose_tol`); None: every step at `integ`'s tolerance.
-
-    Returns (params, max |residual|, steps, code, (t_release, t_section, y_section) of
-    the half stride at the returned params).
+    Returns (params, max |residual|, steps, code (a RESULTS value), (t_release, t_section,
+    y_section) of the half stride at the returned params).
     """
-    floor = jnp.asarray(integ.rtol)
-    loose = floor if loose is None else jnp.maximum(jnp.asarray(loose), floor)
-
-    def F(z, tol):
-        step_integ = dataclasses.replace(integ, rtol=tol, atol=tol * (integ.atol / integ.rtol))
-        res, hs = residual(model, gait, p0.at[free_idx].set(z), step_integ)
-        return res, (res, hs)
-
-    def cond(state):
-        return state[2] == _RUNNING
-
-    def body(state):
-        z, k, code, rprev, _, tprev = state
-        # Inexact Newton: integrate loosely while far from a root (the tolerance follows
-        # the residual down and never loosens again), at `integ`'s own tolerance once
-        # close; a root is accepted only from a step at that tolerance.
-        tol = jnp.minimum(tprev, jnp.clip(INEXACT_FACTOR * rprev, floor, loose))
-        J, (r, hs) = jax.jacfwd(F, has_aux=True)(z, tol)
-        status = hs.status
-        rmax = jnp.max(jnp.abs(r))
-        finite = jnp.all(jnp.isfinite(z)) & jnp.all(jnp.isfinite(r)) & jnp.all(jnp.isfinite(J))
-        rates = p0.at[free_idx].set(z)[: model.n]
-        code = jnp.where((rmax <= newton.residual_tol) & (tol <= floor), CONVERGED, _RUNNING)
-        code = jnp.where(
-            k >= newton.max_steps, jnp.where(code == CONVERGED, code, NEWTON_FAILED), code
-        )
-        code = jnp.where(status == STATUS_NO_SECTION, NO_SECTION, code)
-        code = jnp.where(status == STATUS_NO_RELEASE, NO_RELEASE, code)
-        code = jnp.where(jnp.any(jnp.abs(rates) > newton.rate_bound), OUT_OF_RANGE, code)
-        code = jnp.where(finite, code, NONFINITE)
-        Jsafe = jnp.where(finite, J, jnp.eye(J.shape[0]))
-        step = lx.linear_solve(
-            lx.MatrixLinearOperator(Jsafe), jnp.where(finite, r, 0.0), lx.LU(), throw=False
-        ).value
-        z = jnp.where((code == _RUNNING) & jnp.all(jnp.isfinite(step)), z - step, z)
-        code = jnp.where((code == _RUNNING) & ~jnp.all(jnp.isfinite(step)), NONFINITE, code)
-        # z moves only while running, so the half stride belongs to the z returned
-        half = (hs.t_release, hs.t_section, hs.y_section)
-        return z, k + 1, code, jnp.where(finite, rmax, jnp.inf), half, tol
-
-    z0 = p0[free_idx]
-    bad0 = ~jnp.all(jnp.isfinite(p0))
-    n_y = 2 * (model.n + 2) if gait.ricochet else 2 * model.n  # the section state
-    init = (
-        jnp.where(bad0, 0.0, z0),
-        jnp.asarray(0),
-        jnp.where(bad0, NONFINITE, _RUNNING),
-        jnp.asarray(jnp.inf),
-        (jnp.asarray(0.0), jnp.asarray(0.0), jnp.zeros(n_y)),
-        loose,
-    )
-    z, k, code, rmax, half, _ = jax.lax.while_loop(cond, body, init)
-    p = jnp.where(bad0, p0, p0.at[free_idx].set(z))
-    return p, rmax, k, code, half
+    free = np.zeros(gait.n_params(model), bool)
+    free[np.asarray(free_idx)] = True
+    problem = ShootingProblem(model, gait, unknowns_from_mask(model, gait, free))
+    out = newton_solve(problem, p0[free_idx], p0, newton, integ, loose)
+    half = (out.half.t_release, out.half.t_section, out.half.y_section)
+    return out.point, out.residual_max, out.steps, out.result._value, half
 
 
 @dataclasses.dataclass
@@ -232,7 +203,11 @@ class BatchResult:
         return self.code == CONVERGED
 
     def counts(self) -> dict[str, int]:
-        return {CODES[c]: int(np.sum(self.code == c)) for c in range(len(CODES))}
+        """Guesses per result name: the usual ones always, any other that occurred."""
+        out = {name: int(np.sum(self.code == code(name))) for name in _REPORTED}
+        for c in np.unique(self.code):
+            out.setdefault(CODES[int(c)], int(np.sum(self.code == c)))
+        return out
 
 
 @jit
@@ -415,7 +390,13 @@ def batch_newton(
             if stored is not None:
                 try:
                     lowered = stored.lower(*args)
-                except Exception:  # noqa: BLE001  (a stored program that does not fit: trace)
+                except Exception as err:  # noqa: BLE001  (a stored program that does not fit)
+                    warnings.warn(
+                        f"jaxbrach: the stored search program does not fit these arguments "
+                        f"({type(err).__name__}: {err}); tracing it instead",
+                        RuntimeWarning,
+                        stacklevel=2,
+                    )
                     lowered = None
         if lowered is None:
             try:

@@ -1,0 +1,196 @@
+"""The one Newton core: pure JAX, jittable and vmappable, used by `solve` (one guess), the
+search (batches) and next the continuation corrector.
+
+Each call runs its own `lax.while_loop` and stops at the first of: converged, out of the
+box, not finite, an event not reached, a singular Jacobian, the step cap -- so under `vmap`
+(or `lax.map`) one bad member never spoils the others.  Failures are `RESULTS` items, not
+residual values in disguise.  Inside the loop:
+
+- the Jacobian is the exact forward-mode autodiff Jacobian of the shooting residual;
+- "chord" reuses it while the residual contracts (|r_k| <= contraction |r_(k-1)|) and takes a
+  fresh one otherwise (the chord -> full Newton fallback, inside the program); "newton"
+  takes a fresh one every step;
+- inexact Newton (optional `loose`): a step integrates at min(previous, 1e-3 |r_(k-1)|)
+  clipped to [integrator.rtol, loose], so far from a root the integration is loose; a root
+  is accepted only from a step at integrator.rtol.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import lineax as lx
+from jaxtyping import Array, Float, Int
+
+from ..gait.problem import ShootingProblem
+from ..gait.shooting import STATUS_NO_RELEASE, STATUS_NO_SECTION, HalfStride
+from ..hybrid.phases import Integrator
+from .results import RESULTS
+
+INEXACT_FACTOR = 1e-3  # inexact Newton: step k integrates at tolerance ~1e-3 * |residual_{k-1}|
+
+
+class Newton(eqx.Module):
+    """Newton settings.
+
+    Arguments:
+        rtol, atol: a root is accepted once the step that reached it was at most
+            atol + rtol |u| (max-norm), besides the residual test; inf: residual test only
+            (the search, whose roots are polished afterwards).
+        max_steps: Newton iteration cap.
+        residual_tol: a root needs max |residual| <= this (SI units).
+        rate_bound: iterates with any |rate| above this (1/s) are out of range.
+        method: "chord" (reuse the Jacobian while the residual contracts; a fresh one when
+            it does not: ~2x faster from a good guess) or "newton" (fresh every step).
+        contraction: chord: a fresh Jacobian after a step that shrank |residual| by less
+            than this factor.
+    """
+
+    rtol: float = 1e-11
+    atol: float = 1e-11
+    max_steps: int = eqx.field(static=True, default=40)
+    residual_tol: float = 1e-10
+    rate_bound: float = 200.0
+    method: str = eqx.field(static=True, default="chord")
+    contraction: float = 0.5
+
+    def __check_init__(self):
+        if self.method not in ("chord", "newton"):
+            raise ValueError(f"method must be 'chord' or 'newton', got {self.method!r}")
+
+
+class NewtonResult(eqx.Module):
+    """What the core returns (arrays; a batch under vmap).
+
+    Fields:
+        value: the unknowns u at the end (the guess itself if it was not finite).
+        point: the gait's point (rates..., theta_rel) with u put in.
+        residual: the residual at `value`; residual_max its max-abs (inf if not finite).
+        steps: Newton steps taken; result: a `RESULTS` item.
+        half: the half stride at `value`.
+    """
+
+    value: Float[Array, " k"]
+    point: Float[Array, " P"]
+    residual: Float[Array, " c"]
+    residual_max: Float[Array, ""]
+    steps: Int[Array, ""]
+    result: RESULTS
+    half: HalfStride
+
+
+def _blank_half(problem: ShootingProblem) -> HalfStride:
+    n = problem.model.n
+    n_sec = 2 * (n + 2) if problem.gait.ricochet else 2 * n
+    z = jnp.asarray(0.0)
+    return HalfStride(z, jnp.zeros(2 * n), z, jnp.zeros(n_sec), jnp.asarray(0))
+
+
+def _codes(n: int, hs: HalfStride, p, finite, newton: Newton, base):
+    """(code, failed) of an evaluated point: the failures in precedence order (a later one
+    wins: not finite > out of range > no release > no section > `base`)."""
+    out, failed = base, jnp.asarray(False)
+    for cond, item in (
+        (hs.status == STATUS_NO_SECTION, RESULTS.no_section),
+        (hs.status == STATUS_NO_RELEASE, RESULTS.no_release),
+        (jnp.any(jnp.abs(p[:n]) > newton.rate_bound), RESULTS.out_of_range),
+        (~finite, RESULTS.not_finite),
+    ):
+        out = RESULTS.where(cond, item, out)
+        failed = failed | cond
+    return out, failed
+
+
+def _classify_point(problem, point, newton, integ) -> NewtonResult:
+    res, hs, p = problem.residual_and_half(jnp.zeros((0,)), point, integ)
+    rmax = jnp.max(jnp.abs(res)) if res.size else jnp.asarray(0.0)
+    base = RESULTS.where(rmax <= newton.residual_tol, RESULTS.successful, RESULTS.newton_failed)
+    finite = jnp.all(jnp.isfinite(p)) & jnp.all(jnp.isfinite(res))
+    out, _ = _codes(problem.model.n, hs, p, finite, newton, base)
+    return NewtonResult(jnp.zeros((0,)), p, res, rmax, jnp.asarray(0), out, hs)
+
+
+def newton_solve(
+    problem: ShootingProblem,
+    u0,
+    point,
+    newton: Newton = Newton(),
+    integ: Integrator = Integrator(),
+    loose=None,
+) -> NewtonResult:
+    """Newton on `problem.residual(u, point)` from u0 (square problems).
+
+    Arguments:
+        u0: (k,) initial unknowns; point: the gait's point for the held values.
+        loose: the loosest integration tolerance of the inexact Newton; None: every step at
+            `integ`'s own tolerance.
+    """
+    floor = jnp.asarray(integ.rtol)
+    loose = floor if loose is None else jnp.maximum(jnp.asarray(loose), floor)
+    n = problem.model.n
+    u0, point = jnp.asarray(u0, float), jnp.asarray(point, float)
+
+    def F(u, tol):
+        step_integ = dataclasses.replace(integ, rtol=tol, atol=tol * (integ.atol / integ.rtol))
+        res, hs, p = problem.residual_and_half(u, point, step_integ)
+        return res, (res, hs, p)
+
+    def jac_and_value(u, tol):
+        return jax.jacfwd(F, has_aux=True)(u, tol)
+
+    def body(state):
+        u, k, _, result, rprev, tprev, J_old, fresh, small, *_ = state
+        tol = jnp.minimum(tprev, jnp.clip(INEXACT_FACTOR * rprev, floor, loose))
+        if newton.method == "newton":
+            J, (r, hs, p) = jac_and_value(u, tol)
+        else:
+            J, (r, hs, p) = jax.lax.cond(
+                fresh, jac_and_value, lambda u_, t_: (J_old, F(u_, t_)[1]), u, tol
+            )
+        rmax = jnp.max(jnp.abs(r)) if r.size else jnp.asarray(0.0)
+        finite = jnp.all(jnp.isfinite(u)) & jnp.all(jnp.isfinite(r)) & jnp.all(jnp.isfinite(J))
+        converged = (rmax <= newton.residual_tol) & (tol <= floor) & small
+        failed = (k >= newton.max_steps) & ~converged
+        base = RESULTS.where(failed, RESULTS.newton_failed, RESULTS.successful)
+        out, bad = _codes(n, hs, p, finite, newton, base)
+        stop = converged | failed | bad
+        Jsafe = jnp.where(finite, J, jnp.eye(J.shape[0], J.shape[1]))
+        lin = lx.linear_solve(
+            lx.MatrixLinearOperator(Jsafe), jnp.where(finite, r, 0.0), lx.LU(), throw=False
+        )
+        step = lin.value
+        bad_step = ~jnp.all(jnp.isfinite(step)) | (lin.result != lx.RESULTS.successful)
+        singular = ~stop & bad_step
+        out = RESULTS.where(singular, RESULTS.singular, out)
+        stop = stop | singular
+        u_new = jnp.where(stop, u, u - step)
+        small_new = jnp.max(jnp.abs(step)) <= newton.atol + newton.rtol * jnp.max(jnp.abs(u))
+        fresh_new = rmax > newton.contraction * rprev
+        rmax_out = jnp.where(finite, rmax, jnp.inf)
+        return (u_new, k + 1, stop, out, rmax_out, tol, J, fresh_new, small_new, r, hs, p)
+
+    k0 = len(problem.unknowns)
+    if k0 == 0:  # nothing to solve for (the point-mass model): classify the point itself
+        return _classify_point(problem, point, newton, integ)
+    bad0 = ~jnp.all(jnp.isfinite(u0)) | ~jnp.all(jnp.isfinite(point))
+    init = (
+        jnp.where(bad0, 0.0, u0),
+        jnp.asarray(0),
+        bad0,
+        RESULTS.where(bad0, RESULTS.not_finite, RESULTS.successful),
+        jnp.asarray(jnp.inf),
+        loose,
+        jnp.zeros((problem.n_conditions, k0)),
+        jnp.asarray(True),
+        jnp.isinf(jnp.asarray(newton.rtol)) | jnp.isinf(jnp.asarray(newton.atol)),
+        jnp.zeros(problem.n_conditions),
+        _blank_half(problem),
+        jnp.where(bad0, 0.0, point),
+    )
+    u, k, _, result, rmax, _, _, _, _, r, hs, p = jax.lax.while_loop(lambda s: ~s[2], body, init)
+    u = jnp.where(bad0, u0, u)
+    p = jnp.where(bad0, point, p)
+    return NewtonResult(u, p, r, rmax, k, result, hs)
