@@ -91,11 +91,15 @@ _EXPORTS = {
     "Gait": "gait.shooting",
     "residual": "gait.shooting",
     "shooting_residual": "gait.shooting",
-    "Newton": "solver.solve",
-    "RESULTS": "solver.solve",
+    "Newton": "solver.newton",
+    "NewtonResult": "solver.newton",
+    "newton_solve": "solver.newton",
+    "ShootingProblem": "gait.problem",
+    "solve_problem": "solver.solve",
+    "RESULTS": "solver.results",
     "Solution": "solver.solve",
     "jacobian": "solver.solve",
-    "result_name": "solver.solve",
+    "result_name": "solver.results",
     "solve": "solver.solve",
     "StrideRecord": "analysis.stride",
     "simulate_strides": "analysis.stride",
@@ -133,6 +137,7 @@ if TYPE_CHECKING:
     from .analysis.stride import simulate_strides as simulate_strides
     from .files.solution import load_solution as load_solution
     from .files.solution import save_solution as save_solution
+    from .gait.problem import ShootingProblem as ShootingProblem
     from .gait.shooting import Gait as Gait
     from .gait.shooting import residual as residual
     from .gait.shooting import shooting_residual as shooting_residual
@@ -171,12 +176,15 @@ if TYPE_CHECKING:
     from .searcher.guesses import mid_swing_kinetic_energy as mid_swing_kinetic_energy
     from .searcher.run import SearchResult as SearchResult
     from .searcher.run import search as search
-    from .solver.solve import RESULTS as RESULTS
-    from .solver.solve import Newton as Newton
+    from .solver.newton import Newton as Newton
+    from .solver.newton import NewtonResult as NewtonResult
+    from .solver.newton import newton_solve as newton_solve
+    from .solver.results import RESULTS as RESULTS
+    from .solver.results import result_name as result_name
     from .solver.solve import Solution as Solution
     from .solver.solve import jacobian as jacobian
-    from .solver.solve import result_name as result_name
     from .solver.solve import solve as solve
+    from .solver.solve import solve_problem as solve_problem
     from .viz.animation import animate as animate
     from .viz.animation import frame_times as frame_times
     from .viz.figures import energy_parts as energy_parts
@@ -199,12 +207,14 @@ __all__ = [
     "Link",
     "MODELS",
     "Newton",
+    "NewtonResult",
     "RESULTS",
     "SEARCH_CODES",
     "SEGMENTS",
     "SearchResult",
     "SearchSettings",
     "Segment",
+    "ShootingProblem",
     "Solution",
     "StrideRecord",
     "Structure",
@@ -229,6 +239,7 @@ __all__ = [
     "load_solution",
     "massless",
     "mid_swing_kinetic_energy",
+    "newton_solve",
     "plot_hand_distance",
     "plot_search_map",
     "plot_snapshots",
@@ -249,6 +260,7 @@ __all__ = [
     "snapshot_times",
     "solution_report",
     "solve",
+    "solve_problem",
     "three_link",
     "torso_link",
     "two_link",

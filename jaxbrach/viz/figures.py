@@ -321,17 +321,27 @@ def plot_search_map(energy, phase, labels, codes, out_path, *, solutions=None, t
     Arguments:
         energy, phase: (N,) mid-swing kinetic energy (J) and phase atan2(rate1, rate2) (rad).
         labels: (N,) distinct-solution index per guess, -1 where none.
-        codes: (N,) per-guess result codes (`jaxbrach._search.CODES`).
+        codes: (N,) per-guess result codes (values of `jaxbrach.RESULTS`, names in
+            `jaxbrach.SEARCH_CODES`).
         solutions: optional list of solution dicts (for the legend: energy, stride length).
     """
-    from ..searcher import CODES
+    from ..solver.results import RESULT_NAMES, code
 
     energy, phase = np.asarray(energy), np.asarray(phase)
     labels, codes = np.asarray(labels), np.asarray(codes)
     fig = _new_figure(8.0, 5.2)
     ax = fig.subplots()
-    greys = {1: "0.55", 2: "0.75", 3: "0.35", 4: "0.88", 5: "k"}
-    for c, grey in greys.items():
+    greys = {
+        "newton_failed": "0.55",
+        "out_of_range": "0.75",
+        "no_release": "0.35",
+        "no_section": "0.88",
+        "not_finite": "k",
+        "singular": "0.65",
+    }
+    others = [c for c in np.unique(codes) if c != 0 and RESULT_NAMES[int(c)] not in greys]
+    for name, grey in [*greys.items(), *((RESULT_NAMES[int(c)], "0.45") for c in others)]:
+        c = code(name)
         sel = (labels < 0) & (codes == c)
         if np.any(sel):
             ax.scatter(
@@ -340,7 +350,7 @@ def plot_search_map(energy, phase, labels, codes, out_path, *, solutions=None, t
                 s=10,
                 c=grey,
                 marker="s",
-                label=f"{CODES[c]} ({int(np.sum(sel))})",
+                label=f"{name} ({int(np.sum(sel))})",
                 edgecolors="none",
             )
     sel = (labels < 0) & (codes == 0)
