@@ -96,10 +96,10 @@ _EXPORTS = {
     "newton_solve": "solver.newton",
     "ShootingProblem": "gait.problem",
     "solve_problem": "solver.solve",
-    "RESULTS": "solver.results",
+    "RESULTS": "hybrid.results",
     "Solution": "solver.solve",
     "jacobian": "solver.solve",
-    "result_name": "solver.results",
+    "result_name": "hybrid.results",
     "solve": "solver.solve",
     "StrideRecord": "analysis.stride",
     "simulate_strides": "analysis.stride",
@@ -144,6 +144,8 @@ if TYPE_CHECKING:
     from .gait.symmetry import condition_labels as condition_labels
     from .hybrid.phases import Integrator as Integrator
     from .hybrid.phases import precise as precise
+    from .hybrid.results import RESULTS as RESULTS
+    from .hybrid.results import result_name as result_name
     from .infra.cache import enable_compilation_cache as enable_compilation_cache
     from .model.builders import MODELS as MODELS
     from .model.builders import arm_link as arm_link
@@ -179,8 +181,6 @@ if TYPE_CHECKING:
     from .solver.newton import Newton as Newton
     from .solver.newton import NewtonResult as NewtonResult
     from .solver.newton import newton_solve as newton_solve
-    from .solver.results import RESULTS as RESULTS
-    from .solver.results import result_name as result_name
     from .solver.solve import Solution as Solution
     from .solver.solve import jacobian as jacobian
     from .solver.solve import solve as solve

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach.gait.shooting import STATUS_NO_SECTION, Gait, half_stride
+from jaxbrach.gait.shooting import Gait, half_stride
 from jaxbrach.gait.symmetry import condition_labels, section_label
 from jaxbrach.hybrid.phases import Integrator
 from jaxbrach.reproduce.run import PUBLISHED
@@ -123,7 +123,7 @@ def test_result_codes():
     # at rest: theta1 never crosses zero, so the section is never reached
     two = jb.two_link()
     hs = half_stride(two, Gait("continuous"), jnp.zeros(2), Integrator())
-    assert int(hs.status) == STATUS_NO_SECTION
+    assert hs.status == RESULTS.no_section
     # one Newton step from a rough guess is not enough
     sol = solve(two, "continuous", [1.6, 11.0], newton=Newton(max_steps=1))
     assert sol.result == RESULTS.newton_failed

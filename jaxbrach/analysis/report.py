@@ -75,7 +75,7 @@ def record_from_solution(
         raise ValueError(f"solution file has {len(rates)} rates, {model.name} needs {model.n}")
     params = rates + ([math.radians(float(doc["release_deg"]))] if gait.ricochet else [])
     _, hs = shooting_residual(model.anonymous(), gait, jnp.asarray(params), Integrator())
-    if int(hs.status) != 0:
+    if hs.status != RESULTS.successful:
         raise ValueError("the saved gait does not reach its section: is the file a solution?")
     return simulate_strides(
         model, gait, params, float(hs.t_release), float(hs.t_section), strides, samples=samples

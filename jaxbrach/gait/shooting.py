@@ -6,6 +6,7 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from ..hybrid import phases as ph
+from ..hybrid.results import RESULTS
 from ..infra.jit import jit
 from ..model.chain import Chain
 from .symmetry import continuous_section_uses_rate, fix_conditions
@@ -48,10 +49,7 @@ class HalfStride(eqx.Module):
     y_release: jnp.ndarray  # pinned state at release (= section state for continuous)
     t_section: jnp.ndarray
     y_section: jnp.ndarray  # free state (ricochet) or pinned state (continuous)
-    status: jnp.ndarray  # 0 ok, 1 release not reached, 2 section not reached
-
-
-STATUS_OK, STATUS_NO_RELEASE, STATUS_NO_SECTION = 0, 1, 2
+    status: RESULTS  # successful, no_release or no_section
 
 
 def initial_state(model: Chain, rates):
@@ -86,7 +84,9 @@ def half_stride(model: Chain, gait: Gait, params, integ: ph.Integrator) -> HalfS
             ok_sec = ok_sec & ok
         t_rel, y_rel, ok_rel = t, y, jnp.asarray(True)
         t_sec, y_sec = t, y
-    status = jnp.where(ok_rel, jnp.where(ok_sec, STATUS_OK, STATUS_NO_SECTION), STATUS_NO_RELEASE)
+    status = RESULTS.where(
+        ok_rel, RESULTS.where(ok_sec, RESULTS.successful, RESULTS.no_section), RESULTS.no_release
+    )
     return HalfStride(t_rel, y_rel, t_sec, y_sec, status)
 
 

@@ -26,7 +26,7 @@ import lineax as lx
 from jaxtyping import Array, Float, Int
 
 from ..gait.problem import ShootingProblem
-from ..gait.shooting import STATUS_NO_RELEASE, STATUS_NO_SECTION, HalfStride
+from ..gait.shooting import HalfStride
 from ..hybrid.phases import Integrator
 from .results import RESULTS
 
@@ -86,7 +86,7 @@ def _blank_half(problem: ShootingProblem) -> HalfStride:
     n = problem.model.n
     n_sec = 2 * (n + 2) if problem.gait.ricochet else 2 * n
     z = jnp.asarray(0.0)
-    return HalfStride(z, jnp.zeros(2 * n), z, jnp.zeros(n_sec), jnp.asarray(0))
+    return HalfStride(z, jnp.zeros(2 * n), z, jnp.zeros(n_sec), RESULTS.successful)
 
 
 def _codes(n: int, hs: HalfStride, p, finite, newton: Newton, base):
@@ -94,8 +94,8 @@ def _codes(n: int, hs: HalfStride, p, finite, newton: Newton, base):
     wins: not finite > out of range > no release > no section > `base`)."""
     out, failed = base, jnp.asarray(False)
     for cond, item in (
-        (hs.status == STATUS_NO_SECTION, RESULTS.no_section),
-        (hs.status == STATUS_NO_RELEASE, RESULTS.no_release),
+        (hs.status == RESULTS.no_section, RESULTS.no_section),
+        (hs.status == RESULTS.no_release, RESULTS.no_release),
         (jnp.any(jnp.abs(p[:n]) > newton.rate_bound), RESULTS.out_of_range),
         (~finite, RESULTS.not_finite),
     ):
