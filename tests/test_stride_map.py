@@ -68,7 +68,7 @@ def test_published_gait_repeats_with_located_catch(name, solved):
     e0 = float(model.energy(jnp.asarray(sim.y0)))
     lengths = []
     for s in sim.strides:
-        assert s["status"] == "ok" and s["caught"] and not s["missed"] and not s["fell"]
+        assert s["status"] == "successful" and s["caught"] and not s["missed"] and not s["fell"]
         assert s["periodicity_error"] <= 1e-8, s
         assert s["catch_speed"] <= 1e-8, s
         assert abs(s["energy"] - e0) <= 1e-9 * abs(e0), s

@@ -50,7 +50,7 @@ class Simulation:
     def result(self) -> str:
         if self.ok:
             return "simulated"
-        bad = next(s["status"] for s in self.strides if s["status"] != "ok")
+        bad = next(s["status"] for s in self.strides if s["status"] != "successful")
         return f"integration failed: {bad}"
 
 
@@ -62,14 +62,16 @@ def _state_error(model: Chain, y, y0) -> float:
 
 
 def classify(strides: list, ok: bool) -> str:
+    """The outcome (CLI.md): "periodic" (every stride's periodicity error <= 1e-7), "fell",
+    else "bounded" (no energy is lost yet: catches are not plastic); a missed catch is a
+    per-stride flag (`missed`), not an outcome.  "failed" (exit 1) when the integration
+    failed -- not one of CLI.md's outcomes, which all assume a simulation that ran."""
     if not ok:
         return "failed"
     if any(s["fell"] for s in strides):
         return "fell"
     if all(s["periodicity_error"] <= PERIODIC_TOL for s in strides):
         return "periodic"
-    if any(s["missed"] for s in strides):
-        return "missed"
     return "bounded"
 
 

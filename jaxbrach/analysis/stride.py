@@ -158,81 +158,55 @@ class StrideRecord:
         }
 
 
-def simulate_strides(
-    model: Chain,
-    gait: Gait,
-    params,
-    t_release: float,
-    t_section: float,
-    strides: int = 3,
-    integ: Integrator | None = None,
-    samples: int = VERIFY_SAMPLES,
+def _add_samples(recs: dict, ts, E, pts, phase: int, k: int, shift: float, period: float):
+    """Append one phase's samples to `recs`, in stride k's time and shifted to world x."""
+    recs["t"].append(np.asarray(ts) + k * period)
+    recs["phase"].append(np.full(len(ts), phase))
+    recs["stride"].append(np.full(len(ts), k))
+    recs["E"].append(np.asarray(E))
+    recs["pts"].append({nm: np.asarray(v) + np.array([shift, 0.0]) for nm, v in pts.items()})
+
+
+def _simulate_stride(
+    model: Chain, gait: Gait, y, hold: float, k: int, times: tuple, integ, samples, recs: dict
+):
+    """Stride k from pinned state y at `hold`: (end state, new hold, catch speed, catch
+    height, integration ok), its samples appended to `recs`."""
+    t_r, t_catch, period = times
+    if gait.ricochet:
+        ts, ys, E, pts, ok = _segment(model, False, jnp.asarray(y), 0.0, t_r, integ, samples)
+        _add_samples(recs, ts, E, pts, PINNED, k, hold, period)
+        yf = np.asarray(_release(model, ys[-1]))
+        ts, ys, E, pts, ok2 = _segment(model, True, jnp.asarray(yf), t_r, t_catch, integ, samples)
+        _add_samples(recs, ts, E, pts, FLIGHT, k, hold, period)
+        ok_catch = bool(ok) & bool(ok2)
+        # the flight state is relative to the current hold: shift it to world x
+        y_catch, free = np.asarray(ys[-1]).copy(), True
+        y_catch[0] += hold
+    else:
+        ts, ys, E, pts, ok = _segment(model, False, jnp.asarray(y), 0.0, t_catch, integ, samples)
+        _add_samples(recs, ts, E, pts, PINNED, k, hold, period)
+        ok_catch = bool(ok)
+        y_catch, free = np.asarray(ys[-1]), False
+    y_new, new_hold, speed, height = hand_swap(model, y_catch, free, hold)
+    ts, ys, E, pts, ok = _segment(model, False, jnp.asarray(y_new), t_catch, period, integ, samples)
+    _add_samples(recs, ts, E, pts, PINNED, k, new_hold, period)
+    return np.asarray(ys[-1]), new_hold, speed, height, ok_catch & bool(ok)
+
+
+def _periodicity_error(y, y0, n: int) -> float:
+    """Max |state difference| after a stride, angles taken modulo 2 pi."""
+    dth = y[:n] - y0[:n]
+    dth = dth - 2 * np.pi * np.round(dth / (2 * np.pi))
+    return float(np.max(np.abs(np.concatenate([dth, y[n:] - y0[n:]]))))
+
+
+def _stride_record(
+    model: Chain, recs: dict, y0, holds, clock: tuple, catches: tuple, errors, ok_all: bool
 ) -> StrideRecord:
-    """Simulate `strides` strides from the mid-swing state of a solved gait.
-
-    Arguments:
-        params: (rates..., theta_rel) of the solution.
-        t_release, t_section: from the solution's half stride.
-        samples: samples per phase (for energy, ceiling clearance and pictures).
-    """
-    if integ is None:
-        integ = VERIFY
-    n = model.n
-    params = np.asarray(params, float)
-    y0 = np.asarray(initial_state(model, jnp.asarray(params[:n])))
-    t_s, t_r = float(t_section), float(t_release)
-    period = 2 * t_s
-    t_catch = 2 * t_s - t_r if gait.ricochet else t_s
-    recs = {"t": [], "phase": [], "stride": [], "E": [], "pts": []}
-    hold = 0.0
-    holds = [hold]
-    y = y0.copy()
-    catch_speeds, catch_heights, errors = [], [], []
-    ok_all = True
-
-    def add(ts, E, pts, phase, k, shift):
-        recs["t"].append(np.asarray(ts) + k * period)
-        recs["phase"].append(np.full(len(ts), phase))
-        recs["stride"].append(np.full(len(ts), k))
-        recs["E"].append(np.asarray(E))
-        recs["pts"].append({nm: np.asarray(v) + np.array([shift, 0.0]) for nm, v in pts.items()})
-
-    for k in range(strides):
-        if gait.ricochet:
-            ts, ys, E, pts, ok = _segment(model, False, jnp.asarray(y), 0.0, t_r, integ, samples)
-            add(ts, E, pts, PINNED, k, hold)
-            yf = np.asarray(_release(model, ys[-1]))
-            ts, ys, E, pts, ok2 = _segment(
-                model, True, jnp.asarray(yf), t_r, t_catch, integ, samples
-            )
-            add(ts, E, pts, FLIGHT, k, hold)
-            ok_all &= bool(ok) & bool(ok2)
-            # the flight state is relative to the current hold: shift it to world x
-            y_catch, free = np.asarray(ys[-1]).copy(), True
-            y_catch[0] += hold
-        else:
-            ts, ys, E, pts, ok = _segment(
-                model, False, jnp.asarray(y), 0.0, t_catch, integ, samples
-            )
-            add(ts, E, pts, PINNED, k, hold)
-            ok_all &= bool(ok)
-            y_catch, free = np.asarray(ys[-1]), False
-        y_new, new_hold, speed, height = hand_swap(model, y_catch, free, hold)
-        catch_speeds.append(speed)
-        catch_heights.append(height)
-        ts, ys, E, pts, ok = _segment(
-            model, False, jnp.asarray(y_new), t_catch, period, integ, samples
-        )
-        add(ts, E, pts, PINNED, k, new_hold)
-        ok_all &= bool(ok)
-        y = np.asarray(ys[-1])
-        dth = y[:n] - y0[:n]
-        dth = dth - 2 * np.pi * np.round(dth / (2 * np.pi))
-        err = float(np.max(np.abs(np.concatenate([dth, y[n:] - y0[n:]]))))
-        errors.append(err)
-        hold = new_hold
-        holds.append(hold)
-
+    """The `StrideRecord` of the collected samples, catches and periodicity errors."""
+    t_r, t_s, t_catch, period = clock
+    catch_speeds, catch_heights = catches
     times = np.concatenate(recs["t"])
     energy = np.concatenate(recs["E"])
     points = {nm: np.concatenate([p[nm] for p in recs["pts"]]) for nm in recs["pts"][0]}
@@ -266,4 +240,51 @@ def simulate_strides(
         max_hand_height=max_h,
         integration_ok=ok_all,
         state_errors=errors,
+    )
+
+
+def simulate_strides(
+    model: Chain,
+    gait: Gait,
+    params,
+    t_release: float,
+    t_section: float,
+    strides: int = 3,
+    integ: Integrator | None = None,
+    samples: int = VERIFY_SAMPLES,
+) -> StrideRecord:
+    """Simulate `strides` strides from the mid-swing state of a solved gait.
+
+    Arguments:
+        params: (rates..., theta_rel) of the solution.
+        t_release, t_section: from the solution's half stride.
+        samples: samples per phase (for energy, ceiling clearance and pictures).
+    """
+    if integ is None:
+        integ = VERIFY
+    n = model.n
+    params = np.asarray(params, float)
+    y0 = np.asarray(initial_state(model, jnp.asarray(params[:n])))
+    t_s, t_r = float(t_section), float(t_release)
+    period = 2 * t_s
+    t_catch = 2 * t_s - t_r if gait.ricochet else t_s
+    recs = {"t": [], "phase": [], "stride": [], "E": [], "pts": []}
+    hold = 0.0
+    holds = [hold]
+    y = y0.copy()
+    catch_speeds, catch_heights, errors = [], [], []
+    ok_all = True
+    for k in range(strides):
+        y, new_hold, speed, height, ok = _simulate_stride(
+            model, gait, y, hold, k, (t_r, t_catch, period), integ, samples, recs
+        )
+        catch_speeds.append(speed)
+        catch_heights.append(height)
+        ok_all &= ok
+        errors.append(_periodicity_error(y, y0, n))
+        hold = new_hold
+        holds.append(hold)
+    clock = (t_r, t_s, t_catch, period)
+    return _stride_record(
+        model, recs, y0, holds, clock, (catch_speeds, catch_heights), errors, ok_all
     )

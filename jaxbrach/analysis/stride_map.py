@@ -54,12 +54,16 @@ import jax.numpy as jnp
 from ..gait.symmetry import wrap
 from ..hybrid import stages as st
 from ..hybrid.phases import Integrator
+from ..hybrid.results import RESULT_NAMES, code
 from ..infra.jit import jit
 from ..model.chain import Chain
 
 SWING, FLIGHT, AGAIN, ON, DONE = range(5)
-STATUS_OK, STATUS_NO_EVENT, STATUS_FAILED, STATUS_NONFINITE, STATUS_PHASES = range(5)
-STATUS_NAMES = ("ok", "event_not_reached", "integrator_failed", "nonfinite", "too_many_phases")
+# Stride statuses: values of RESULTS (the vocabulary of solve and search), names by value.
+STATUS_OK, STATUS_NO_EVENT, STATUS_FAILED, STATUS_NONFINITE, STATUS_PHASES = map(
+    code, ("successful", "event_not_reached", "integrator_failed", "not_finite", "too_many_phases")
+)
+STATUS_NAMES = RESULT_NAMES
 MAX_PHASES = 32  # SWING, FLIGHT or AGAIN, ON, plus two per low hand peak passed by
 
 
@@ -224,7 +228,7 @@ def _pinned_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> 
         c,
         (jnp.asarray(DONE), ph.t, ph.y, model.energy(ph.y)),
     )
-    failed = eqx.tree_at(lambda k: (k.mode, k.status), c, (jnp.asarray(DONE), ph.status))
+    failed = eqx.tree_at(lambda k: (k.mode, k.status), c, (jnp.asarray(DONE), _phase_code(ph)))
     out = _select(w == st.P_END, ended, failed)
     out = _select(w == st.P_BACK, again, out)
     out = _select(w == st.P_RELEASE, released, out)
@@ -232,6 +236,12 @@ def _pinned_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> 
     out = _select(w == st.P_TROUGH, _restart(c, ph.t, ph.y, False, True), out)
     out = _select(catch, caught, out)
     return _select(ph.status == 0, out, failed)
+
+
+def _phase_code(ph):
+    """The stride status of a phase that ended without an event (stages: 1 no event, 2 the
+    integrator failed)."""
+    return jnp.where(ph.status == 1, STATUS_NO_EVENT, STATUS_FAILED)
 
 
 def _flight_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> _Carry:
@@ -247,7 +257,7 @@ def _flight_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> 
         c,
         (jnp.asarray(DONE), ph.t, jnp.asarray(True), model.energy(ph.y, True)),
     )
-    failed = eqx.tree_at(lambda k: (k.mode, k.status), c, (jnp.asarray(DONE), ph.status))
+    failed = eqx.tree_at(lambda k: (k.mode, k.status), c, (jnp.asarray(DONE), _phase_code(ph)))
     out = _select(peak & ~high, _restart(c, ph.t, ph.y, True, False), fell)
     out = _select(w == st.F_TROUGH, _restart(c, ph.t, ph.y, True, True), out)
     out = _select(catch, caught, out)

@@ -32,8 +32,11 @@ def _floats(text: str, what: str) -> list[float]:
 
 
 def _emit(obj: dict, as_json: bool, text: str) -> None:
+    """Print one JSON object (non-finite numbers as null, CLI.md) or the readable text."""
     if as_json:
-        print(json.dumps(obj))
+        from ..files.solution import _clean
+
+        print(json.dumps(_clean(obj), allow_nan=False))
     else:
         print(text)
 

@@ -18,25 +18,10 @@ from .common import (
 )
 
 
-def cmd_search(args) -> int:
-    import numpy as np
+def _search_guesses(args, model):
+    """The guesses of `args` (box sample or energy x phase grid): (guesses, energy, phase)."""
+    from ..searcher import box_sample, energy_phase_grid
 
-    from ..files.solution import save_solution
-    from ..gait.shooting import Gait
-    from ..searcher import (
-        SearchSettings,
-        box_sample,
-        energy_phase_grid,
-        mid_swing_kinetic_energy,
-        search,
-    )
-    from ..searcher.run import _progress_bar
-
-    model = _model(args.model, args.set)
-    _check_gait_args(args)
-    if args.grid < 1:
-        raise BadInput(f"--grid must be >= 1, got {args.grid}")
-    gait = Gait(args.gait, crossing=args.crossing or 1)
     energy = phase = None
     if args.box:
         guesses = box_sample(_box(args.box, model.n), args.grid, seed=args.seed)
@@ -52,59 +37,57 @@ def cmd_search(args) -> int:
         )
     if args.energy and args.box:
         raise BadInput("give either --energy (grid) or --box (sample), not both")
-    if args.chunk < 1 or (args.workers is not None and args.workers < 1):
-        raise BadInput("--chunk and --workers must be >= 1")
-    settings = SearchSettings(strategy=args.strategy, chunk=args.chunk, workers=args.workers)
-    bar = None if args.no_progress else _progress_bar(len(guesses))
-    res = search(model, gait, guesses, release_deg=args.release, settings=settings, progress=bar)
-    out = res.summary()
-    out.update(
-        {
-            "model": model.name,
-            "gait": gait.kind,
-            "release_deg": args.release,
-            "crossing": gait.crossing if not gait.ricochet else None,
-            "files": [],
-        }
-    )
-    if args.out:
-        os.makedirs(args.out, exist_ok=True)
-        for k, s in enumerate(res.solutions):
-            rep = dict(s, model=model.name, gait=gait.kind, converged=True)
-            out["files"].append(
-                save_solution(os.path.join(args.out, f"solution-{k + 1}.json"), model, gait, rep)
-            )
-        if energy is None:
-            energy = mid_swing_kinetic_energy(model, guesses)
-            phase = np.arctan2(guesses[:, 0], guesses[:, 1]) if model.n == 2 else None
-        if phase is not None and not args.no_figures:
-            from .. import viz as _plot
+    return guesses, energy, phase
 
-            out["files"].append(
-                _plot.plot_search_map(
-                    energy,
-                    phase,
-                    res.labels,
-                    res.batch.code,
-                    os.path.join(args.out, "map.png"),
-                    solutions=res.solutions,
-                    title=f"{model.name} {gait.kind}: {len(guesses)} guesses",
-                )
-            )
-        if res.solutions and not args.no_figures:
-            from .. import viz as _plot
-            from ..analysis.report import record_from_solution
 
-            items = []
-            for k, sol in enumerate(res.solutions[:9]):
-                rec = record_from_solution(model, gait, sol, strides=1, samples=33)
-                tag = " (gibbon-like)" if sol["gibbon_like"] else ""
-                items.append((f"gait {k + 1}{tag}", model, rec))
-            out["files"].append(_plot.plot_summary(items, os.path.join(args.out, "gallery.png")))
-        path = os.path.join(args.out, "search.json")
-        with open(path, "w") as f:
-            json.dump(out, f, indent=1)
-        out["files"].append(path)
+def _write_search_files(args, model, gait, res, out, guesses, energy, phase) -> None:
+    """Write the solution files, map, gallery and search.json to args.out, listed in out."""
+    import numpy as np
+
+    from ..files.solution import save_solution
+    from ..searcher import mid_swing_kinetic_energy
+
+    os.makedirs(args.out, exist_ok=True)
+    for k, s in enumerate(res.solutions):
+        rep = dict(s, model=model.name, gait=gait.kind, converged=True)
+        out["files"].append(
+            save_solution(os.path.join(args.out, f"solution-{k + 1}.json"), model, gait, rep)
+        )
+    if energy is None:
+        energy = mid_swing_kinetic_energy(model, guesses)
+        phase = np.arctan2(guesses[:, 0], guesses[:, 1]) if model.n == 2 else None
+    if phase is not None and not args.no_figures:
+        from .. import viz as _plot
+
+        out["files"].append(
+            _plot.plot_search_map(
+                energy,
+                phase,
+                res.labels,
+                res.batch.code,
+                os.path.join(args.out, "map.png"),
+                solutions=res.solutions,
+                title=f"{model.name} {gait.kind}: {len(guesses)} guesses",
+            )
+        )
+    if res.solutions and not args.no_figures:
+        from .. import viz as _plot
+        from ..analysis.report import record_from_solution
+
+        items = []
+        for k, sol in enumerate(res.solutions[:9]):
+            rec = record_from_solution(model, gait, sol, strides=1, samples=33)
+            tag = " (gibbon-like)" if sol["gibbon_like"] else ""
+            items.append((f"gait {k + 1}{tag}", model, rec))
+        out["files"].append(_plot.plot_summary(items, os.path.join(args.out, "gallery.png")))
+    path = os.path.join(args.out, "search.json")
+    with open(path, "w") as f:
+        json.dump(out, f, indent=1)
+    out["files"].append(path)
+
+
+def _search_text(model, gait, res, out, folder) -> str:
+    """The human-readable report of a search: totals, codes, one line per distinct gait."""
     lines = [
         f"{model.name} {gait.kind}: {out['n_guesses']} guesses, {out['n_converged']} "
         f"converged, {out['n_distinct']} distinct gaits in {out['elapsed_s']:.1f} s "
@@ -128,8 +111,39 @@ def cmd_search(args) -> int:
             f"{s['count']} guess{'es' if s['count'] != 1 else ''}" + (f"  ({tags})" if tags else "")
         )
     if out["files"]:
-        lines.append(f"  wrote {len(out['files'])} files to {args.out}")
-    _emit(out, args.json, "\n".join(lines))
+        lines.append(f"  wrote {len(out['files'])} files to {folder}")
+    return "\n".join(lines)
+
+
+def cmd_search(args) -> int:
+    from ..gait.shooting import Gait
+    from ..searcher import SearchSettings, search
+    from ..searcher.run import _progress_bar
+
+    model = _model(args.model, args.set)
+    _check_gait_args(args)
+    if args.grid < 1:
+        raise BadInput(f"--grid must be >= 1, got {args.grid}")
+    gait = Gait(args.gait, crossing=args.crossing or 1)
+    guesses, energy, phase = _search_guesses(args, model)
+    if args.chunk < 1 or (args.workers is not None and args.workers < 1):
+        raise BadInput("--chunk and --workers must be >= 1")
+    settings = SearchSettings(strategy=args.strategy, chunk=args.chunk, workers=args.workers)
+    bar = None if args.no_progress else _progress_bar(len(guesses))
+    res = search(model, gait, guesses, release_deg=args.release, settings=settings, progress=bar)
+    out = res.summary()
+    out.update(
+        {
+            "model": model.name,
+            "gait": gait.kind,
+            "release_deg": args.release,
+            "crossing": gait.crossing if not gait.ricochet else None,
+            "files": [],
+        }
+    )
+    if args.out:
+        _write_search_files(args, model, gait, res, out, guesses, energy, phase)
+    _emit(out, args.json, _search_text(model, gait, res, out, args.out))
     return EXIT_OK if res.solutions else EXIT_FAILED
 
 

@@ -21,7 +21,7 @@ def _summary(doc: dict) -> str:
     ]
     for i, s in enumerate(doc["strides"], 1):
         notes = [k for k in ("missed", "fell") if s[k]]
-        if s["status"] != "ok":
+        if s["status"] != "successful":
             notes.append(s["status"])
         lines.append(
             f"  {i:>2}  {_fmt(s['energy'], '14.9f')}  {_fmt(s['catch_speed'], '8.1e')}  "

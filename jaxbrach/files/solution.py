@@ -14,7 +14,7 @@ from ..model.chain import Chain
 from ..model.parameters import Structure
 from ..model.segments import Link
 
-FORMAT = "jaxbrach-solution/1"
+FORMAT = "jaxbrach-solution/2"  # /2: named parameters and the structure; /1 files load too
 
 
 def chain_to_dict(chain: Chain) -> dict:
@@ -28,7 +28,11 @@ def chain_to_dict(chain: Chain) -> dict:
 
 
 def chain_from_dict(d: dict) -> Chain:
-    """The chain of `chain_to_dict` (or of an older file's list of links).
+    """The chain of `chain_to_dict`, or of a format-1 file's list of links.
+
+    A format-1 file of an embedded model is read as that model (its named parameters), with
+    the file's links checked against the model's to 1e-12; other format-1 chains are built
+    from their links.
 
     Raises:
         ValueError: if the parameters are unknown or invalid for the structure.
@@ -36,7 +40,7 @@ def chain_from_dict(d: dict) -> Chain:
     if "structure" in d:
         structure = Structure.from_dict(d["structure"])
         return Chain.from_structure(d["name"], structure, d["parameters"], d["joint_names"])
-    return Chain.build(  # files written before named parameters: the links themselves
+    links = Chain.build(
         d["name"],
         [Link(**a) for a in d["arm"]],
         torso=Link(**d["torso"]) if d.get("torso") else None,
@@ -44,6 +48,15 @@ def chain_from_dict(d: dict) -> Chain:
         joint_names=d.get("joint_names"),
         g=d.get("g", 9.81),
     )
+    if d["name"] not in MODELS:
+        return links
+    model = MODELS[d["name"]]().replace({"g": d.get("g", 9.81)})
+    derived = ("lengths", "masses", "coms", "inertias")
+    if model.n == links.n and all(
+        np.allclose(getattr(model, k), getattr(links, k), rtol=1e-12, atol=1e-15) for k in derived
+    ):
+        return model
+    return links  # an embedded model's name with other links: keep the file's links
 
 
 def _clean(x):
@@ -91,11 +104,16 @@ def load_solution(path) -> tuple[Chain, Gait, dict]:
         raise ValueError(f"{path} is not JSON ({e})") from None
     if not isinstance(doc, dict) or "rates" not in doc or "gait" not in doc:
         raise ValueError(f"{path} is not a jaxbrach solution file (no rates/gait)")
-    if "model_params" in doc:
-        chain = chain_from_dict(doc["model_params"])
-    elif doc.get("model") in MODELS:
-        chain = MODELS[doc["model"]]().replace(doc.get("parameters") or {})
-    else:
-        raise ValueError(f"{path}: unknown model {doc.get('model')!r} and no model_params")
-    gait = Gait(doc["gait"], crossing=int(doc.get("crossing") or 1))
+    try:
+        if "model_params" in doc:
+            chain = chain_from_dict(doc["model_params"])
+        elif doc.get("model") in MODELS:
+            chain = MODELS[doc["model"]]()
+        else:
+            raise ValueError(f"unknown model {doc.get('model')!r} and no model_params")
+        if isinstance(doc.get("parameters"), dict):  # the readable copy wins when edited
+            chain = chain.replace(doc["parameters"])
+        gait = Gait(doc["gait"], crossing=int(doc.get("crossing") or 1))
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{path}: not a valid jaxbrach solution file ({e})") from None
     return chain, gait, doc

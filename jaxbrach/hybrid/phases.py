@@ -25,7 +25,7 @@ class Integrator(eqx.Module):
         event_tol: tolerance of the root finder that locates event times.
         event_root: "newton" (default) or "bisection" (no linear solve in the primal
             root find).  Inside `shard_map` either needs
-            `_compat.sharding_blind_structure_checks` (equinox 0.13.8, PR #1261).
+            `infra.compat.sharding_blind_structure_checks` (equinox 0.13.8, PR #1261).
         adjoint: diffrax adjoint; `ForwardMode` for `jacfwd` (the default),
             `RecursiveCheckpointAdjoint` for `jacrev`.  (`DirectAdjoint` gives
             wrong reverse-mode derivatives here and is refused.)

@@ -7,6 +7,7 @@ collapsed into a generic code.  Every message says what to try.
 
 from __future__ import annotations
 
+import numpy as np
 import optimistix as optx
 
 
@@ -29,8 +30,25 @@ class RESULTS(optx.RESULTS):
         "or start closer to a root."
     )
     out_of_range = (
-        "The iterate left the physical range (|rates| above Newton.rate_bound): start from a "
-        "closer guess."
+        "The iterate left the physical range (|rates| above Newton.rate_bound, or a parameter "
+        "unknown outside its valid range): start from a closer guess."
+    )
+    event_not_reached = (
+        "A stride phase reached none of its events (catch, release, section) before t_max: the "
+        "motion is far from the gait; raise StrideSettings.t_max or simulate fewer strides."
+    )
+    integrator_failed = (
+        "The integrator failed in a stride phase (step cap or step size): raise "
+        "Integrator.max_steps or loosen its tolerances."
+    )
+    too_many_phases = (
+        "A stride took more phases than StrideSettings allows (repeated misses): the motion has "
+        "left the gait; raise the phase cap to follow it further."
+    )
+    singular_jacobian = (
+        "The conditions' Jacobian is singular at the iterate: the solutions may form a family "
+        "(hold one more unknown: --fix-rate I=VALUE or --release DEG), or the guess is "
+        "degenerate (e.g. locked elbows with the five-link conditions); start elsewhere."
     )
 
 
@@ -46,8 +64,8 @@ def result_name(result) -> str:
     Raises:
         ValueError: for anything else.
     """
-    if isinstance(result, int):
-        value = result
+    if isinstance(result, int | np.integer):
+        value = int(result)
     else:
         try:
             value = int(result._value)

@@ -28,14 +28,9 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..infra.jit import jit
-from .linalg import (
-    _cholesky_solve,
-    _cholesky_unrolled,
-    _null_and_right_inverse,
-    _rows,
-    _spd,
-    solve_spd,
-)
+from . import compliance as _compliance
+from .linalg import _spd
+from .linalg import solve_spd as solve_spd  # re-exported (tests import it from here)
 from .parameters import (
     Structure,
     check_names,
@@ -298,8 +293,16 @@ class Chain(eqx.Module):
         return (m @ A) / self.total_mass
 
     def mass_matrix_mid_swing(self) -> np.ndarray:
-        """M(0) of the pinned chain (all angles 0), as NumPy: one compiled call."""
-        return np.asarray(_mass_matrix_zero(self))
+        """M(0) of the pinned chain (all angles 0), as NumPy: one compiled call.  With a
+        compliant joint at 0 < c <= 1 it includes J D^T D, so that 1/2 w^T M(0) w is the
+        kinetic energy; at c = 0 (locked) only rates with equal rates across the joint
+        belong to the model, and for them the term is 0."""
+        M = np.asarray(_mass_matrix_zero(self))
+        if self.structure.compliant_joint is None:
+            return M
+        J, c = (float(x) for x in self.joint_inertia())
+        D = self.joint_rates_matrix()
+        return M + (J * D.T @ D if c > 0 else 0.0)
 
     # --------------------------------------------------------------- dynamics
     def _frame(self, free: bool):
@@ -360,53 +363,16 @@ class Chain(eqx.Module):
     def joint_rates_matrix(self, free: bool = False) -> np.ndarray:
         """D (joints x nq): D q' is the relative rate of each compliant joint (one per arm,
         both alike by the hand-swap symmetry); zero rows if there is none."""
-        s, k = self.structure, self.n_arm
-        nq = self.n + (2 if free else 0)
-        off = 2 if free else 0
-        if s.compliant_joint is None:
-            return np.zeros((0, nq))
-        a = s.compliant_joint
-        pairs = [(k - 1 - a, k - 2 - a)] + ([(k + a, k + a + 1)] if self.has_swing_arm else [])
-        D = np.zeros((len(pairs), nq))
-        for r, (inner, outer) in enumerate(pairs):
-            D[r, off + inner], D[r, off + outer] = -1.0, 1.0
-        return D
+        return _compliance.joint_rates_matrix(self, free)
 
     def joint_inertia(self):
         """(J, c): the compliant joints' relative-rotation inertia J = J_ref (1 - c) / c
         (inf at c = 0, the locked joint) and the compliance c."""
-        c = self.params[self.structure.compliance_param]
-        j_ref = compliance_reference(self.structure, self.params)
-        return j_ref * (1 - c) / c, c
+        return _compliance.joint_inertia(self)
 
     def _compliant_accelerations(self, M, f, free: bool):
-        """q'' with a relative-rotation inertia J = J_ref (1 - c)/c at the compliant joints:
-        (M + J D^T D) q'' = f, written so that c = 0 (J = inf, locked) is regular.
-
-        With N a basis of D's null space and R = D^T (D D^T)^-1, q'' = N a + R b (b = D q''
-        the joints' relative accelerations).  Projected on N and (scaled by c) on R:
-            A a + B b = N^T f,   c B^T a + (c C + J_ref (1 - c)) b = c R^T f,
-        A = N^T M N, B = N^T M R, C = R^T M R.  Eliminating a leaves the SPD system
-            (c (C - B^T A^-1 B) + J_ref (1 - c)) b = c (R^T f - B^T A^-1 N^T f):
-        b = 0 at c = 0 (the locked three-link arm), exactly M q'' = f at c = 1 (J = 0).
-        Smooth in c on [0, 1], so derivatives with respect to the compliance exist at both
-        ends."""
-        D = self.joint_rates_matrix(free)
-        N, R = _null_and_right_inverse(D)
-        c = self.params[self.structure.compliance_param]
-        j_ref = compliance_reference(self.structure, self.params)
-        # N and R are constant 0/1/0.5 matrices: their products are written out as sums of
-        # rows (`_rows`), which XLA fuses with the unrolled Cholesky solves into one kernel
-        # (dense dots and LAPACK calls per stage made the five-link solve 2-3x slower).
-        NtM, RtM = _rows(N.T, M), _rows(R.T, M)
-        A, B, C = _rows(N.T, NtM.T).T, _rows(R.T, NtM.T).T, _rows(R.T, RtM.T).T
-        fa, fb = _rows(N.T, f), _rows(R.T, f)
-        LA = _cholesky_unrolled(A)
-        AiB = jnp.stack([_cholesky_solve(LA, B[:, j]) for j in range(B.shape[1])], axis=1)
-        Aifa = _cholesky_solve(LA, fa)
-        S = c * (C - B.T @ AiB) + j_ref * (1 - c) * jnp.eye(B.shape[1])
-        b = solve_spd(S, c * (fb - B.T @ Aifa))
-        return _rows(N, Aifa - AiB @ b) + _rows(R, b)
+        """q'' at the compliant joints (`compliance.compliant_accelerations`)."""
+        return _compliance.compliant_accelerations(self, M, f, free)
 
     def vector_field(self, free: bool, mass_solve: str = "lapack"):
         """The first-order vector field `f(t, y, args)` of the pinned or free chain."""
@@ -441,9 +407,7 @@ class Chain(eqx.Module):
         T = 0.5 * jnp.sum(m * jnp.sum(vel**2, axis=-1)) + 0.5 * jnp.sum(self.inertias * dtheta**2)
         if self.structure.compliant_joint is not None:  # 1/2 J (relative rate)^2 per joint
             rel = self.joint_rates_matrix(free=False) @ dtheta
-            J, _ = self.joint_inertia()
-            sq = jnp.sum(rel**2)
-            T = T + jnp.where(sq == 0, 0.0, 0.5 * J * sq)
+            T = T + _joint_energy(self, jnp.sum(rel**2))
         V = self.g * jnp.sum(m * pos[:, 1])
         return T, V
 
@@ -500,6 +464,16 @@ class Chain(eqx.Module):
             link_names=tuple(f"l{i}" for i in range(self.n)),
             joint_names=tuple(f"j{i}" for i in range(len(self.joint_names) - 1)) + ("hand",),
         )
+
+
+def _joint_energy(chain: Chain, sq):
+    """1/2 J sq for the squared relative rates sq at the compliant joints.  At c = 0 (J = inf)
+    it is 0 for sq = 0 and inf otherwise, with finite derivatives (the compliance is made
+    safe before the division: no 0 * inf in reverse mode)."""
+    c = chain.params[chain.structure.compliance_param]
+    c_safe = jnp.where(c > 0, c, 1.0)
+    J = compliance_reference(chain.structure, chain.params) * (1 - c_safe) / c_safe
+    return jnp.where(c > 0, 0.5 * J * sq, jnp.where(sq == 0, 0.0, jnp.inf))
 
 
 @jit

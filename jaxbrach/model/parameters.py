@@ -153,12 +153,12 @@ def valid_range(structure: Structure, name: str) -> str:
     if name == "g":
         return "> 0 (m/s^2)"
     if name == structure.shoulder_param:
-        return ">= 0 (kg)"
+        return ">= 0 (kg)" if structure.torso_part is not None else "> 0 (kg)"
     if part == structure.torso_part and field == "com":
         return f"at most {part}.length in magnitude (m; negative: the COM above the hinge)"
     if field == "com":
         return f"in [0, {part}.length] (m, on the part)"
-    return {"length": "> 0 (m)", "mass": "> 0 (kg)", "inertia": ">= 0 (kg m^2)"}[field]
+    return {"length": "> 0 (m)", "mass": "> 0 (kg)", "inertia": "> 0 (kg m^2)"}[field]
 
 
 def validate(structure: Structure, params: dict) -> None:
@@ -182,7 +182,7 @@ def validate(structure: Structure, params: dict) -> None:
         ok = math.isfinite(v) and {
             "length": v > 0,
             "mass": v > 0,
-            "inertia": v >= 0,
+            "inertia": v > 0,
         }.get(field, True)
         if name == "g":
             ok = math.isfinite(v) and v > 0
@@ -197,6 +197,23 @@ def validate(structure: Structure, params: dict) -> None:
                 ok = math.isfinite(v) and -COM_TOL <= v <= length + COM_TOL
         if not ok:
             raise ValueError(f"parameter {name} must be {valid_range(structure, name)}, got {v}")
+
+
+def in_range(structure: Structure, params: dict, name: str):
+    """Whether a (possibly traced) parameter value is valid (`validate`'s ranges) as a bool
+    array: for Newton iterates with parameter unknowns."""
+    v = params[name]
+    part, _, field = name.rpartition(".")
+    if name == structure.compliance_param:
+        return (v >= 0) & (v <= 1)
+    if name == structure.shoulder_param:
+        return v > 0 if structure.torso_part is None else v >= 0
+    if field == "com":
+        length = params[f"{part}.length"]
+        if part == structure.torso_part:
+            return jnp.abs(v) <= length
+        return (v >= 0) & (v <= length)
+    return v > 0  # g, lengths, masses, inertias
 
 
 def check_names(structure: Structure, names, model_name: str) -> None:

@@ -1,18 +1,19 @@
 """Batched search: Newton from many guesses at once, deduplicated and classified.
 
-Each guess runs a *masked* Newton (its own loop: converged, diverged or failed members stop
-at once) so that one bad member never stalls or spoils the batch.  Under `lax.map` every
-member stops at its own time (best on CPU); under `vmap` the batch runs to its slowest
-member but uses wide SIMD/GPU lanes.  The batch is processed in fixed-size chunks (memory
-stays flat as N grows, one compiled program serves every chunk); with several devices a
-chunk is sharded over all of them (`shard_map`), and on CPU several chunks run at once,
-one per worker thread (see `batch_newton`).
+Each guess runs the Newton core (`solver/newton.py`, its own loop: converged, diverged or
+failed members stop at once) so that one bad member never stalls or spoils the batch. Under
+`lax.map` every member stops at its own time (best on CPU); under `vmap` the batch runs to
+its slowest member but uses wide SIMD/GPU lanes. The batch is processed in fixed-size chunks
+(memory stays flat as N grows, one compiled program serves every chunk); with several
+devices a chunk is sharded over all of them (`shard_map`), and on CPU several chunks run at
+once, one per worker thread (see `batch_newton`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import math
 import os
 import time
@@ -33,11 +34,10 @@ from ..infra.jit import jit
 from ..model.chain import Chain
 from ..solver.newton import Newton, newton_solve
 from ..solver.results import RESULT_NAMES, code
-from ..solver.solve import check_unknowns
 from .dedup import Deduplicator
+from .layout import _device_interleave, _empty_outputs, _search_devices, _search_params
 from .pool import _run_pool
 
-# Per-guess result codes (names are the RESULTS items whose messages explain them).
 # Per-guess result codes: integer values of RESULTS (the same vocabulary as `solve`).
 CODES = RESULT_NAMES
 CONVERGED, NEWTON_FAILED, OUT_OF_RANGE = (
@@ -245,7 +245,7 @@ def _sharded_batch_chunk(mesh: jax.sharding.Mesh, *args):
     the one-device program on its own rows of the last argument, (devices * chunk, P), so
     a member's result does not depend on the device count.  One program, compiled once
     for all devices; no collective.  Trace and lower it inside
-    `sharding_blind_structure_checks()` (`_compat`)."""
+    `sharding_blind_structure_checks()` (`infra/compat.py`)."""
     P = jax.sharding.PartitionSpec
     dynamic, static = eqx.partition(args[:-1], eqx.is_array)
 
@@ -273,6 +273,97 @@ def _traced_tolerances(newton: Newton, integ: Integrator):
     )
 
 
+def _static_args(anon: Chain, gait: Gait, free: tuple, settings: SearchSettings, strategy: str):
+    """The chunk program's arguments before the guesses (tolerances as traced arrays)."""
+    static = (anon, gait, free, *_traced_tolerances(settings.newton, settings.integrator))
+    static += (np.asarray(settings.loose_tol, np.float64),)
+    static += (strategy, settings.resolved_batch_size(gait))
+    return static
+
+
+def _mesh_and_placement(devices: list):
+    """(mesh, placement): no mesh and the device itself for one device, else a one-axis mesh."""
+    if len(devices) == 1:
+        mesh, placement = None, devices[0]
+    else:
+        mesh = jax.sharding.Mesh(np.array(devices), (_AXIS,))
+        placement = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(_AXIS))
+    return mesh, placement
+
+
+def _prepare_program(program: list, static, mesh, placement, size, n_p, devices, on_traced):
+    """Trace (or load from the on-disk store), lower and compile the chunk program
+    before any chunk runs, so that `on_traced` can start other tracing while XLA
+    compiles (GIL released)."""
+    x0 = jax.device_put(np.zeros((size, n_p)), placement)
+    fn, args = (
+        (_batch_chunk, (*static, x0))
+        if mesh is None
+        else (_sharded_batch_chunk, (mesh, *static, x0))
+    )
+
+    def checks():  # what tracing the sharded program needs (`infra/compat.py`)
+        return contextlib.nullcontext() if mesh is None else sharding_blind_structure_checks()
+
+    lowered = None
+    if devices[0].platform == jax.default_backend():
+        with checks():
+            stored = exported_program("search-chunk", fn.__wrapped__, args)
+        if stored is not None:
+            try:
+                lowered = stored.lower(*args)
+            except Exception as err:  # noqa: BLE001  (a stored program that does not fit)
+                warnings.warn(
+                    f"jaxbrach: the stored search program does not fit these arguments "
+                    f"({type(err).__name__}: {err}); tracing it instead",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+                lowered = None
+    if lowered is None:
+        try:
+            with checks():
+                lowered = fn.lower(*args)
+        except Exception as err:
+            if mesh is None:
+                raise
+            raise RuntimeError(
+                f"could not shard the search over {len(devices)} devices ({err}). "
+                "Search on one device instead: devices=[jax.devices()[0]] (command "
+                "line: without --xla_force_host_platform_device_count, or with "
+                "CUDA_VISIBLE_DEVICES=0), and please report it with your equinox and "
+                "lineax versions (jaxbrach.infra.compat)."
+            ) from err
+    if on_traced is not None:
+        on_traced()
+    program[0] = lowered.compile()
+
+
+def _run_chunks(
+    run_chunk, prepare, starts, outs: tuple, model: Chain, N: int, settings, devices, progress
+):
+    """Run every chunk on the worker pool into `outs`; return (compile_s, elapsed_s, workers)."""
+    out_p, out_r, out_k, out_c, out_tr, out_ts, out_y = outs
+    t0 = time.perf_counter()
+    done, n_conv = 0, 0
+    distinct = Deduplicator(DEDUP_BATCH_TOL)
+    workers = settings.resolved_workers(devices)
+    ready: list[float] = []
+    tasks = _run_pool(
+        run_chunk, len(starts), workers, prepare, lambda: ready.append(time.perf_counter())
+    )
+    with contextlib.closing(tasks):  # an error here (in `progress`, say) stops the workers
+        for i, (p, r, k, c, tr, ts, y) in tasks:
+            sl = slice(starts[i], starts[i] + len(c))
+            out_p[sl], out_r[sl], out_k[sl], out_c[sl] = p, r, k, c
+            out_tr[sl], out_ts[sl], out_y[sl] = tr, ts, y
+            done, n_conv = done + len(c), n_conv + int(np.sum(c == CONVERGED))
+            distinct.add(p[c == CONVERGED, : model.n])
+            if progress:
+                progress(done, N, n_conv, len(distinct))
+    return max(ready, default=t0) - t0, time.perf_counter() - t0, workers
+
+
 def batch_newton(
     model: Chain,
     gait: Gait,
@@ -298,11 +389,11 @@ def batch_newton(
     move a Newton path within its tolerance.  Measured with 1 and 2 devices: identical
     codes, batch roots equal to between 0 (two-link, "map") and 1.3e-6 ("vmap"), polished
     gaits to 1.2e-14.  With the compilation cache on, the traced program (sharded or not)
-    is kept on disk too (`_exported`): a later process loads it instead of tracing it,
+    is kept on disk too (`infra/exported.py`): a later process loads it instead of tracing it,
     with bit-identical results.
 
     (optimistix root finds -- diffrax's event location, its implicit JVP -- need
-    `_compat.sharding_blind_structure_checks` to trace inside `shard_map` with equinox
+    `infra.compat.sharding_blind_structure_checks` to trace inside `shard_map` with equinox
     0.13.8 and lineax 0.1.1; equinox PR #1261.)
 
     Arguments:
@@ -316,48 +407,18 @@ def batch_newton(
             finish (distinct: converged rates grouped at a relative 1e-5, mirror images
             merged, before any polish).
     """
-    guesses = np.asarray(guesses, dtype=float)
-    if guesses.ndim != 2 or guesses.shape[1] != model.n:
-        raise ValueError(f"guesses must be (N, {model.n}) for {model.name}, got {guesses.shape}")
-    n_p = gait.n_params(model)
-    if free is None:
-        free = (True,) * model.n + ((False,) if gait.ricochet else ())
-    check_unknowns(model, gait, free)
-    if gait.ricochet:
-        if release_deg is None or not 0 < release_deg < 180:
-            raise ValueError("ricochet search needs a release angle in (0, 180) degrees")
-        extra = np.full((len(guesses), 1), math.radians(release_deg))
-        params = np.concatenate([guesses, extra], axis=1)
-    else:
-        params = guesses
-    devices = list(jax.local_devices()) if devices is None else list(devices)
-    if not devices or len({d.platform for d in devices}) > 1 or len(set(devices)) < len(devices):
-        raise ValueError(
-            f"devices must be distinct JAX devices of one platform, got {devices}; "
-            "pick them with jax.local_devices(backend='cpu') or ...(backend='gpu')"
-        )
+    params, n_p, free = _search_params(model, gait, guesses, release_deg, free)
+    devices = _search_devices(devices)
     strategy = settings.resolved_strategy(devices[0].platform)
     anon, free = model.anonymous(), tuple(free)
     n_dev = len(devices)
     size, N = settings.chunk * n_dev, len(params)  # `chunk` rows per device per call
     starts = list(range(0, N, size))
-    static = (anon, gait, free, *_traced_tolerances(settings.newton, settings.integrator))
-    static += (np.asarray(settings.loose_tol, np.float64),)
-    static += (strategy, settings.resolved_batch_size(gait))
-    if n_dev == 1:
-        mesh, placement = None, devices[0]
-    else:
-        mesh = jax.sharding.Mesh(np.array(devices), (_AXIS,))
-        placement = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(_AXIS))
+    static = _static_args(anon, gait, free, settings, strategy)
+    mesh, placement = _mesh_and_placement(devices)
     lead = () if mesh is None else (mesh,)  # the sharded program's first argument
     program: list = [None]  # the compiled chunk program (all devices)
-
-    # Device d of a call gets the call's rows d, d + n, d + 2n, ... (n devices): neighbouring
-    # guesses cost alike (a grid row is one energy) and a call lasts as long as its slowest
-    # device, so interleaving balances the devices (measured, two-link N = 2e4 on 2 host
-    # devices: 0.40 vs 0.43-0.45 ms/guess).  `perm` maps the sharded layout to the rows.
-    perm = (np.arange(n_dev)[:, None] + n_dev * np.arange(settings.chunk)[None, :]).ravel()
-    unperm = np.argsort(perm)
+    perm, unperm = _device_interleave(n_dev, settings.chunk)
 
     def run_chunk(i):
         start, stop = starts[i], min(starts[i] + size, N)
@@ -369,85 +430,14 @@ def batch_newton(
         out = (p, r, k, c, tr, ts, y)
         return [np.asarray(x)[unperm][: stop - start] for x in out]
 
-    def prepare():
-        """Trace (or load from the on-disk store), lower and compile the chunk program
-        before any chunk runs, so that `on_traced` can start other tracing while XLA
-        compiles (GIL released)."""
-        x0 = jax.device_put(np.zeros((size, n_p)), placement)
-        fn, args = (
-            (_batch_chunk, (*static, x0))
-            if mesh is None
-            else (_sharded_batch_chunk, (mesh, *static, x0))
-        )
-
-        def checks():  # what tracing the sharded program needs (`_compat`)
-            return contextlib.nullcontext() if mesh is None else sharding_blind_structure_checks()
-
-        lowered = None
-        if devices[0].platform == jax.default_backend():
-            with checks():
-                stored = exported_program("search-chunk", fn.__wrapped__, args)
-            if stored is not None:
-                try:
-                    lowered = stored.lower(*args)
-                except Exception as err:  # noqa: BLE001  (a stored program that does not fit)
-                    warnings.warn(
-                        f"jaxbrach: the stored search program does not fit these arguments "
-                        f"({type(err).__name__}: {err}); tracing it instead",
-                        RuntimeWarning,
-                        stacklevel=2,
-                    )
-                    lowered = None
-        if lowered is None:
-            try:
-                with checks():
-                    lowered = fn.lower(*args)
-            except Exception as err:
-                if mesh is None:
-                    raise
-                raise RuntimeError(
-                    f"could not shard the search over {n_dev} devices ({err}). "
-                    "Search on one device instead: devices=[jax.devices()[0]] (command "
-                    "line: without --xla_force_host_platform_device_count, or with "
-                    "CUDA_VISIBLE_DEVICES=0), and please report it with your equinox and "
-                    "lineax versions (jaxbrach._compat)."
-                ) from err
-        if on_traced is not None:
-            on_traced()
-        program[0] = lowered.compile()
-
-    out_p = np.empty((N, n_p))
-    out_r, out_k, out_c = np.empty(N), np.empty(N, int), np.empty(N, int)
-    out_tr, out_ts = np.empty(N), np.empty(N)
-    out_y = np.empty((N, 2 * (model.n + 2) if gait.ricochet else 2 * model.n))
-    t0 = time.perf_counter()
-    done, n_conv = 0, 0
-    distinct = Deduplicator(DEDUP_BATCH_TOL)
-    workers = settings.resolved_workers(devices)
-    ready: list[float] = []
-    tasks = _run_pool(
-        run_chunk, len(starts), workers, prepare, lambda: ready.append(time.perf_counter())
+    # A partial, not a closure: the pool calls `_prepare_program` itself, so its warning
+    # (stacklevel=2) still names the pool's call.
+    prepare = functools.partial(
+        _prepare_program, program, static, mesh, placement, size, n_p, devices, on_traced
     )
-    with contextlib.closing(tasks):  # an error here (in `progress`, say) stops the workers
-        for i, (p, r, k, c, tr, ts, y) in tasks:
-            sl = slice(starts[i], starts[i] + len(c))
-            out_p[sl], out_r[sl], out_k[sl], out_c[sl] = p, r, k, c
-            out_tr[sl], out_ts[sl], out_y[sl] = tr, ts, y
-            done, n_conv = done + len(c), n_conv + int(np.sum(c == CONVERGED))
-            distinct.add(p[c == CONVERGED, : model.n])
-            if progress:
-                progress(done, N, n_conv, len(distinct))
-    return BatchResult(
-        out_p,
-        out_r,
-        out_k,
-        out_c,
-        out_tr,
-        out_ts,
-        out_y,
-        len(devices),
-        strategy,
-        max(ready, default=t0) - t0,
-        time.perf_counter() - t0,
-        workers,
+
+    outs = _empty_outputs(N, n_p, model, gait)
+    compile_s, elapsed_s, workers = _run_chunks(
+        run_chunk, prepare, starts, outs, model, N, settings, devices, progress
     )
+    return BatchResult(*outs, len(devices), strategy, compile_s, elapsed_s, workers)

@@ -28,6 +28,7 @@ from jaxtyping import Array, Float, Int
 from ..gait.problem import ShootingProblem
 from ..gait.shooting import HalfStride
 from ..hybrid.phases import Integrator
+from ..model.parameters import in_range
 from .results import RESULTS
 
 INEXACT_FACTOR = 1e-3  # inexact Newton: step k integrates at tolerance ~1e-3 * |residual_{k-1}|
@@ -66,10 +67,11 @@ class NewtonResult(eqx.Module):
     """What the core returns (arrays; a batch under vmap).
 
     Fields:
-        value: the unknowns u at the end (the guess itself if it was not finite).
+        value: the unknowns u at the end (the guess itself if it was not finite); for named
+            parameter unknowns, their solved values.
         point: the gait's point (rates..., theta_rel) with u put in.
         residual: the residual at `value`; residual_max its max-abs (inf if not finite).
-        steps: Newton steps taken; result: a `RESULTS` item.
+        steps: Newton steps applied; result: a `RESULTS` item.
         half: the half stride at `value`.
     """
 
@@ -113,6 +115,34 @@ def _classify_point(problem, point, newton, integ) -> NewtonResult:
     return NewtonResult(jnp.zeros((0,)), p, res, rmax, jnp.asarray(0), out, hs)
 
 
+def _evaluate(F, newton: Newton, u, tol, J_old, fresh, rprev):
+    """(J, (r, half, point)) at u: a fresh Jacobian for "newton"; for "chord" the old one
+    while the residual contracts (|r| <= contraction |r_prev|), else a fresh one at once."""
+
+    def with_jacobian(_):
+        return jax.jacfwd(F, has_aux=True)(u, tol)
+
+    if newton.method == "newton":
+        return with_jacobian(None)
+
+    def reuse(_):
+        r, aux = F(u, tol)
+        contracts = jnp.max(jnp.abs(r)) <= newton.contraction * rprev
+        return jax.lax.cond(contracts, lambda _: (J_old, aux), with_jacobian, None)
+
+    return jax.lax.cond(fresh, with_jacobian, reuse, None)
+
+
+def _newton_step(J, r, finite):
+    """(step, ok): the Newton step J^-1 r by LU (lineax), ok unless J is singular."""
+    Jsafe = jnp.where(finite, J, jnp.eye(J.shape[0], J.shape[1]))
+    lin = lx.linear_solve(
+        lx.MatrixLinearOperator(Jsafe), jnp.where(finite, r, 0.0), lx.LU(), throw=False
+    )
+    ok = jnp.all(jnp.isfinite(lin.value)) & (lin.result == lx.RESULTS.successful)
+    return lin.value, ok
+
+
 def newton_solve(
     problem: ShootingProblem,
     u0,
@@ -127,10 +157,15 @@ def newton_solve(
         u0: (k,) initial unknowns; point: the gait's point for the held values.
         loose: the loosest integration tolerance of the inexact Newton; None: every step at
             `integ`'s own tolerance.
+
+    Raises:
+        ValueError: (at trace time) for a non-square problem.
     """
+    problem.check_square()
+    if not problem.unknowns:  # nothing to solve for (the point-mass model): classify the point
+        return _classify_point(problem, point, newton, integ)
     floor = jnp.asarray(integ.rtol)
     loose = floor if loose is None else jnp.maximum(jnp.asarray(loose), floor)
-    n = problem.model.n
     u0, point = jnp.asarray(u0, float), jnp.asarray(point, float)
 
     def F(u, tol):
@@ -138,44 +173,31 @@ def newton_solve(
         res, hs, p = problem.residual_and_half(u, point, step_integ)
         return res, (res, hs, p)
 
-    def jac_and_value(u, tol):
-        return jax.jacfwd(F, has_aux=True)(u, tol)
-
     def body(state):
-        u, k, _, result, rprev, tprev, J_old, fresh, small, *_ = state
+        u, k, _, _, rprev, tprev, J_old, fresh, small, *_ = state
         tol = jnp.minimum(tprev, jnp.clip(INEXACT_FACTOR * rprev, floor, loose))
-        if newton.method == "newton":
-            J, (r, hs, p) = jac_and_value(u, tol)
-        else:
-            J, (r, hs, p) = jax.lax.cond(
-                fresh, jac_and_value, lambda u_, t_: (J_old, F(u_, t_)[1]), u, tol
-            )
-        rmax = jnp.max(jnp.abs(r)) if r.size else jnp.asarray(0.0)
+        J, (r, hs, p) = _evaluate(F, newton, u, tol, J_old, fresh, rprev)
+        rmax = jnp.max(jnp.abs(r))
         finite = jnp.all(jnp.isfinite(u)) & jnp.all(jnp.isfinite(r)) & jnp.all(jnp.isfinite(J))
         converged = (rmax <= newton.residual_tol) & (tol <= floor) & small
         failed = (k >= newton.max_steps) & ~converged
         base = RESULTS.where(failed, RESULTS.newton_failed, RESULTS.successful)
-        out, bad = _codes(n, hs, p, finite, newton, base)
+        out, bad = _codes(problem.model.n, hs, p, finite, newton, base)
+        bad = bad | ~_parameters_in_range(problem, u)
+        out = RESULTS.where(~_parameters_in_range(problem, u), RESULTS.out_of_range, out)
         stop = converged | failed | bad
-        Jsafe = jnp.where(finite, J, jnp.eye(J.shape[0], J.shape[1]))
-        lin = lx.linear_solve(
-            lx.MatrixLinearOperator(Jsafe), jnp.where(finite, r, 0.0), lx.LU(), throw=False
-        )
-        step = lin.value
-        bad_step = ~jnp.all(jnp.isfinite(step)) | (lin.result != lx.RESULTS.successful)
-        singular = ~stop & bad_step
-        out = RESULTS.where(singular, RESULTS.singular, out)
-        stop = stop | singular
-        u_new = jnp.where(stop, u, u - step)
-        small_new = jnp.max(jnp.abs(step)) <= newton.atol + newton.rtol * jnp.max(jnp.abs(u))
-        fresh_new = rmax > newton.contraction * rprev
+        step, step_ok = _newton_step(J, r, finite)
+        out = RESULTS.where(~stop & ~step_ok, RESULTS.singular_jacobian, out)
+        stop = stop | ~step_ok
+        small_new = jnp.all(jnp.abs(step) <= newton.atol + newton.rtol * jnp.abs(u))
         rmax_out = jnp.where(finite, rmax, jnp.inf)
-        return (u_new, k + 1, stop, out, rmax_out, tol, J, fresh_new, small_new, r, hs, p)
+        u_new = jnp.where(stop, u, u - step)
+        fresh = jnp.asarray(False)  # chord: `_evaluate` refreshes when it must
+        return (u_new, k + 1, stop, out, rmax_out, tol, J, fresh, small_new, r, hs, p)
 
-    k0 = len(problem.unknowns)
-    if k0 == 0:  # nothing to solve for (the point-mass model): classify the point itself
-        return _classify_point(problem, point, newton, integ)
     bad0 = ~jnp.all(jnp.isfinite(u0)) | ~jnp.all(jnp.isfinite(point))
+    nc, k0 = problem.n_conditions, len(problem.unknowns)
+    half0 = _blank_half(problem)
     init = (
         jnp.where(bad0, 0.0, u0),
         jnp.asarray(0),
@@ -183,14 +205,25 @@ def newton_solve(
         RESULTS.where(bad0, RESULTS.not_finite, RESULTS.successful),
         jnp.asarray(jnp.inf),
         loose,
-        jnp.zeros((problem.n_conditions, k0)),
+        jnp.zeros((nc, k0)),
         jnp.asarray(True),
         jnp.isinf(jnp.asarray(newton.rtol)) | jnp.isinf(jnp.asarray(newton.atol)),
-        jnp.zeros(problem.n_conditions),
-        _blank_half(problem),
+        jnp.full(nc, jnp.nan),
+        dataclasses.replace(half0, status=RESULTS.where(bad0, RESULTS.not_finite, half0.status)),
         jnp.where(bad0, 0.0, point),
     )
     u, k, _, result, rmax, _, _, _, _, r, hs, p = jax.lax.while_loop(lambda s: ~s[2], body, init)
     u = jnp.where(bad0, u0, u)
     p = jnp.where(bad0, point, p)
-    return NewtonResult(u, p, r, rmax, k, result, hs)
+    steps = jnp.maximum(k - 1, 0)  # Newton steps applied (the last evaluation takes none)
+    return NewtonResult(u, p, r, rmax, steps, result, hs)
+
+
+def _parameters_in_range(problem: ShootingProblem, u):
+    """Whether the named-parameter unknowns in u are physical (`parameters.in_range`)."""
+    model, _ = problem.place(u, jnp.zeros(problem.model.n + 1))
+    ok = jnp.asarray(True)
+    for name in problem.unknowns:
+        if name in model.params:
+            ok = ok & in_range(model.structure, model.params, name)
+    return ok

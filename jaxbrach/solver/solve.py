@@ -30,6 +30,8 @@ class Solution(eqx.Module):
         iterations: Newton steps taken.
         result: a `RESULTS` item.
         half: the half stride (release and section times and states).
+        value: the solved unknowns, in the problem's order (for named-parameter unknowns:
+            their solved values; `params` holds the rates and release only).
     """
 
     params: jnp.ndarray
@@ -38,6 +40,7 @@ class Solution(eqx.Module):
     iterations: jnp.ndarray
     result: RESULTS
     half: HalfStride
+    value: jnp.ndarray
 
     @property
     def converged(self):
@@ -67,7 +70,9 @@ def solve_problem(
     of the gait's point held: pure JAX, so `jax.vmap` over u0 (and point) solves a batch.
     `Solution.params` is the full point (rates..., theta_rel)."""
     out = newton_solve(problem, u0, point, newton, integ)
-    return Solution(out.point, out.residual, out.residual_max, out.steps, out.result, out.half)
+    return Solution(
+        out.point, out.residual, out.residual_max, out.steps, out.result, out.half, out.value
+    )
 
 
 def solve(

@@ -4,7 +4,7 @@ animations and a one-page summary.
 Everything draws on `matplotlib.figure.Figure` objects with the Agg canvas, so nothing
 here touches pyplot's global state or a user's interactive backend.
 
-All poses are taken from a `StrideRecord` (`jaxbrach._stride.simulate_strides`): a pose at
+All poses are taken from a `StrideRecord` (`jaxbrach.simulate_strides`): a pose at
 time t is the record's samples interpolated linearly *within the phase* that contains t
 (`pose_at`), so a pose at a sample time is exactly the simulated state there.
 """
@@ -139,6 +139,99 @@ def _arm_chain(model) -> list[str]:
     return support + ["shoulder"] + swing
 
 
+def _draw_arms_and_torso(
+    ax, model, pts: dict, xy, arm_lw: float, lw: float, support_arm, label, kw
+):
+    """The arm polyline and the torso; returns the label still to be used (or None)."""
+    if model.has_swing_arm or support_arm:
+        # massless arms are thin: let the legend show the body instead
+        ax.plot(xy[:, 0], xy[:, 1], lw=arm_lw, label=label if model.has_swing_arm else None, **kw)
+        if model.has_swing_arm:
+            label = None
+    if model.has_torso and "hips" in pts:
+        sh, hp = pts["shoulder"], pts["hips"]
+        ax.plot([sh[0], hp[0]], [sh[1], hp[1]], lw=2.2 * lw, label=label, **kw)
+        label = None
+    return label
+
+
+def _draw_virtual_arm(ax, model, pts: dict, virtual_hold: float, arm_lw: float, kw):
+    """A dashed massless arm of the arm's reach from the shoulder towards `virtual_hold`."""
+    sh = np.asarray(pts["shoulder"])
+    d = np.array([virtual_hold, 0.0]) - sh
+    dist = float(np.hypot(*d))
+    if dist > 0:
+        hand = sh + min(float(model.arm_reach), dist) * d / dist
+        ax.plot([sh[0], hand[0]], [sh[1], hand[1]], lw=arm_lw, ls="--", **kw)
+
+
+def _draw_joints(ax, model, pts: dict, chain: list, color, alpha: float, lw: float, zorder):
+    """The joints along the arm chain as open dots (models with a swing arm only)."""
+    joints = chain[1:-1] if model.has_swing_arm else []
+    if joints:
+        j = np.array([pts[nm] for nm in joints])
+        ax.plot(
+            j[:, 0],
+            j[:, 1],
+            "o",
+            ms=0.9 * lw,
+            mfc="white",
+            mec=color,
+            mew=0.8,
+            alpha=alpha,
+            zorder=zorder + 0.1,
+        )
+
+
+def _draw_coms(ax, model, pts: dict, color, alpha: float, lw: float, zorder, label):
+    """Link centres of mass as small dots, the whole-body COM as a ringed dot."""
+    masses = np.asarray(model.masses)
+    link_coms = [
+        pts[f"com {nm}"]
+        for nm, mass in zip(model.link_names, masses)
+        if mass > 0 and f"com {nm}" in pts
+    ]
+    if link_coms:
+        c = np.array(link_coms)
+        ax.plot(
+            c[:, 0],
+            c[:, 1],
+            "o",
+            ms=0.9 * lw,
+            color=color,
+            mec="white",
+            mew=0.5,
+            alpha=alpha,
+            zorder=zorder + 0.2,
+        )
+    if "com" in pts:
+        if not model.has_torso and not model.has_swing_arm:  # the point mass itself
+            ax.plot(
+                *pts["com"],
+                "o",
+                ms=4.0 * lw,
+                mfc=color,
+                mec="k",
+                mew=0.8,
+                alpha=alpha,
+                zorder=zorder + 0.3,
+                label=label,
+            )
+        else:  # whole-body COM: a ring around a dot
+            ax.plot(
+                *pts["com"],
+                "o",
+                ms=2.2 * lw,
+                mfc="white",
+                mec=color,
+                mew=1.2,
+                alpha=alpha,
+                zorder=zorder + 0.3,
+                label=label,
+            )
+            ax.plot(*pts["com"], "o", ms=0.8 * lw, color=color, alpha=alpha, zorder=zorder + 0.4)
+
+
 def _draw_pose(
     ax,
     model,
@@ -167,84 +260,12 @@ def _draw_pose(
     chain = [nm for nm in _arm_chain(model) if nm in pts]
     xy = np.array([pts[nm] for nm in chain])
     arm_lw = lw if model.has_swing_arm else max(lw / 3, 0.8)
-    if model.has_swing_arm or support_arm:
-        # massless arms are thin: let the legend show the body instead
-        ax.plot(xy[:, 0], xy[:, 1], lw=arm_lw, label=label if model.has_swing_arm else None, **kw)
-        if model.has_swing_arm:
-            label = None
-    if model.has_torso and "hips" in pts:
-        sh, hp = pts["shoulder"], pts["hips"]
-        ax.plot([sh[0], hp[0]], [sh[1], hp[1]], lw=2.2 * lw, label=label, **kw)
-        label = None
+    label = _draw_arms_and_torso(ax, model, pts, xy, arm_lw, lw, support_arm, label, kw)
     if not model.has_swing_arm and virtual_hold is not None:
-        sh = np.asarray(pts["shoulder"])
-        d = np.array([virtual_hold, 0.0]) - sh
-        dist = float(np.hypot(*d))
-        if dist > 0:
-            hand = sh + min(float(model.arm_reach), dist) * d / dist
-            ax.plot([sh[0], hand[0]], [sh[1], hand[1]], lw=arm_lw, ls="--", **kw)
-    joints = chain[1:-1] if model.has_swing_arm else []
-    if joints:
-        j = np.array([pts[nm] for nm in joints])
-        ax.plot(
-            j[:, 0],
-            j[:, 1],
-            "o",
-            ms=0.9 * lw,
-            mfc="white",
-            mec=color,
-            mew=0.8,
-            alpha=alpha,
-            zorder=zorder + 0.1,
-        )
+        _draw_virtual_arm(ax, model, pts, virtual_hold, arm_lw, kw)
+    _draw_joints(ax, model, pts, chain, color, alpha, lw, zorder)
     if coms:
-        masses = np.asarray(model.masses)
-        link_coms = [
-            pts[f"com {nm}"]
-            for nm, mass in zip(model.link_names, masses)
-            if mass > 0 and f"com {nm}" in pts
-        ]
-        if link_coms:
-            c = np.array(link_coms)
-            ax.plot(
-                c[:, 0],
-                c[:, 1],
-                "o",
-                ms=0.9 * lw,
-                color=color,
-                mec="white",
-                mew=0.5,
-                alpha=alpha,
-                zorder=zorder + 0.2,
-            )
-        if "com" in pts:
-            if not model.has_torso and not model.has_swing_arm:  # the point mass itself
-                ax.plot(
-                    *pts["com"],
-                    "o",
-                    ms=4.0 * lw,
-                    mfc=color,
-                    mec="k",
-                    mew=0.8,
-                    alpha=alpha,
-                    zorder=zorder + 0.3,
-                    label=label,
-                )
-            else:  # whole-body COM: a ring around a dot
-                ax.plot(
-                    *pts["com"],
-                    "o",
-                    ms=2.2 * lw,
-                    mfc="white",
-                    mec=color,
-                    mew=1.2,
-                    alpha=alpha,
-                    zorder=zorder + 0.3,
-                    label=label,
-                )
-                ax.plot(
-                    *pts["com"], "o", ms=0.8 * lw, color=color, alpha=alpha, zorder=zorder + 0.4
-                )
+        _draw_coms(ax, model, pts, color, alpha, lw, zorder, label)
 
 
 def _draw_ceiling(ax, x0: float, x1: float, holds: Sequence[float], height: float):

@@ -1,0 +1,78 @@
+"""The compliant joint (the five-link elbows): a relative-rotation inertia between two
+arm links, J = J_ref (1 - c) / c at compliance c (1 = free pin joint, 0 = locked).
+
+Module functions of a `Chain`; the chain's methods of the same names delegate here.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import jax.numpy as jnp
+import numpy as np
+
+from .linalg import (
+    _cholesky_solve,
+    _cholesky_unrolled,
+    _null_and_right_inverse,
+    _rows,
+    solve_spd,
+)
+from .parameters import compliance_reference
+
+if TYPE_CHECKING:
+    from .chain import Chain
+
+
+def joint_rates_matrix(chain: Chain, free: bool = False) -> np.ndarray:
+    """D (joints x nq): D q' is the relative rate of each compliant joint (one per arm,
+    both alike by the hand-swap symmetry); zero rows if there is none."""
+    s, k = chain.structure, chain.n_arm
+    nq = chain.n + (2 if free else 0)
+    off = 2 if free else 0
+    if s.compliant_joint is None:
+        return np.zeros((0, nq))
+    a = s.compliant_joint
+    pairs = [(k - 1 - a, k - 2 - a)] + ([(k + a, k + a + 1)] if chain.has_swing_arm else [])
+    D = np.zeros((len(pairs), nq))
+    for r, (inner, outer) in enumerate(pairs):
+        D[r, off + inner], D[r, off + outer] = -1.0, 1.0
+    return D
+
+
+def joint_inertia(chain: Chain):
+    """(J, c): the compliant joints' relative-rotation inertia J = J_ref (1 - c) / c
+    (inf at c = 0, the locked joint) and the compliance c."""
+    c = chain.params[chain.structure.compliance_param]
+    j_ref = compliance_reference(chain.structure, chain.params)
+    return j_ref * (1 - c) / c, c
+
+
+def compliant_accelerations(chain: Chain, M, f, free: bool):
+    """q'' with a relative-rotation inertia J = J_ref (1 - c)/c at the compliant joints:
+    (M + J D^T D) q'' = f, written so that c = 0 (J = inf, locked) is regular.
+
+    With N a basis of D's null space and R = D^T (D D^T)^-1, q'' = N a + R b (b = D q''
+    the joints' relative accelerations).  Projected on N and (scaled by c) on R:
+        A a + B b = N^T f,   c B^T a + (c C + J_ref (1 - c)) b = c R^T f,
+    A = N^T M N, B = N^T M R, C = R^T M R.  Eliminating a leaves the SPD system
+        (c (C - B^T A^-1 B) + J_ref (1 - c)) b = c (R^T f - B^T A^-1 N^T f):
+    b = 0 at c = 0 (the locked three-link arm), exactly M q'' = f at c = 1 (J = 0).
+    Smooth in c on [0, 1], so derivatives with respect to the compliance exist at both
+    ends."""
+    D = chain.joint_rates_matrix(free)
+    N, R = _null_and_right_inverse(D)
+    c = chain.params[chain.structure.compliance_param]
+    j_ref = compliance_reference(chain.structure, chain.params)
+    # N and R are constant 0/1/0.5 matrices: their products are written out as sums of
+    # rows (`_rows`), which XLA fuses with the unrolled Cholesky solves into one kernel
+    # (dense dots and LAPACK calls per stage made the five-link solve 2-3x slower).
+    NtM, RtM = _rows(N.T, M), _rows(R.T, M)
+    A, B, C = _rows(N.T, NtM.T).T, _rows(R.T, NtM.T).T, _rows(R.T, RtM.T).T
+    fa, fb = _rows(N.T, f), _rows(R.T, f)
+    LA = _cholesky_unrolled(A)
+    AiB = jnp.stack([_cholesky_solve(LA, B[:, j]) for j in range(B.shape[1])], axis=1)
+    Aifa = _cholesky_solve(LA, fa)
+    S = c * (C - B.T @ AiB) + j_ref * (1 - c) * jnp.eye(B.shape[1])
+    b = solve_spd(S, c * (fb - B.T @ Aifa))
+    return _rows(N, Aifa - AiB @ b) + _rows(R, b)
