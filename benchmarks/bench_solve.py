@@ -337,7 +337,7 @@ def bench_jax(case: Case, repeats: int) -> tuple[dict, object]:
         "rates": params[: model.n].tolist(),
         "release_rad": float(params[model.n]) if case.release_deg is not None else None,
         "converged": bool(s.converged),
-        "result": jb.RESULTS[s.result],
+        "result": s.result_name,
         "iterations": int(s.iterations),
         "residual_max": float(s.residual_max),
         "section_time": float(s.half.t_section),

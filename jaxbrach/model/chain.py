@@ -42,6 +42,7 @@ from .parameters import (
 from .segments import Link
 
 G = 9.81
+COMPLIANCE_DIRECT_MIN = 0.05  # compliant joints: the direct form of the equations above this
 
 
 class Chain(eqx.Module):
@@ -181,6 +182,8 @@ class Chain(eqx.Module):
 
     @property
     def _arrays(self):
+        # Recomputed at every access (a cache on the instance would leak tracers between
+        # nested traces); XLA merges the duplicates, but tracing and compiling pay for them.
         return state_arrays(self.structure, self.params)
 
     @property
@@ -356,9 +359,28 @@ class Chain(eqx.Module):
         if mass_solve not in ("lapack", "unrolled"):
             raise ValueError(f"mass_solve must be 'unrolled' or 'lapack', got {mass_solve!r}")
         M, f = self.mass_matrix(q, free), self.forces(q, dq, free)
-        if self.structure.compliant_joint is not None:
-            return self._compliant_accelerations(M, f, free)
-        return _spd(M, f, mass_solve)
+        if self.structure.compliant_joint is None:
+            return _spd(M, f, mass_solve)
+        # Two exact forms of the same equations: (M + J D^T D) q'' = f directly for
+        # c >= COMPLIANCE_DIRECT_MIN (J <= 19 J_ref: well conditioned; at c = 1 the plain
+        # five-link solve), the null-space Schur form below it (regular at c = 0).  The
+        # predicate is the model's, never batched, so `vmap` keeps the cond: only one branch
+        # runs (the Schur form everywhere made five-link searches 1.3x slower).
+        c = self.params[self.structure.compliance_param]
+        D = self.joint_rates_matrix(free)
+
+        def direct(M, f):
+            c_safe = jnp.maximum(c, COMPLIANCE_DIRECT_MIN)
+            J = compliance_reference(self.structure, self.params) * (1 - c_safe) / c_safe
+            return _spd(M + J * (D.T @ D), f, mass_solve)
+
+        return jax.lax.cond(
+            c >= COMPLIANCE_DIRECT_MIN,
+            direct,
+            lambda M, f: self._compliant_accelerations(M, f, free),
+            M,
+            f,
+        )
 
     def joint_rates_matrix(self, free: bool = False) -> np.ndarray:
         """D (joints x nq): D q' is the relative rate of each compliant joint (one per arm,

@@ -117,20 +117,18 @@ def _classify_point(problem, point, newton, integ) -> NewtonResult:
 
 def _evaluate(F, newton: Newton, u, tol, J_old, fresh, rprev):
     """(J, (r, half, point)) at u: a fresh Jacobian for "newton"; for "chord" the old one
-    while the residual contracts (|r| <= contraction |r_prev|), else a fresh one at once."""
-
-    def with_jacobian(_):
-        return jax.jacfwd(F, has_aux=True)(u, tol)
-
+    while the residual contracts (|r| <= contraction |r_prev|), else a fresh one at once.
+    The chord's Jacobian appears once in the program (a second copy doubled the five-link
+    compile time), at the cost of one residual evaluation more when it is refreshed."""
     if newton.method == "newton":
-        return with_jacobian(None)
-
-    def reuse(_):
-        r, aux = F(u, tol)
-        contracts = jnp.max(jnp.abs(r)) <= newton.contraction * rprev
-        return jax.lax.cond(contracts, lambda _: (J_old, aux), with_jacobian, None)
-
-    return jax.lax.cond(fresh, with_jacobian, reuse, None)
+        return jax.jacfwd(F, has_aux=True)(u, tol)
+    r, aux = F(u, tol)
+    refresh = fresh | ~(jnp.max(jnp.abs(r)) <= newton.contraction * rprev)
+    return jax.lax.cond(
+        refresh,
+        lambda: jax.jacfwd(F, has_aux=True)(u, tol),
+        lambda: (J_old, aux),
+    )
 
 
 def _newton_step(J, r, finite):
