@@ -429,7 +429,7 @@ class Chain(eqx.Module):
         T = 0.5 * jnp.sum(m * jnp.sum(vel**2, axis=-1)) + 0.5 * jnp.sum(self.inertias * dtheta**2)
         if self.structure.compliant_joint is not None:  # 1/2 J (relative rate)^2 per joint
             rel = self.joint_rates_matrix(free=False) @ dtheta
-            T = T + _joint_energy(self, jnp.sum(rel**2))
+            T = T + _compliance.joint_energy(self, jnp.sum(rel**2))
         V = self.g * jnp.sum(m * pos[:, 1])
         return T, V
 
@@ -486,16 +486,6 @@ class Chain(eqx.Module):
             link_names=tuple(f"l{i}" for i in range(self.n)),
             joint_names=tuple(f"j{i}" for i in range(len(self.joint_names) - 1)) + ("hand",),
         )
-
-
-def _joint_energy(chain: Chain, sq):
-    """1/2 J sq for the squared relative rates sq at the compliant joints.  At c = 0 (J = inf)
-    it is 0 for sq = 0 and inf otherwise, with finite derivatives (the compliance is made
-    safe before the division: no 0 * inf in reverse mode)."""
-    c = chain.params[chain.structure.compliance_param]
-    c_safe = jnp.where(c > 0, c, 1.0)
-    J = compliance_reference(chain.structure, chain.params) * (1 - c_safe) / c_safe
-    return jnp.where(c > 0, 0.5 * J * sq, jnp.where(sq == 0, 0.0, jnp.inf))
 
 
 @jit

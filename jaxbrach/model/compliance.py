@@ -76,3 +76,13 @@ def compliant_accelerations(chain: Chain, M, f, free: bool):
     S = c * (C - B.T @ AiB) + j_ref * (1 - c) * jnp.eye(B.shape[1])
     b = solve_spd(S, c * (fb - B.T @ Aifa))
     return _rows(N, Aifa - AiB @ b) + _rows(R, b)
+
+
+def joint_energy(chain: Chain, sq):
+    """1/2 J sq for the squared relative rates sq at the compliant joints.  At c = 0 (J = inf)
+    it is 0 for sq = 0 and inf otherwise, with finite derivatives (the compliance is made
+    safe before the division: no 0 * inf in reverse mode)."""
+    c = chain.params[chain.structure.compliance_param]
+    c_safe = jnp.where(c > 0, c, 1.0)
+    J = compliance_reference(chain.structure, chain.params) * (1 - c_safe) / c_safe
+    return jnp.where(c > 0, 0.5 * J * sq, jnp.where(sq == 0, 0.0, jnp.inf))
