@@ -69,15 +69,15 @@ def test_search_finds_published_two_link_gait(small_search):
 def test_inexact_newton_accepts_only_roots_at_the_batch_tolerance(small_search):
     """The batch integrates loosely far from a root (SearchSettings.loose_tol) but accepts a
     root only from a step at the integrator's own tolerance: plain Newton (loose_tol = rtol,
-    the same compiled program) accepts every such root at its first step, and both find the
-    same gaits from the same grid."""
+    the same compiled program) accepts every such root at its first evaluation (no Newton
+    step applied), and both find the same gaits from the same grid."""
     model, rates, *_ = small_search
     gait = Gait("continuous")
     plain = dataclasses.replace(SETTINGS, loose_tol=SETTINGS.integrator.rtol)
     inexact = batch_newton(model, gait, rates, settings=SETTINGS)
     assert np.sum(inexact.converged) >= 0.5 * len(rates)
     again = batch_newton(model, gait, inexact.params[inexact.converged], settings=plain)
-    assert np.all(again.converged) and np.all(again.steps == 1)
+    assert np.all(again.converged) and np.all(again.steps == 0)
     np.testing.assert_array_equal(again.residual, inexact.residual[inexact.converged])
     exact = batch_newton(model, gait, rates, settings=plain)
     gaits = [deduplicate(r.params[r.converged], tol=1e-5)[0] for r in (inexact, exact)]
