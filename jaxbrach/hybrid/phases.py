@@ -61,12 +61,21 @@ def precise() -> Integrator:
     return Integrator(solver=diffrax.Tsit5(), rtol=1e-14, atol=1e-14, max_steps=16384)
 
 
-def _field(free: bool, mass_solve: str):
+def field(free: bool, mass_solve: str):
+    """The diffrax vector field of the pinned or free chain, the model in `args[0]`."""
+
     def f(t, y, args):
         model, _ = args
         return model.vector_field(free, mass_solve)(t, y, None)
 
     return f
+
+
+def event_root_finder(integ: Integrator):
+    """The root finder that refines event times (`Integrator.event_root`)."""
+    if integ.event_root == "bisection":
+        return optx.Bisection(rtol=integ.event_tol, atol=integ.event_tol)
+    return optx.Newton(rtol=integ.event_tol, atol=integ.event_tol)
 
 
 def run_to_event(
@@ -88,13 +97,9 @@ def run_to_event(
         (t_event, y_event, reached, sol): `reached` is a bool array, False when the
         event did not happen before `t0 + integ.t_max` or the integrator failed.
     """
-    if integ.event_root == "bisection":
-        root = optx.Bisection(rtol=integ.event_tol, atol=integ.event_tol)
-    else:
-        root = optx.Newton(rtol=integ.event_tol, atol=integ.event_tol)
-    event = diffrax.Event(cond_fn, root_finder=root, direction=direction)
+    event = diffrax.Event(cond_fn, root_finder=event_root_finder(integ), direction=direction)
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_field(free, integ.mass_solve)),
+        diffrax.ODETerm(field(free, integ.mass_solve)),
         integ.solver,
         t0,
         t0 + integ.t_max,
@@ -117,7 +122,7 @@ def run_to_event(
 def run_to_time(model: Chain, free: bool, y0, t0, t1, integ: Integrator, saveat=None):
     """Integrate one phase over a fixed interval (verification and pictures)."""
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_field(free, integ.mass_solve)),
+        diffrax.ODETerm(field(free, integ.mass_solve)),
         integ.solver,
         t0,
         t1,

@@ -20,11 +20,10 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 
 from ..gait.symmetry import swap_pairs, wrap
 from ..model.chain import Chain
-from .phases import Integrator
+from .phases import Integrator, event_root_finder, field
 
 
 class Kin(eqx.Module):
@@ -218,19 +217,10 @@ class Phase(eqx.Module):
     clearance: jax.Array
 
 
-def _field(free: bool, mass_solve: str):
-    def f(t, y, args):
-        model, _ = args
-        return model.vector_field(free, mass_solve)(t, y, None)
-
-    return f
-
-
 def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Integrator):
     """Integrate the pinned (free=False) or free phase from (t0, y0) to its first event."""
     conds, dirs = (FLIGHT_EVENTS, FLIGHT_DIRECTIONS) if free else (PINNED_EVENTS, PINNED_DIRECTIONS)
-    root = optx.Newton(rtol=integ.event_tol, atol=integ.event_tol)
-    event = diffrax.Event(conds, root_finder=root, direction=dirs)
+    event = diffrax.Event(conds, root_finder=event_root_finder(integ), direction=dirs)
 
     def height(t, y, args):
         return free_hand_height(args[1].kin, y, free, args[1].massive)
@@ -239,7 +229,7 @@ def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Int
         subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(steps=True, fn=height)]
     )
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_field(free, integ.mass_solve)),
+        diffrax.ODETerm(field(free, integ.mass_solve)),
         integ.solver,
         t0,
         t0 + t_max,
