@@ -246,3 +246,47 @@ def test_dynamic_similarity_in_g(s, capsys):
     np.testing.assert_allclose(
         np.asarray(scaled.params[:3]), np.sqrt(s) * np.asarray(ref.params[:3]), rtol=1e-9
     )
+
+
+def test_materialized_is_the_same_chain_and_never_stale():
+    """`materialized()` (the derived arrays computed once per trace) changes no number, no
+    hash, no equality; a later change of params (replace, tree_at) is never read stale."""
+    import equinox as eqx
+
+    model = jb.five_link()
+    mat = model.materialized()
+    assert mat.derived is not None and model.derived is None
+    assert mat.materialized() is mat
+
+    def static(m):  # the part of a chain that jit hashes
+        return eqx.filter(m, eqx.is_array, inverse=True)
+
+    assert hash(static(mat)) == hash(static(model)) and static(model) == static(jb.five_link())
+    assert mat.anonymous().derived is mat.derived
+    y = jnp.asarray([0.1, -0.2, 0.3, 0.05, -0.1, 1.0, -2.0, 0.5, 0.3, -0.4])
+    for free in (False, True):
+        yy = jnp.concatenate([jnp.asarray([0.2, -0.5]), y[:5], jnp.asarray([1.0, 0.5]), y[5:]])
+        s = yy if free else y
+        nq = s.shape[0] // 2
+        for name in ("accelerations", "lagrangian_parts"):
+            a = getattr(model, name)(s[:nq], s[nq:], free)
+            b = getattr(mat, name)(s[:nq], s[nq:], free)
+            assert all(np.array_equal(u, v) for u, v in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+        assert np.array_equal(model.mass_matrix(s[:nq], free), mat.mass_matrix(s[:nq], free))
+    pts, mpts = model.points(y), mat.points(y)
+    assert all(np.array_equal(pts[k], mpts[k]) for k in pts)
+    longer = {**model.params, "upper.length": model.params["upper.length"] * 1.5}
+    for stale in (
+        eqx.tree_at(lambda m: m.params, mat, longer),
+        dataclasses.replace(mat, params=longer),
+        mat.replace({"upper.length": longer["upper.length"]}),
+    ):
+        assert np.array_equal(stale.lengths, model.replace(longer).lengths)
+        assert not np.array_equal(stale.lengths, mat.lengths)
+        assert np.array_equal(stale.mass_matrix(y[:5]), model.replace(longer).mass_matrix(y[:5]))
+
+    @jax.jit
+    def traced(m):  # a materialized chain through a jit boundary recomputes (new tracers)
+        return m.materialized().lengths, m.total_mass
+
+    np.testing.assert_array_equal(traced(mat)[0], model.lengths)

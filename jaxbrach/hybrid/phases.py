@@ -65,7 +65,7 @@ def field(free: bool, mass_solve: str):
     """The diffrax vector field of the pinned or free chain, the model in `args[0]`."""
 
     def f(t, y, args):
-        model, _ = args
+        model = args[0].materialized()  # its derived arrays once per trace of the field
         return model.vector_field(free, mass_solve)(t, y, None)
 
     return f

@@ -37,6 +37,7 @@ class Kin(eqx.Module):
 
     @classmethod
     def of(cls, model: Chain) -> Kin:
+        model = model.materialized()
         sh = model.shoulder_lever()
         hand = model.point_levers()["swing hand"] if model.has_swing_arm else sh
         return cls(jnp.asarray(hand), jnp.asarray(sh), jnp.asarray(model.arm_reach))
@@ -271,7 +272,7 @@ def back_to_ceiling(model: Chain, kin: Kin, free: bool, t, y, mass_solve: str = 
     from `y` (tau <~ 1e-5 s for delta = 1e-9 m: RK4's error ~ (L tau)^5 is at rounding).
 
     Returns (t - tau, state there)."""
-    f = model.vector_field(free, mass_solve)
+    f = model.materialized().vector_field(free, mass_solve)  # derived once, not per RK4 stage
     h0, vy0, _, _ = swing_hand(kin, y, free)
     tau0 = jnp.clip(h0 / jnp.maximum(vy0, 1e-30), 0.0, 1e-4)
 

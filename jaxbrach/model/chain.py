@@ -29,6 +29,7 @@ from jaxtyping import Array, Float
 
 from ..infra.jit import jit
 from . import compliance as _compliance
+from . import derived as _derived
 from .linalg import _spd
 from .linalg import solve_spd as solve_spd  # re-exported (tests import it from here)
 from .parameters import (
@@ -59,7 +60,7 @@ class Chain(eqx.Module):
 
     Derived (properties, one entry per *state* link in MODELS.md order): `lengths`,
     `masses`, `coms` (from the link's shoulder-side end), `inertias`; and `shoulder_mass`,
-    `arm_reach` (one whole arm), `g`.
+    `arm_reach` (one whole arm), `g`.  `materialized()` computes them once (`derived`).
     """
 
     name: str = eqx.field(static=True)
@@ -71,6 +72,7 @@ class Chain(eqx.Module):
     flight_dof: tuple[bool, ...] = eqx.field(static=True)
     structure: Structure = eqx.field(static=True)
     params: dict[str, Float[Array, ""]]
+    derived: _derived.Derived | None = None  # set by `materialized()` only (see there)
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -178,13 +180,24 @@ class Chain(eqx.Module):
         check_names(self.structure, values, self.name)
         new = {**self.params, **{k: jnp.asarray(v, dtype=float) for k, v in values.items()}}
         validate(self.structure, {**self.params, **values})
-        return dataclasses.replace(self, params=new)
+        return dataclasses.replace(self, params=new, derived=None)
+
+    def materialized(self) -> Chain:
+        """This chain with its parameter-derived arrays computed once (`derived.Derived`):
+        call it at the top of a traced function that uses the model many times, and keep
+        the result only there (never store it in a model that outlives the trace).  Its
+        `Derived` is read only while `params` are the objects it was computed from, so a
+        chain whose params are replaced later recomputes (never reads stale arrays)."""
+        if _derived.current(self) is not None:
+            return self
+        return dataclasses.replace(self, derived=_derived.compute(self))
 
     @property
     def _arrays(self):
-        # Recomputed at every access (a cache on the instance would leak tracers between
-        # nested traces); XLA merges the duplicates, but tracing and compiling pay for them.
-        return state_arrays(self.structure, self.params)
+        # Without `materialized()`, recomputed at every access (a cache on the instance
+        # would leak tracers between nested traces).
+        d = _derived.current(self)
+        return d.arrays if d is not None else state_arrays(self.structure, self.params)
 
     @property
     def lengths(self) -> Float[Array, " n"]:
@@ -223,7 +236,8 @@ class Chain(eqx.Module):
 
     @property
     def total_mass(self) -> Float[Array, ""]:
-        return jnp.sum(self.masses) + self.shoulder_mass
+        d = _derived.current(self)
+        return d.total_mass if d is not None else jnp.sum(self.masses) + self.shoulder_mass
 
     def swing_indices(self) -> tuple[int, ...]:
         return tuple(range(self.n_arm, 2 * self.n_arm)) if self.has_swing_arm else ()
@@ -233,9 +247,8 @@ class Chain(eqx.Module):
 
     def shoulder_lever(self) -> Float[Array, " n"]:
         """Lever vector of the shoulder from the support hand."""
-        mask = np.zeros(self.n)
-        mask[: self.n_arm] = 1.0
-        return self.lengths * mask
+        d = _derived.current(self)
+        return d.shoulder if d is not None else _derived.shoulder_lever(self, self.lengths)
 
     def body_levers(self) -> tuple[Float[Array, "nb n"], Float[Array, " nb"]]:
         """Levers A (bodies x links) of every mass from the support hand, and the masses.
@@ -243,53 +256,15 @@ class Chain(eqx.Module):
         Bodies are the link centres of mass (in link order) then the shoulder point mass:
         COM_b = hand + sum_j A[b, j] u(theta_j).
         """
-        n, k = self.n, self.n_arm
-        sh = self.shoulder_lever()
-        rows = []
-        for i in range(k):  # support link i, from the hand; lever to its COM
-            below = np.zeros(n)
-            below[:i] = 1.0
-            own = np.zeros(n)
-            own[i] = 1.0
-            rows.append(self.lengths * below + (self.lengths - self.coms) * own)
-        for a, i in enumerate(self.swing_indices()):
-            before = np.zeros(n)
-            before[k : k + a] = 1.0
-            own = np.zeros(n)
-            own[i] = 1.0
-            rows.append(sh + self.lengths * before + self.coms * own)
-        if self.has_torso:
-            own = np.zeros(n)
-            own[n - 1] = 1.0
-            rows.append(sh + self.coms * own)
-        rows.append(sh)  # the shoulder point mass
-        A = jnp.stack(rows)
-        m = jnp.concatenate([self.masses, self.shoulder_mass[None]])
-        return A, m
+        d = _derived.current(self)
+        if d is not None:
+            return d.levers
+        arrays = self._arrays
+        return _derived.body_levers(self, arrays, _derived.shoulder_lever(self, arrays[0]))
 
     def point_levers(self) -> dict[str, Float[Array, " n"]]:
         """Lever vectors (from the support hand) of the named points of the chain."""
-        n, k = self.n, self.n_arm
-        pts: dict[str, Array] = {"support hand": jnp.zeros(n)}
-        support_joints = ["support " + j for j in self.joint_names[::-1][1:]] + ["shoulder"]
-        for i in range(k):
-            mask = np.zeros(n)
-            mask[: i + 1] = 1.0
-            pts[support_joints[i]] = self.lengths * mask
-        sh = pts["shoulder"]
-        for a, i in enumerate(self.swing_indices()):
-            mask = np.zeros(n)
-            mask[k : i + 1] = 1.0
-            pts["swing " + self.joint_names[a]] = sh + self.lengths * mask
-        if self.has_torso:
-            mask = np.zeros(n)
-            mask[n - 1] = 1.0
-            pts["hips"] = sh + self.lengths * mask
-        A, _ = self.body_levers()
-        for i, name in enumerate(self.link_names):
-            pts[f"com {name}"] = A[i]
-        pts["com"] = self.com_lever()
-        return pts
+        return _derived.point_levers(self.materialized())
 
     def com_lever(self) -> Float[Array, " n"]:
         A, m = self.body_levers()
@@ -309,11 +284,10 @@ class Chain(eqx.Module):
 
     # --------------------------------------------------------------- dynamics
     def _frame(self, free: bool):
-        A, m = self.body_levers()
-        L = A - self.shoulder_lever()[None, :] if free else A
-        K = L.T @ (m[:, None] * L)
-        b = L.T @ m
-        return K, b
+        d = _derived.current(self)
+        if d is not None:
+            return d.frames[free]
+        return _derived.frame(self.body_levers(), self.shoulder_lever(), free)
 
     def mass_matrix(self, q: Float[Array, " nq"], free: bool = False) -> Float[Array, "nq nq"]:
         """The mass matrix M(q) of the pinned (q = theta) or free (q = (x, y, theta)) chain.
@@ -358,6 +332,8 @@ class Chain(eqx.Module):
         With a compliant joint (the five-link elbows) see `_compliant_accelerations`."""
         if mass_solve not in ("lapack", "unrolled"):
             raise ValueError(f"mass_solve must be 'unrolled' or 'lapack', got {mass_solve!r}")
+        if _derived.current(self) is None:  # the derived arrays once, not per use
+            return self.materialized().accelerations(q, dq, free, mass_solve)
         M, f = self.mass_matrix(q, free), self.forces(q, dq, free)
         if self.structure.compliant_joint is None:
             return _spd(M, f, mass_solve)
@@ -413,6 +389,8 @@ class Chain(eqx.Module):
         Computed from the body positions and velocities directly (not from M), so
         it is an independent check of the closed-form equations of motion.
         """
+        if _derived.current(self) is None:
+            return self.materialized().lagrangian_parts(q, dq, free)
         A, m = self.body_levers()
         if free:
             base, theta = q[:2], q[2:]
@@ -442,6 +420,8 @@ class Chain(eqx.Module):
     # ------------------------------------------------------------ kinematics
     def points(self, y: Float[Array, " ny"], free: bool = False) -> dict[str, Array]:
         """Positions (2,) of the named points for a pinned or free state."""
+        if _derived.current(self) is None:
+            return self.materialized().points(y, free)
         nq = y.shape[0] // 2
         q = y[:nq]
         theta = q[2:] if free else q
