@@ -290,3 +290,58 @@ def test_materialized_is_the_same_chain_and_never_stale():
         return m.materialized().lengths, m.total_mass
 
     np.testing.assert_array_equal(traced(mat)[0], model.lengths)
+
+
+def test_elbow_form_is_chosen_from_a_known_compliance_and_never_stale(monkeypatch):
+    """A compliance held fixed compiles one elbow form (direct at c >= 0.05, Schur below);
+    an unknown or traced compliance keeps the cond; `replace` re-derives the form; and the
+    forms give the same residual (the chosen one bit for bit the cond's)."""
+    import equinox as eqx
+
+    from jaxbrach.solver import solve as solve_module
+
+    seen = []
+
+    def spy(problem, *args):  # records the solve's program model, compiles nothing
+        seen.append(problem.model.elbow_form)
+        raise InterruptedError
+
+    monkeypatch.setattr(solve_module, "solve_problem", spy)
+    for c, form in ((1.0, "direct"), (0.05, "direct"), (0.01, "schur"), (0.0, "schur")):
+        with pytest.raises(InterruptedError):
+            jb.solve(jb.five_link(compliance=c), "ricochet", FIVE[0], release_deg=FIVE[1])
+        assert seen[-1] == form
+    model = jb.five_link()
+    assert model.elbow_form == "cond" and jb.two_link().with_known_compliance().elbow_form == "cond"
+    known = model.with_known_compliance()
+    assert known.elbow_form == "direct" and known.anonymous().elbow_form == "direct"
+    assert known.replace({"elbow.compliance": 0.01}).elbow_form == "schur"
+    assert (
+        known.replace({"elbow.compliance": 0.01}).replace({"elbow.compliance": 0.6}).elbow_form
+        == "direct"
+    )
+    assert model.replace({"elbow.compliance": 0.01}).elbow_form == "cond"  # cond stays cond
+    with pytest.raises(ValueError, match="direct elbow form"):
+        model.replace({"elbow.compliance": 0.01}).with_elbow_form("direct")
+    with pytest.raises(ValueError, match="elbow_form"):
+        model.with_elbow_form("inline")
+    # an unknown compliance keeps the cond, however the problem's model was prepared
+    gait = jb.Gait("ricochet")
+    unknowns = ("rate:1", "rate:2", "rate:3", "rate:4", "elbow.compliance")
+    assert known.with_known_compliance(unknowns).elbow_form == "cond"
+    problem = jb.ShootingProblem(known, gait, unknowns)
+    placed, _ = problem.place(jnp.asarray([*FIVE[0][:4], 0.3]), jnp.zeros(6))
+    assert placed.elbow_form == "cond"
+    forms = []  # a traced compliance keeps the cond
+    eqx.filter_eval_shape(lambda m: forms.append(m.with_known_compliance().elbow_form), known)
+    assert forms == ["cond"]
+    # the same residual: the chosen form bit for bit, the other valid one to 1e-12
+    p = jnp.asarray([*FIVE[0], np.radians(FIVE[1])])
+    for c, chosen, other in ((0.6, "direct", "schur"), (0.01, "schur", None)):
+        cond = model.anonymous().replace({"elbow.compliance": c})
+        ref, _ = _half(cond, gait, p)
+        assert cond.with_known_compliance().elbow_form == chosen
+        np.testing.assert_array_equal(_half(cond.with_elbow_form(chosen), gait, p)[0], ref)
+        if other is not None:
+            res, _ = _half(cond.with_elbow_form(other), gait, p)
+            np.testing.assert_allclose(res, ref, atol=1e-12, rtol=0)

@@ -74,7 +74,8 @@ def record_from_solution(
     if len(rates) != model.n:
         raise ValueError(f"solution file has {len(rates)} rates, {model.name} needs {model.n}")
     params = rates + ([math.radians(float(doc["release_deg"]))] if gait.ricochet else [])
-    _, hs = shooting_residual(model.anonymous(), gait, jnp.asarray(params), Integrator())
+    anon = model.anonymous().with_known_compliance()
+    _, hs = shooting_residual(anon, gait, jnp.asarray(params), Integrator())
     if hs.status != RESULTS.successful:
         raise ValueError("the saved gait does not reach its section: is the file a solution?")
     return simulate_strides(

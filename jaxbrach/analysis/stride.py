@@ -262,6 +262,7 @@ def simulate_strides(
     """
     if integ is None:
         integ = VERIFY
+    model = model.with_known_compliance()  # held fixed: one elbow form compiled
     n = model.n
     params = np.asarray(params, float)
     y0 = np.asarray(initial_state(model, jnp.asarray(params[:n])))

@@ -365,7 +365,7 @@ def stride_map(
     `ricochet`: the gait releases at sign * theta_1 = `release` (rad)."""
     f64 = jnp.float64
     return _stride_jit(
-        model.anonymous(),
+        model.anonymous().with_known_compliance(),  # one elbow form compiled
         jnp.asarray(y, f64),
         jnp.asarray(hold, f64),
         jnp.asarray(ricochet, bool),

@@ -92,6 +92,8 @@ class ShootingProblem(eqx.Module):
             if name in params:
                 params[name] = u[k]
         model = eqx.tree_at(lambda m: m.params, self.model, params)
+        if self.model.structure.compliance_param in self.unknowns:  # traced: both forms
+            model = model.with_elbow_form("cond")
         return model, point
 
     def pack(self, point, model: Chain | None = None) -> Float[Array, " k"]:

@@ -30,6 +30,7 @@ from jaxtyping import Array, Float
 from ..infra.jit import jit
 from . import compliance as _compliance
 from . import derived as _derived
+from .compliance import COMPLIANCE_DIRECT_MIN as COMPLIANCE_DIRECT_MIN  # re-exported
 from .linalg import _spd
 from .linalg import solve_spd as solve_spd  # re-exported (tests import it from here)
 from .parameters import (
@@ -43,7 +44,6 @@ from .parameters import (
 from .segments import Link
 
 G = 9.81
-COMPLIANCE_DIRECT_MIN = 0.05  # compliant joints: the direct form of the equations above this
 
 
 class Chain(eqx.Module):
@@ -57,6 +57,8 @@ class Chain(eqx.Module):
         structure: which parts exist (static; `parameters.Structure`).
         params: {NAME: 0-d array}, one entry per physical part (an arm part is used by both
             arms); arrays, so they can be traced and differentiated.
+        elbow_form: static: "cond" (a `lax.cond` on the compliance, both forms compiled),
+            "direct" or "schur" (`compliance`); derived, never saved: `with_known_compliance`.
 
     Derived (properties, one entry per *state* link in MODELS.md order): `lengths`,
     `masses`, `coms` (from the link's shoulder-side end), `inertias`; and `shoulder_mass`,
@@ -73,6 +75,10 @@ class Chain(eqx.Module):
     structure: Structure = eqx.field(static=True)
     params: dict[str, Float[Array, ""]]
     derived: _derived.Derived | None = None  # set by `materialized()` only (see there)
+    elbow_form: str = eqx.field(static=True, default="cond")
+
+    def __check_init__(self):
+        _compliance.check_form(self)
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -161,7 +167,8 @@ class Chain(eqx.Module):
         # equinox hashes the static part of a module it is handed as a function (e.g.
         # `eqx.filter_jit(problem.residual)`), where `params` is a dict of None leaves: hash
         # its items (a dict itself is unhashable).
-        return hash((type(self), self.name, self.structure, tuple(self.params.items())))
+        items = tuple(self.params.items())
+        return hash((type(self), self.name, self.structure, items, self.elbow_form))
 
     # ------------------------------------------------------------- parameters
     def parameters(self) -> dict[str, float]:
@@ -171,7 +178,8 @@ class Chain(eqx.Module):
     def replace(self, values: dict | None = None, /, **named) -> Chain:
         """This chain with some parameters replaced by name, e.g.
         `chain.replace({"torso.com": 0.0})`.  Values may be traced arrays (then they are
-        not range-checked); concrete ones are checked.
+        not range-checked); concrete ones are checked.  A chain not in the "cond" elbow
+        form gets the form of its new compliance (`with_known_compliance`).
 
         Raises:
             ValueError: an unknown name (listing the valid ones) or an invalid value.
@@ -180,7 +188,20 @@ class Chain(eqx.Module):
         check_names(self.structure, values, self.name)
         new = {**self.params, **{k: jnp.asarray(v, dtype=float) for k, v in values.items()}}
         validate(self.structure, {**self.params, **values})
-        return dataclasses.replace(self, params=new, derived=None)
+        form = self.elbow_form
+        form = form if form == "cond" else _compliance.known_form(self.structure, new)
+        return dataclasses.replace(self, params=new, derived=None, elbow_form=form)
+
+    def with_elbow_form(self, form: str) -> Chain:
+        """This chain with its elbows solved in `form` (`elbow_form`; checked)."""
+        return self if form == self.elbow_form else dataclasses.replace(self, elbow_form=form)
+
+    def with_known_compliance(self, unknowns=()) -> Chain:
+        """This chain with the one elbow form its compliance needs, if it is a concrete value
+        held fixed: "direct" (c >= COMPLIANCE_DIRECT_MIN) or "schur"; "cond" where it is
+        traced or among `unknowns` (a `ShootingProblem`'s).  Call it on the host before
+        tracing: the program then compiles one form, not both (the same digits)."""
+        return self.with_elbow_form(_compliance.known_form(self.structure, self.params, unknowns))
 
     def materialized(self) -> Chain:
         """This chain with its parameter-derived arrays computed once (`derived.Derived`):
@@ -329,7 +350,7 @@ class Chain(eqx.Module):
     def accelerations(self, q, dq, free: bool = False, mass_solve: str = "lapack"):
         """q'' from M(q) q'' = f(q, q'); `mass_solve` "unrolled" (`solve_spd`) or "lapack".
 
-        With a compliant joint (the five-link elbows) see `_compliant_accelerations`."""
+        With a compliant joint (the five-link elbows) in the chain's `elbow_form`."""
         if mass_solve not in ("lapack", "unrolled"):
             raise ValueError(f"mass_solve must be 'unrolled' or 'lapack', got {mass_solve!r}")
         if _derived.current(self) is None:  # the derived arrays once, not per use
@@ -350,13 +371,20 @@ class Chain(eqx.Module):
             J = compliance_reference(self.structure, self.params) * (1 - c_safe) / c_safe
             return _spd(M + J * (D.T @ D), f, mass_solve)
 
-        return jax.lax.cond(
-            c >= COMPLIANCE_DIRECT_MIN,
-            direct,
-            lambda M, f: self._compliant_accelerations(M, f, free),
-            M,
-            f,
-        )
+        def schur(M, f):
+            return self._compliant_accelerations(M, f, free)
+
+        if self.elbow_form == "cond":
+            return jax.lax.cond(c >= COMPLIANCE_DIRECT_MIN, direct, schur, M, f)
+        # A static "direct" or "schur" (a compliance known on the host) compiles one form
+        # (five-link solve: 13.4k -> 9.1k StableHLO lines), still under a cond whose other
+        # branch is NaN (c outside the form's range): the same XLA computation boundary, so
+        # the same digits bit for bit (inlined, XLA fuses it into the integrator's stages:
+        # Jacobians change in the last bit), and a stale form gives NaN, never wrong numbers.
+        is_direct = self.elbow_form == "direct"
+        ok = c >= (COMPLIANCE_DIRECT_MIN if is_direct else 0.0)
+        form = direct if is_direct else schur
+        return jax.lax.cond(ok, form, lambda M, f: jnp.full_like(f, jnp.nan), M, f)
 
     def joint_rates_matrix(self, free: bool = False) -> np.ndarray:
         """D (joints x nq): D q' is the relative rate of each compliant joint (one per arm,

@@ -2,12 +2,19 @@
 arm links, J = J_ref (1 - c) / c at compliance c (1 = free pin joint, 0 = locked).
 
 Module functions of a `Chain`; the chain's methods of the same names delegate here.
+
+Two exact forms of the equations: the direct one (M + J D^T D) q'' = f for c >=
+COMPLIANCE_DIRECT_MIN and the null-space Schur one (`compliant_accelerations`) below it.  A
+chain's static `elbow_form` picks "direct", "schur" or "cond" (a `lax.cond` on c, both
+compiled: for a traced compliance).  `known_form` gives the form of a compliance known on
+the host, so that programs where it is held fixed compile only one.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -22,6 +29,39 @@ from .parameters import compliance_reference
 
 if TYPE_CHECKING:
     from .chain import Chain
+
+COMPLIANCE_DIRECT_MIN = 0.05  # compliant joints: the direct form of the equations above this
+ELBOW_FORMS = ("cond", "direct", "schur")
+
+
+def known_form(structure, params: dict, unknowns=()) -> str:
+    """The elbow form for a compliance known on the host: "direct" (c >=
+    COMPLIANCE_DIRECT_MIN) or "schur" (below); "cond" if c is traced or among `unknowns`
+    (names of a `ShootingProblem`'s unknowns), and for a chain without compliant joints."""
+    name = structure.compliance_param
+    if structure.compliant_joint is None or name is None or name in unknowns:
+        return "cond"
+    c = params[name]
+    if isinstance(c, jax.core.Tracer):
+        return "cond"
+    return "direct" if float(c) >= COMPLIANCE_DIRECT_MIN else "schur"
+
+
+def check_form(chain: Chain) -> None:
+    """Refuse an unknown form, or the direct form at a concrete c < COMPLIANCE_DIRECT_MIN
+    (where it would solve other equations); "schur" and "cond" are exact for every c."""
+    form = chain.elbow_form
+    if form not in ELBOW_FORMS:
+        raise ValueError(f"elbow_form must be one of {ELBOW_FORMS}, got {form!r}")
+    s = chain.structure
+    if form != "direct" or s.compliant_joint is None:
+        return
+    c = chain.params[s.compliance_param]
+    if not isinstance(c, jax.core.Tracer) and not float(c) >= COMPLIANCE_DIRECT_MIN:
+        raise ValueError(
+            f"{chain.name}: the direct elbow form needs {s.compliance_param} >= "
+            f"{COMPLIANCE_DIRECT_MIN}, got {float(c)} (use 'schur' or 'cond')"
+        )
 
 
 def joint_rates_matrix(chain: Chain, free: bool = False) -> np.ndarray:

@@ -410,7 +410,7 @@ def batch_newton(
     params, n_p, free = _search_params(model, gait, guesses, release_deg, free)
     devices = _search_devices(devices)
     strategy = settings.resolved_strategy(devices[0].platform)
-    anon, free = model.anonymous(), tuple(free)
+    anon, free = model.anonymous().with_known_compliance(), tuple(free)  # one elbow form
     n_dev = len(devices)
     size, N = settings.chunk * n_dev, len(params)  # `chunk` rows per device per call
     starts = list(range(0, N, size))

@@ -149,6 +149,7 @@ def search(
     |residual| <= 1e-10), verify it over one simulated stride and classify it.
     """
     t0 = time.perf_counter()
+    model = model.with_known_compliance()  # held fixed: one elbow form compiled
     guesses = np.asarray(guesses, float)
     # Trace and compile the verification's programs on another thread once the batch
     # program is traced (XLA compiles and batch runs release the GIL): ~2 s of CPU time in

@@ -110,7 +110,9 @@ def solve(
     gait = Gait(gait) if isinstance(gait, str) else gait
     p0, free = make_params(model, gait, rates, release_deg, fix_rates, free_release)
     anon = model.anonymous()
-    problem = ShootingProblem(anon, gait, unknowns_from_mask(anon, gait, free))
+    unknowns = unknowns_from_mask(anon, gait, free)
+    # the compliance is held: one elbow form compiled (`Chain.with_known_compliance`)
+    problem = ShootingProblem(anon.with_known_compliance(unknowns), gait, unknowns)
     sol = solve_problem(problem, problem.pack(p0), p0, newton, integrator)
     if throw and not bool(sol.converged):
         raise RuntimeError(RESULTS[sol.result])
