@@ -19,19 +19,28 @@ class Gait(eqx.Module):
 
     Arguments:
         kind: "continuous" or "ricochet".
-        crossing: continuous contact only: the section is the `crossing`-th zero of
-            the section scalar (theta_1 rate for one-link support arms, else the
-            shoulder's vertical velocity) after t = 0.
+        crossing: continuous contact: the section is the `crossing`-th zero of the section
+            scalar (theta_1 rate for one-link support arms, else the shoulder's vertical
+            velocity) after t = 0.  Ricochet released by rate: the release comes before the
+            `crossing`-th zero of theta_1 rate.
+        release_on: ricochet only: "angle" (release at theta_1 = theta_rel, the published
+            rule) or "rate" (release when |theta_1 rate| falls to epsilon, the point's last
+            entry, in 1/s: the regular parameter of a ricochet family near its zero-flight
+            end, where a continuous-contact gait is the member with epsilon = 0; MODELS.md
+            "Continuous contact as the zero-flight end").
     """
 
     kind: str = eqx.field(static=True)
     crossing: int = eqx.field(static=True, default=1)
+    release_on: str = eqx.field(static=True, default="angle")
 
     def __check_init__(self):
         if self.kind not in GAITS:
             raise ValueError(f"unknown gait {self.kind!r}; known gaits: {', '.join(GAITS)}")
         if not isinstance(self.crossing, int) or self.crossing < 1:
             raise ValueError(f"crossing must be an integer >= 1, got {self.crossing!r}")
+        if self.release_on not in ("angle", "rate"):
+            raise ValueError(f"release_on must be 'angle' or 'rate', got {self.release_on!r}")
 
     @property
     def ricochet(self) -> bool:
@@ -66,9 +75,12 @@ def half_stride(model: Chain, gait: Gait, params, integ: ph.Integrator) -> HalfS
     y = initial_state(model, rates)
     t = jnp.asarray(0.0)
     if gait.ricochet:
-        t_rel, y_rel, ok_rel, _ = ph.run_to_event(
-            model, False, y, t, ph.cond_release, True, integ, extra=params[n]
-        )
+        if gait.release_on == "rate":
+            t_rel, y_rel, ok_rel = _release_by_rate(model, gait, y, params[n], integ)
+        else:
+            t_rel, y_rel, ok_rel, _ = ph.run_to_event(
+                model, False, y, t, ph.cond_release, True, integ, extra=params[n]
+            )
         yf = model.release(y_rel)
         t_sec, y_sec, ok_sec, _ = ph.run_to_event(
             model, True, yf, t_rel, ph.cond_apex, False, integ
@@ -88,6 +100,30 @@ def half_stride(model: Chain, gait: Gait, params, integ: ph.Integrator) -> HalfS
         ok_rel, RESULTS.where(ok_sec, RESULTS.successful, RESULTS.no_section), RESULTS.no_release
     )
     return HalfStride(t_rel, y_rel, t_sec, y_sec, status)
+
+
+def _cond_rate_release(t, y, args, **kwargs):
+    """sign * theta_1 rate - epsilon: zero (downcrossing) when the support arm's rate has
+    fallen to epsilon (release by rate)."""
+    model, (sign, eps) = args
+    return sign * y[model.n] - eps
+
+
+def _release_by_rate(model: Chain, gait: Gait, y, eps, integ: ph.Integrator):
+    """(t, y, reached) at the release by rate: after `crossing` - 1 zeros of the theta_1 rate,
+    the moment its magnitude falls to eps (before the next zero)."""
+    s0 = jnp.where(y[model.n] < 0, -1.0, 1.0)
+    t, ok = jnp.asarray(0.0), jnp.asarray(True)
+    for c in range(gait.crossing - 1):
+        t, y, reached, _ = ph.run_to_event(
+            model, False, y, t, ph.cond_rate1, False, integ, extra=s0 * (-1.0) ** c
+        )
+        ok = ok & reached
+    sign = s0 * (-1.0) ** (gait.crossing - 1)
+    t, y, reached, _ = ph.run_to_event(
+        model, False, y, t, _cond_rate_release, False, integ, extra=(sign, eps)
+    )
+    return t, y, ok & reached
 
 
 def section_residual(model: Chain, gait: Gait, y_section):

@@ -73,6 +73,8 @@ class NewtonResult(eqx.Module):
         residual: the residual at `value`; residual_max its max-abs (inf if not finite).
         steps: Newton steps applied; result: a `RESULTS` item.
         half: the half stride at `value`.
+        jacobian: the last Jacobian of the conditions with respect to u (c, k); for
+            "newton" it is at `value` once converged (the continuation's tangent uses it).
     """
 
     value: Float[Array, " k"]
@@ -82,6 +84,20 @@ class NewtonResult(eqx.Module):
     steps: Int[Array, ""]
     result: RESULTS
     half: HalfStride
+    jacobian: Float[Array, "c k"]
+
+
+class Linear(eqx.Module):
+    """Extra linear equations A u = b appended to the conditions (m rows): the arclength
+    or natural-parameter equation of a continuation corrector, which makes k conditions
+    in k + m unknowns square."""
+
+    A: Float[Array, "m k"]
+    b: Float[Array, " m"]
+
+    @property
+    def m(self) -> int:
+        return self.A.shape[0]
 
 
 def _blank_half(problem: ShootingProblem) -> HalfStride:
@@ -112,7 +128,8 @@ def _classify_point(problem, point, newton, integ) -> NewtonResult:
     base = RESULTS.where(rmax <= newton.residual_tol, RESULTS.successful, RESULTS.newton_failed)
     finite = jnp.all(jnp.isfinite(p)) & jnp.all(jnp.isfinite(res))
     out, _ = _codes(problem.model.n, hs, p, finite, newton, base)
-    return NewtonResult(jnp.zeros((0,)), p, res, rmax, jnp.asarray(0), out, hs)
+    jac = jnp.zeros((res.shape[0], 0))
+    return NewtonResult(jnp.zeros((0,)), p, res, rmax, jnp.asarray(0), out, hs, jac)
 
 
 def _evaluate(F, newton: Newton, u, tol, J_old, fresh, rprev):
@@ -148,18 +165,28 @@ def newton_solve(
     newton: Newton = Newton(),
     integ: Integrator = Integrator(),
     loose=None,
+    linear: Linear | None = None,
 ) -> NewtonResult:
-    """Newton on `problem.residual(u, point)` from u0 (square problems).
+    """Newton on `problem.residual(u, point)` from u0 (square problems, or square once the
+    `linear` equations are appended).
 
     Arguments:
         u0: (k,) initial unknowns; point: the gait's point for the held values.
         loose: the loosest integration tolerance of the inexact Newton; None: every step at
             `integ`'s own tolerance.
+        linear: extra equations A u = b (a continuation corrector's); `residual` and
+            `jacobian` of the result are the conditions' only.
 
     Raises:
         ValueError: (at trace time) for a non-square problem.
     """
-    problem.check_square()
+    if linear is None:
+        problem.check_square()
+    elif len(problem.unknowns) != problem.n_conditions + linear.m:
+        raise ValueError(
+            f"{len(problem.unknowns)} unknowns for {problem.n_conditions} conditions and "
+            f"{linear.m} linear equation(s): not square"
+        )
     if not problem.unknowns:  # nothing to solve for (the point-mass model): classify the point
         return _classify_point(problem, point, newton, integ)
     floor = jnp.asarray(integ.rtol)
@@ -169,6 +196,8 @@ def newton_solve(
     def F(u, tol):
         step_integ = dataclasses.replace(integ, rtol=tol, atol=tol * (integ.atol / integ.rtol))
         res, hs, p = problem.residual_and_half(u, point, step_integ)
+        if linear is not None:
+            res = jnp.concatenate([res, linear.A @ u - linear.b])
         return res, (res, hs, p)
 
     def body(state):
@@ -187,14 +216,14 @@ def newton_solve(
         step, step_ok = _newton_step(J, r, finite)
         out = RESULTS.where(~stop & ~step_ok, RESULTS.singular_jacobian, out)
         stop = stop | ~step_ok
-        small_new = jnp.all(jnp.abs(step) <= newton.atol + newton.rtol * jnp.abs(u))
+        small_new = _step_small(step, u, newton)
         rmax_out = jnp.where(finite, rmax, jnp.inf)
         u_new = jnp.where(stop, u, u - step)
         fresh = jnp.asarray(False)  # chord: `_evaluate` refreshes when it must
         return (u_new, k + 1, stop, out, rmax_out, tol, J, fresh, small_new, r, hs, p)
 
     bad0 = ~jnp.all(jnp.isfinite(u0)) | ~jnp.all(jnp.isfinite(point))
-    nc, k0 = problem.n_conditions, len(problem.unknowns)
+    nc, k0 = problem.n_conditions + (0 if linear is None else linear.m), len(problem.unknowns)
     half0 = _blank_half(problem)
     init = (
         jnp.where(bad0, 0.0, u0),
@@ -210,11 +239,20 @@ def newton_solve(
         dataclasses.replace(half0, status=RESULTS.where(bad0, RESULTS.not_finite, half0.status)),
         jnp.where(bad0, 0.0, point),
     )
-    u, k, _, result, rmax, _, _, _, _, r, hs, p = jax.lax.while_loop(lambda s: ~s[2], body, init)
+    u, k, _, result, rmax, _, J, _, _, r, hs, p = jax.lax.while_loop(lambda s: ~s[2], body, init)
     u = jnp.where(bad0, u0, u)
     p = jnp.where(bad0, point, p)
     steps = jnp.maximum(k - 1, 0)  # Newton steps applied (the last evaluation takes none)
-    return NewtonResult(u, p, r, rmax, steps, result, hs)
+    nc = problem.n_conditions
+    return NewtonResult(u, p, r[:nc], rmax, steps, result, hs, J[:nc])
+
+
+def _step_small(step, u, newton: Newton):
+    """Whether the step is within atol + rtol |u| (max-norm); always, where either is inf
+    (the residual test alone: inf * 0 would be NaN at a zero component of u)."""
+    off = jnp.isinf(jnp.asarray(newton.rtol)) | jnp.isinf(jnp.asarray(newton.atol))
+    bound = jnp.where(off, jnp.inf, newton.atol + jnp.where(off, 0.0, newton.rtol) * jnp.abs(u))
+    return jnp.all(jnp.abs(step) <= bound)
 
 
 def _parameters_in_range(problem: ShootingProblem, u):
