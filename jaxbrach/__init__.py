@@ -105,6 +105,15 @@ _EXPORTS = {
     "simulate_strides": "analysis.stride",
     "solution_report": "analysis.report",
     "load_solution": "files.solution",
+    "family_dimension": "analysis.family",
+    "Continuation": "continuation.branch",
+    "Branch": "continuation.branch",
+    "Family": "continuation.run",
+    "continue_gait": "continuation.run",
+    "Homotopy": "continuation.homotopy",
+    "homotopy": "continuation.homotopy",
+    "plot_branch": "viz.branch",
+    "plot_atlas": "viz.branch",
     "save_solution": "files.solution",
     "BatchResult": "searcher.batch",
     "SEARCH_CODES": "searcher.batch:CODES",
@@ -132,9 +141,16 @@ _EXPORTS = {
 }
 
 if TYPE_CHECKING:
+    from .analysis.family import family_dimension as family_dimension
     from .analysis.report import solution_report as solution_report
     from .analysis.stride import StrideRecord as StrideRecord
     from .analysis.stride import simulate_strides as simulate_strides
+    from .continuation.branch import Branch as Branch
+    from .continuation.branch import Continuation as Continuation
+    from .continuation.homotopy import Homotopy as Homotopy
+    from .continuation.homotopy import homotopy as homotopy
+    from .continuation.run import Family as Family
+    from .continuation.run import continue_gait as continue_gait
     from .files.solution import load_solution as load_solution
     from .files.solution import save_solution as save_solution
     from .gait.problem import ShootingProblem as ShootingProblem
@@ -187,6 +203,8 @@ if TYPE_CHECKING:
     from .solver.solve import solve_problem as solve_problem
     from .viz.animation import animate as animate
     from .viz.animation import frame_times as frame_times
+    from .viz.branch import plot_atlas as plot_atlas
+    from .viz.branch import plot_branch as plot_branch
     from .viz.figures import energy_parts as energy_parts
     from .viz.figures import hand_distance as hand_distance
     from .viz.figures import plot_hand_distance as plot_hand_distance
@@ -201,8 +219,12 @@ if TYPE_CHECKING:
 # The same names, literally, for type checkers (`sorted(_EXPORTS)`, tested).
 __all__ = [
     "BatchResult",
+    "Branch",
     "Chain",
+    "Continuation",
+    "Family",
     "Gait",
+    "Homotopy",
     "Integrator",
     "Link",
     "MODELS",
@@ -223,23 +245,28 @@ __all__ = [
     "batch_newton",
     "box_sample",
     "condition_labels",
+    "continue_gait",
     "custom_chain",
     "cylinder",
     "deduplicate",
     "enable_compilation_cache",
     "energy_parts",
     "energy_phase_grid",
+    "family_dimension",
     "five_link",
     "forearm_link",
     "frame_times",
     "get_model",
     "glue",
     "hand_distance",
+    "homotopy",
     "jacobian",
     "load_solution",
     "massless",
     "mid_swing_kinetic_energy",
     "newton_solve",
+    "plot_atlas",
+    "plot_branch",
     "plot_hand_distance",
     "plot_search_map",
     "plot_snapshots",

@@ -33,6 +33,7 @@ def _summary(rep: dict) -> str:
             f"  energy:       {rep['energy']:.12g} J (relative drift {rep['energy_drift']:.1e})",
             f"  catch speed:  {rep['catch_speed']:.1e} m/s; periodicity error over "
             f"{rep['strides_simulated']} strides {rep['periodicity_error']:.1e}",
+            f"  family:       {rep['family_dimension']}-dimensional (0: an isolated gait)",
         ]
     return "\n".join(lines)
 
@@ -69,6 +70,13 @@ def cmd_solve(args) -> int:
     except ValueError as e:
         raise BadInput(str(e)) from None
     rep = solution_report(model, gait, sol, strides=args.strides)
+    rep["family_dimension"], rep["family_singular_values"] = None, None
+    if rep["converged"]:
+        from ..analysis.family import family_dimension
+
+        rep["family_dimension"], rep["family_singular_values"] = family_dimension(
+            model, gait, sol.params
+        )
     if args.save:
         save_solution(args.save, model, gait, rep)
         _progress(f"saved {args.save}")

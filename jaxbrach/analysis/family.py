@@ -1,0 +1,39 @@
+"""The local dimension of a gait's solution family (the publication's counting argument,
+computed): all free variables (every rate and, for ricochet, the release angle) minus the
+rank of the conditions' Jacobian with respect to them."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..gait.shooting import Gait, residual
+from ..hybrid.phases import Integrator
+from ..infra.jit import jit
+from ..model.chain import Chain
+
+RANK_RTOL = 1e-7  # a singular value counts when above this times the largest
+
+
+@jit
+def point_jacobian(model: Chain, gait: Gait, point, integ: Integrator = Integrator()):
+    """d(conditions)/d(rates..., release) at the point, by forward-mode autodiff."""
+    return jax.jacfwd(lambda p: residual(model, gait, p, integ)[0])(jnp.asarray(point, float))
+
+
+def family_dimension(
+    model: Chain, gait: Gait, point, integ: Integrator = Integrator()
+) -> tuple[int, list[float]]:
+    """(dimension, singular values): the local dimension of the family through the gait at
+    `point` = (rates..., theta_rel in rad for ricochet), from the rank of the Jacobian of
+    the conditions with respect to all of them (singular values above RANK_RTOL times the
+    largest count)."""
+    n_vars = gait.n_params(model)
+    anon = model.anonymous().with_known_compliance()  # one elbow form compiled
+    J = np.asarray(point_jacobian(anon, gait, jnp.asarray(point, float), integ))
+    if J.size == 0:
+        return n_vars, []
+    sv = np.linalg.svd(J, compute_uv=False)
+    rank = int(np.sum(sv > RANK_RTOL * sv[0])) if sv[0] > 0 else 0
+    return n_vars - rank, [float(s) for s in sv]

@@ -1,0 +1,284 @@
+"""`jaxbrach continue`: follow a gait's family through a parameter."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+from .common import EXIT_FAILED, EXIT_OK, BadInput, _emit, _progress
+
+
+def _load(path):
+    from ..files.solution import load_solution
+
+    try:
+        model, gait, doc = load_solution(path)
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+    rates = [float(r) for r in doc["rates"]]
+    if len(rates) != model.n:
+        raise BadInput(f"{path}: {len(rates)} rates, {model.name} needs {model.n}")
+    point = rates + ([math.radians(float(doc["release_deg"]))] if gait.ricochet else [])
+    return model, gait, point
+
+
+def _inputs(files) -> list[str]:
+    """The solution files named, a folder standing for its solution-*.json files."""
+    out = []
+    for f in files:
+        p = Path(f)
+        if p.is_dir():
+            found = sorted(p.glob("solution-*.json"), key=lambda q: (len(q.name), q.name))
+            if not found:
+                raise BadInput(f"{f} is a folder without solution-*.json files")
+            out += [str(q) for q in found]
+        else:
+            out.append(f)
+    return out
+
+
+def _progress_bar(enabled: bool, label: str):
+    def on_point(br):
+        if not enabled:
+            return
+        p = br.points[-1]
+        val = math.degrees(p.param) if br.problem.unknowns[-1] == "release" else p.param
+        sys.stderr.write(
+            f"\r{label}: param {val:.6g}  ds {p.ds:.3g}  points {len(br.points)}  "
+            f"folds {len(br.folds)}  branch points {len(br.branch_points)}   "
+        )
+        sys.stderr.flush()
+
+    return on_point
+
+
+def _settings(args):
+    from ..continuation.branch import Continuation
+
+    kw = {"max_points": args.max_points}
+    if args.ds is not None:
+        kw.update(ds=args.ds)
+    if args.ds_min is not None:
+        kw.update(ds_min=args.ds_min)
+    if args.max_points < 2:
+        raise BadInput(f"--max-points must be >= 2, got {args.max_points}")
+    if args.ds is not None and not (math.isfinite(args.ds) and args.ds > 0):
+        raise BadInput(f"--ds must be a positive number, got {args.ds}")
+    return Continuation(**kw)
+
+
+def _fixed(items, n) -> tuple[int, ...]:
+    out = []
+    for item in items or []:
+        try:
+            i = int(item)
+        except ValueError:
+            raise BadInput(f"--fix-rate takes a 1-based rate index, got {item!r}") from None
+        if not 1 <= i <= n:
+            raise BadInput(f"--fix-rate index {i} out of range: this model has rates 1..{n}")
+        out.append(i - 1)
+    return tuple(out)
+
+
+def _one(path, args, label):
+    from ..continuation.run import continue_gait
+
+    model, gait, point = _load(path)
+    try:
+        return continue_gait(
+            model, gait, point, args.param, args.to,
+            fix_rates=_fixed(args.fix_rate, model.n), settings=_settings(args),
+            on_point=_progress_bar(not args.no_progress, label),
+        )  # fmt: skip
+    except ValueError as e:
+        raise BadInput(f"{path}: {e}") from None
+    except RuntimeError as e:  # the start is no solution here: a result, not bad input
+        return _Failed(model, gait, args.param, str(e))
+    finally:
+        if not args.no_progress:
+            sys.stderr.write("\n")
+
+
+def _batched(files, args) -> list:
+    """Every family through one vmapped corrector per step (`continuation.batch`)."""
+    from ..continuation.batch import continue_many
+
+    if args.fix_rate:
+        raise BadInput("--fix-rate is not available with --batched")
+    members = [_load(f) for f in files]
+    _progress(f"continuing {len(members)} families at once (one batched corrector)")
+    out = continue_many(members, args.param, args.to, settings=_settings(args))
+    fams = []
+    for (model, gait, _), fam in zip(members, out, strict=True):
+        if isinstance(fam, ValueError):
+            raise BadInput(str(fam))
+        fams.append(
+            _Failed(model, gait, args.param, str(fam)) if isinstance(fam, Exception) else fam
+        )
+    return fams
+
+
+class _Failed:
+    """A family that could not start (its start does not correct to a solution)."""
+
+    def __init__(self, model, gait, param, message):
+        self.model, self.gait, self.param, self.message = model, gait, param, message
+
+    def doc(self) -> dict:
+        return {
+            "model": self.model.name, "gait": self.gait.kind, "start_gait": self.gait.kind,
+            "param_name": self.param, "parameters": self.model.parameters(), "branch": [],
+            "folds": [], "branch_points": [], "ended": "start_failed",
+            "message": self.message, "end_gait": None, "final": None, "n_points": 0,
+        }  # fmt: skip
+
+
+def _reports(fam, strides: int):
+    if isinstance(fam, _Failed):
+        return fam.doc()
+    from ..analysis.report import solution_report
+    from ..continuation.report import as_solution, family_dict, model_at
+
+    final = fam.branch.final
+    n_state = 2 * (fam.model.n + 2) if fam.gait.ricochet else 2 * fam.model.n
+    final_rep = solution_report(
+        model_at(fam, final), fam.gait, as_solution(final, n_state), strides
+    )
+    end_rep = None
+    if fam.end_gait is not None:
+        end_rep = solution_report(fam.end_model, fam.end_gait_def, fam.end_gait, strides)
+    return family_dict(fam, final_rep, end_rep)
+
+
+def _write_outputs(fams, docs, args) -> list[str]:
+    from ..continuation.report import model_at
+    from ..files.solution import save_solution
+
+    files = []
+    fams, docs = (
+        [f for f in fams if not isinstance(f, _Failed)],
+        [d for f, d in zip(fams, docs, strict=True) if not isinstance(f, _Failed)],
+    )
+    if not fams:
+        return files
+    if args.save and docs[0]["final"] is not None:
+        files.append(save_solution(args.save, model_at(fams[0], fams[0].branch.final),
+                                   fams[0].gait, docs[0]["final"]))  # fmt: skip
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        if args.save_points:
+            for k, (fam, doc) in enumerate(zip(fams, docs, strict=True)):
+                for i, (p, d) in enumerate(zip(fam.branch.points, doc["branch"], strict=True)):
+                    rep = {**d, "converged": True, "crossing": fam.gait.crossing}
+                    name = (
+                        f"family-{k + 1}-point-{i + 1}.json"
+                        if len(fams) > 1
+                        else f"point-{i + 1}.json"
+                    )
+                    files.append(save_solution(out / name, model_at(fam, p), fam.gait, rep))
+        if not args.no_figures:
+            from ..viz.branch import plot_atlas, plot_branch
+
+            if len(fams) == 1:
+                files.append(plot_branch(docs[0], out / "branch.png"))
+            else:
+                files.append(plot_atlas(docs, out / "atlas.png"))
+    return files
+
+
+def _rates(rates, digits: int = 8) -> str:
+    return ", ".join(f"{r:.{digits}g}" for r in rates)
+
+
+def _summary(doc: dict) -> str:
+    unit = "°" if doc["param_name"] == "release" else ""
+    if not doc["branch"]:
+        return f"{doc['model']} {doc['gait']}: no family ({doc['message']})"
+    first, last = doc["branch"][0], doc["branch"][-1]
+    lines = [
+        f"{doc['model']} {doc['start_gait']} -> {doc['gait']} family in {doc['param_name']}: "
+        f"{doc['n_points']} points, {first['param']:.6g}{unit} .. {last['param']:.6g}{unit}",
+        f"  ended: {doc['ended']} ({doc['message']})",
+    ]
+    for f in doc["folds"]:
+        lines.append(f"  fold at {f['param']:.8g}{unit}, rates {_rates(f['rates'])}")
+    for b in doc["branch_points"]:
+        lines.append(f"  branch point at {b['param']:.8g}{unit}, rates {_rates(b['rates'])}")
+    if doc["end_gait"]:
+        lines.append(f"  zero-flight end: continuous gait {_rates(doc['end_gait']['rates'], 10)}")
+    fin = doc["final"]
+    lines.append(f"  final: rates {_rates(fin['rates'], 10)} (residual {fin['residual']:.1e})")
+    return "\n".join(lines)
+
+
+def cmd_continue(args) -> int:
+    t0 = time.perf_counter()
+    files = _inputs(args.files)
+    if args.batched and len(files) > 1:
+        fams = _batched(files, args)
+    else:
+        fams = [_one(f, args, f"{Path(f).name} {args.param}") for f in files]
+    docs = [_reports(fam, args.strides) for fam in fams]
+    written = _write_outputs(fams, docs, args)
+    for w in written:
+        _progress(f"wrote {w}")
+    reached = all(d["ended"] == "reached" for d in docs)
+    if len(docs) == 1:
+        out = {**docs[0], "elapsed_s": time.perf_counter() - t0, "files": written}
+        text = _summary(docs[0])
+    else:
+        out = {"families": docs, "elapsed_s": time.perf_counter() - t0, "files": written}
+        text = "\n".join(_summary(d) for d in docs)
+    _emit(out, args.json, text)
+    return EXIT_OK if reached else EXIT_FAILED
+
+
+def add_parser(sub) -> None:
+    """Register `jaxbrach continue`."""
+    sp = sub.add_parser(
+        "continue",
+        help="follow a gait's family through a parameter (pseudo-arclength continuation)",
+        description="Pseudo-arclength continuation of the gait in FILE (a solution file; "
+        "several files or a search's --out folder: one family each) through --param: "
+        "`release` (degrees; from a continuous-contact gait: the ricochet family it is the "
+        "zero-flight end of), `rate:I` or a named model parameter (`jaxbrach params MODEL`). "
+        "Folds and branch points are located and reported. Exit 0 when --to was reached, 1 "
+        "when the branch ended before it, 2 bad input.",
+    )
+    sp.add_argument("files", nargs="+", metavar="FILE", help="solution file(s) or a folder")
+    sp.add_argument(
+        "--param", required=True, metavar="NAME", help="release, rate:I or a parameter name"
+    )
+    sp.add_argument("--to", type=float, metavar="VALUE", help="target value (release in degrees)")
+    sp.add_argument(
+        "--fix-rate",
+        action="append",
+        metavar="I",
+        help="hold rate I (1-based) where the family is wider",
+    )
+    sp.add_argument("--ds", type=float, help="first arclength step (scaled units, default 0.05)")
+    sp.add_argument("--ds-min", type=float, help="smallest step before giving up (default 1e-4)")
+    sp.add_argument(
+        "--max-points", type=int, default=300, help="points per branch at most (default 300)"
+    )
+    sp.add_argument(
+        "--strides", type=int, default=3, help="strides simulated to verify final (default 3)"
+    )
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.add_argument("--save", metavar="FILE", help="write the final gait as a solution file")
+    sp.add_argument("--out", metavar="DIR", help="write branch.png (atlas.png for several files)")
+    sp.add_argument(
+        "--save-points", action="store_true", help="with --out: a solution file per point"
+    )
+    sp.add_argument(
+        "--batched",
+        action="store_true",
+        help="several files: one vmapped corrector for all families per step (for GPUs; on "
+        "a CPU one family at a time is faster)",
+    )
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    sp.add_argument("--no-figures", action="store_true", help="no figures")
+    sp.set_defaults(func=cmd_continue)

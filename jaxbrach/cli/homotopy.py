@@ -1,0 +1,145 @@
+"""`jaxbrach homotopy`: carry a gait to a richer model."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+from .common import EXIT_FAILED, EXIT_OK, BadInput, _emit, _progress
+from .continuation import _load
+
+
+def _progress_bar(enabled: bool):
+    def on_point(leg, br):
+        if not enabled:
+            return
+        p = br.points[-1]
+        val = math.degrees(p.param) if leg == "release" else p.param
+        sys.stderr.write(
+            f"\rhomotopy {leg}: {val:.6g}  ds {p.ds:.3g}  points {len(br.points)}  "
+            f"folds {len(br.folds)}  branch points {len(br.branch_points)}      "
+        )
+        sys.stderr.flush()
+
+    return on_point
+
+
+def _solve_style(model, gait, point, strides):
+    """The solve-style object of a target-model gait, verified (by a fresh solve)."""
+    from ..analysis.report import solution_report
+    from ..solver.solve import solve
+
+    n = model.n
+    release = math.degrees(point[n]) if gait.ricochet else None
+    sol = solve(model, gait, list(point[:n]), release_deg=release)
+    return solution_report(model, gait, sol, strides)
+
+
+def _doc(h, strides) -> dict:
+    from ..continuation.report import family_dict
+
+    legs = [{"name": leg.name, **family_dict(leg.family, None, None)} for leg in h.legs]
+    steps, folds, bps = [], [], []
+    for leg in legs:
+        steps += [{"leg": leg["name"], **p} for p in leg["branch"]]
+        folds += [{"leg": leg["name"], **p} for p in leg["folds"]]
+        bps += [{"leg": leg["name"], **p} for p in leg["branch_points"]]
+    final = None if h.final is None else _solve_style(*h.final, strides)
+    alts = [_solve_style(*a, strides) for a in h.alternatives]
+    return {
+        "source": h.source,
+        "model": h.target,
+        "path": [leg["name"] for leg in legs],
+        "steps": steps,
+        "folds": folds,
+        "branch_points": bps,
+        "legs": [{k: v for k, v in leg.items() if k not in ("branch",)} for leg in legs],
+        "ended": h.ended,
+        "message": h.message,
+        "final": final,
+        "alternatives": alts,
+        "_legs_full": legs,
+    }
+
+
+def _summary(doc: dict) -> str:
+    lines = [f"homotopy {doc['source']} -> {doc['model']}: {doc['ended']} ({doc['message']})"]
+    for leg in doc["legs"]:
+        n_f, n_b = len(leg["folds"]), len(leg["branch_points"])
+        lines.append(
+            f"  leg {leg['name']}: {leg['n_points']} points, ended {leg['ended']}, "
+            f"{n_f} folds, {n_b} branch points"
+        )
+    if doc["final"]:
+        f = doc["final"]
+        lines.append(f"  final: {', '.join(f'{r:.10g}' for r in f['rates'])} "
+                     f"(residual {f['residual']:.1e}, {f['result']})")  # fmt: skip
+    for a in doc["alternatives"]:
+        lines.append(f"  alternative: {', '.join(f'{r:.10g}' for r in a['rates'])}")
+    return "\n".join(lines)
+
+
+def cmd_homotopy(args) -> int:
+    from ..continuation.homotopy import check_path, homotopy
+    from ..files.solution import save_solution
+
+    t0 = time.perf_counter()
+    model, gait, point = _load(args.file)
+    try:
+        check_path(model.name, args.to)
+        h = homotopy(model, gait, point, args.to, args.release, via_release=args.via_release,
+                     on_point=_progress_bar(not args.no_progress))  # fmt: skip
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+    except RuntimeError as e:  # a leg's start is not a solution: the path cannot begin
+        if not args.no_progress:
+            sys.stderr.write("\n")
+        _progress(f"jaxbrach: homotopy stopped: {e}")
+        return EXIT_FAILED
+    if not args.no_progress:
+        sys.stderr.write("\n")
+    doc = _doc(h, args.strides)
+    legs_full = doc.pop("_legs_full")
+    files = []
+    if args.save and doc["final"] is not None:
+        files.append(save_solution(args.save, h.final[0], h.final[1], doc["final"]))
+    if args.out and not args.no_figures:
+        from ..viz.branch import plot_path
+
+        files.append(
+            plot_path(legs_full, Path(args.out) / "branch.png", title=f"{h.source} -> {h.target}")
+        )
+    for f in files:
+        _progress(f"wrote {f}")
+    doc.update(elapsed_s=time.perf_counter() - t0, files=files)
+    _emit(doc, args.json, _summary(doc))
+    return EXIT_OK if doc["final"] is not None and doc["final"]["converged"] else EXIT_FAILED
+
+
+def add_parser(sub) -> None:
+    """Register `jaxbrach homotopy`."""
+    sp = sub.add_parser(
+        "homotopy",
+        help="carry a gait to a richer model (two-link -> three-link -> five-link)",
+        description="Carry the gait in FILE to the model --to through the exact embeddings "
+        "of MODELS.md (torso.com from 0 for two -> three links; elbow.compliance from ~0 for "
+        "three -> five links), each a continuation with the rates solved; with --release, "
+        "the path also continues the release angle (a continuous-contact source first "
+        "follows its ricochet family). Exit 0 when a target-model gait was reached.",
+    )
+    sp.add_argument("file", metavar="FILE", help="a solution file of the source model")
+    sp.add_argument("--to", required=True, metavar="MODEL", help="three-link or five-link")
+    sp.add_argument("--release", type=float, metavar="DEG", help="target release angle (degrees)")
+    sp.add_argument("--via-release", type=float, metavar="DEG",
+                    help="continuous source: change the model at this release angle")  # fmt: skip
+    sp.add_argument(
+        "--strides", type=int, default=3, help="strides simulated to verify (default 3)"
+    )
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.add_argument("--save", metavar="FILE", help="write the final gait as a solution file")
+    sp.add_argument("--out", metavar="DIR", help="write branch.png (the whole path)")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    sp.add_argument("--no-figures", action="store_true", help="no figures")
+    sp.set_defaults(func=cmd_homotopy)

@@ -1,0 +1,332 @@
+"""Continuation of gait families: pseudo-arclength on the shooting problem (MODELS.md,
+"Continuous contact as the zero-flight end of a ricochet family").
+
+Every point is checked by an independent evaluation of the shooting residual, not by the
+corrector's own report."""
+
+import json
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxbrach as jb
+from jaxbrach.cli import main
+from jaxbrach.continuation.run import continue_gait
+from jaxbrach.gait.shooting import Gait, shooting_residual
+
+TWO_CONT = (1.5505189108055, 11.733043896405)
+RIGID = (9.0, -8.94693865402)
+THREE = ((9.991543419533, 3.500844111575, -6.919968841782), 20.0)
+
+
+def _residual(model, gait, point):
+    res, hs = shooting_residual(model, gait, jnp.asarray(point, float))
+    return float(np.max(np.abs(np.asarray(res)))), hs
+
+
+@pytest.fixture(scope="module")
+def release_family():
+    """The two-link ricochet family of the published continuous gait, followed to its end."""
+    return continue_gait(jb.two_link(), Gait("continuous"), TWO_CONT, "release", None)
+
+
+def test_continuous_gait_starts_a_ricochet_family_whose_flight_grows_from_zero(release_family):
+    fam = release_family
+    assert fam.gait.ricochet and fam.start_gait.kind == "continuous"
+    pts = fam.branch.points
+    flights = [p.flight_time for p in pts[:6]]
+    assert 0 < flights[0] < 0.01  # the start: a flight of a few ms
+    assert all(b > a for a, b in zip(flights, flights[1:]))
+    # the zero-flight end is the continuous gait: theta_rel -> theta_1 at its section
+    _, hs = _residual(jb.two_link(), Gait("continuous"), TWO_CONT)
+    assert abs(pts[0].point[2] - float(hs.y_section[0])) < math.radians(3)
+    for p in pts:  # each a converged ricochet gait, checked independently
+        r, h = _residual(jb.two_link(), Gait("ricochet"), p.point)
+        assert r <= 1e-10 and h.status == jb.RESULTS.successful
+
+
+def test_the_release_family_folds_and_ends_at_another_continuous_gait(release_family):
+    """The first published two-link gait's ricochet family runs to larger release angles,
+    turns at a fold (located: the tangent's release component ~0 there, every point of the
+    branch below it) and comes back to zero flight at a second continuous gait."""
+    br = release_family.branch
+    assert len(br.folds) == 1
+    fold = br.folds[0].at
+    assert abs(fold.tau[-1]) < 1e-6
+    assert all(p.param <= fold.param + 1e-9 for p in br.points)
+    assert 33 < math.degrees(min(p.param for p in br.points)) and math.degrees(fold.param) < 63
+    assert br.ended == "zero_flight"
+    end = release_family.end_gait
+    assert end is not None and bool(end.converged) and float(end.residual_max) <= 1e-10
+    assert np.max(np.abs(np.asarray(end.params) - np.asarray(TWO_CONT))) > 0.5  # another gait
+    r, hs = _residual(jb.two_link(), Gait("continuous"), end.params)
+    assert r <= 1e-10
+    # its section angle is where the branch's release ended
+    assert abs(float(hs.y_section[0]) - br.points[-1].point[2]) < math.radians(1.0)
+
+
+def test_continuing_to_a_release_angle_ends_exactly_there():
+    fam = continue_gait(jb.two_link(), Gait("continuous"), TWO_CONT, "release", 50.0)
+    br = fam.branch
+    assert br.ended == "reached"
+    assert br.final.point[2] == pytest.approx(math.radians(50.0), abs=1e-14)
+    r, _ = _residual(jb.two_link(), Gait("ricochet"), br.final.point)
+    assert r <= 1e-10
+
+
+def test_dynamic_similarity_along_a_branch_in_g():
+    """Continuing the two-link gait in g: at every point the rates are sqrt(g / 9.81) times
+    the published ones, and at g/2 they are the published rates / sqrt(2)."""
+    model = jb.two_link()
+    fam = continue_gait(model, Gait("continuous"), TWO_CONT, "g", 9.81 / 2)
+    br = fam.branch
+    assert br.ended == "reached" and len(br.points) >= 3
+    for p in [*br.points, br.final]:
+        g = p.x[-1]
+        np.testing.assert_allclose(p.point[:2], np.asarray(TWO_CONT) * math.sqrt(g / 9.81),
+                                   rtol=1e-9)  # fmt: skip
+    assert br.final.x[-1] == pytest.approx(9.81 / 2, rel=1e-14)
+    np.testing.assert_allclose(br.final.point[:2], np.asarray(TWO_CONT) / math.sqrt(2), rtol=1e-9)
+
+
+def test_rigid_body_family_in_a_held_rate_satisfies_the_residual_at_every_point():
+    """The rigid-body continuous gaits form a one-parameter family (one condition, two
+    rates): followed in rate 1, every point is a gait."""
+    model = jb.rigid_body()
+    fam = continue_gait(model, Gait("continuous"), RIGID, "rate:1", 11.0)
+    br = fam.branch
+    assert br.ended == "reached" and len(br.points) >= 4
+    assert br.final.point[0] == pytest.approx(11.0, abs=1e-13)
+    for p in [*br.points, br.final]:
+        r, h = _residual(model, Gait("continuous"), p.point)
+        assert r <= 1e-10 and h.status == jb.RESULTS.successful
+
+
+def test_three_link_release_from_25_to_20_degrees_reaches_the_published_gait():
+    model = jb.three_link()
+    sol = jb.solve(model, "ricochet", THREE[0], release_deg=THREE[1])
+    up = continue_gait(model, Gait("ricochet"), sol.params, "release", 25.0)
+    assert up.branch.ended == "reached"
+    start = up.branch.final.point  # a three-link gait at 25 degrees, by continuation
+    assert abs(math.degrees(start[3]) - 25.0) < 1e-12
+    down = continue_gait(model, Gait("ricochet"), start, "release", 20.0)
+    assert down.branch.ended == "reached"
+    got = down.branch.final.point[:3]
+    np.testing.assert_allclose(got, np.asarray(sol.params)[:3], atol=1e-9)
+    np.testing.assert_allclose(got, THREE[0], rtol=2e-6)  # the published six digits
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["--param", "torso.mas", "--to", "1"], "unknown parameter 'torso.mas'"),
+        (["--param", "g", "--to", "-1"], "g must be"),
+        (["--param", "release", "--to", "200"], "(0, 180)"),
+        (["--param", "rate:1", "--ds", "-1"], "--ds must be"),
+    ],
+)
+def test_continue_bad_input_exits_2_with_one_line(argv, words, two_file, capsys):
+    capsys.readouterr()
+    _bad_input(["continue", str(two_file), *argv], words, capsys)
+
+
+def _bad_input(argv, words, capsys):
+    rc = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and words in err and len(err.splitlines()) == 1
+
+
+@pytest.fixture(scope="module")
+def two_file(tmp_path_factory):
+    """The published two-link continuous gait as a solution file (by `jaxbrach solve`)."""
+    f = tmp_path_factory.mktemp("two") / "two.json"
+    assert main(["solve", "two-link", "--gait", "continuous", "--guess",
+                 ",".join(map(str, TWO_CONT)), "--save", str(f), "--json"]) == 0  # fmt: skip
+    return f
+
+
+def test_continue_json_keys_and_branch_figure(two_file, tmp_path, capsys):
+    f = two_file
+    capsys.readouterr()
+    out = tmp_path / "out"
+    rc = main(["continue", str(f), "--param", "release", "--to", "45", "--json", "--out",
+               str(out), "--no-progress", "--save", str(tmp_path / "final.json")])  # fmt: skip
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 0
+    assert set(doc) >= {"branch", "folds", "branch_points", "ended", "final", "model", "gait",
+                        "param_name", "parameters", "end_gait"}  # fmt: skip
+    assert doc["ended"] == "reached" and doc["param_name"] == "release"
+    assert doc["final"]["release_deg"] == pytest.approx(45.0, abs=1e-10)
+    assert doc["final"]["converged"] and doc["final"]["catch_speed"] <= 1e-8
+    assert doc["final"]["periodicity_error"] <= 1e-8
+    for p in doc["branch"]:
+        assert set(p) >= {"param", "rates", "residual", "release_deg", "flight_time"}
+        assert p["param"] == pytest.approx(p["release_deg"], abs=1e-12)
+    assert (out / "branch.png").stat().st_size > 10_000
+    model, gait, saved = jb.load_solution(tmp_path / "final.json")
+    assert gait.ricochet and saved["release_deg"] == pytest.approx(45.0, abs=1e-10)
+
+
+def test_newton_step_test_is_off_where_a_tolerance_is_infinite():
+    """rtol = inf with a zero unknown (torso.com = 0, a rate 0) gave inf * 0 = NaN and a
+    root that never counted as converged (found by the torso.com continuation)."""
+    from jaxbrach.solver.newton import Newton, _step_small
+
+    u, step = jnp.asarray([0.0, 1.0]), jnp.asarray([1e-3, 1e-3])
+    assert bool(_step_small(step, u, Newton(rtol=float("inf"), atol=float("inf"))))
+    assert not bool(_step_small(step, u, Newton(rtol=1e-11, atol=1e-11)))
+    assert bool(_step_small(step * 1e-12, u, Newton(rtol=1e-11, atol=1e-11)))
+
+
+@pytest.mark.parametrize(
+    "name, kind, point, expected",
+    [
+        ("point-mass", "continuous", None, 1),
+        ("rigid-body", "continuous", (*RIGID,), 1),
+        ("two-link", "continuous", TWO_CONT, 0),
+        ("three-link", "ricochet", (*THREE[0], math.radians(THREE[1])), 1),
+    ],
+)
+def test_family_dimension_matches_the_counting_argument(name, kind, point, expected):
+    """MODELS.md: free variables minus conditions (rigid-body continuous: a one-parameter
+    family; two-link continuous: isolated; three-link ricochet: a family in theta_rel)."""
+    from jaxbrach.analysis.family import family_dimension
+
+    model = jb.get_model(name)
+    gait = Gait(kind)
+    if point is None:  # the point-mass model: every rate is a gait (no conditions)
+        point = (3.0,)
+    sol = jb.solve(model, gait, point[: model.n], release_deg=THREE[1] if gait.ricochet else None,
+                   fix_rates={"rigid-body": (1,), "point-mass": (0,)}.get(name, ()))  # fmt: skip
+    assert sol.converged
+    dim, sv = family_dimension(model, gait, sol.params)
+    assert dim == expected
+    rank = gait.n_params(model) - dim
+    if rank:  # the counted singular values are clearly nonzero (no marginal rank)
+        assert sorted(sv, reverse=True)[rank - 1] > 1e-4 * max(sv)
+
+
+def test_family_dimension_of_the_two_link_ricochet_family(release_family):
+    from jaxbrach.analysis.family import family_dimension
+
+    p = release_family.branch.points[len(release_family.branch.points) // 3]
+    dim, sv = family_dimension(jb.two_link(), Gait("ricochet"), p.point)
+    assert dim == 1 and len(sv) == 2 and min(sv) > 1e-4 * max(sv)
+
+
+# ------------------------------------------------------------------------------ homotopy
+def test_homotopy_two_to_three_link_reaches_the_published_three_link_gait():
+    """A two-link ricochet gait at 20 degrees carried to the three-link model (torso.com
+    0 -> p_t, MODELS.md 'Homotopies'): the endpoint is an exact three-link gait and it is
+    the published one; the first point is the lifted two-link gait itself."""
+    from jaxbrach.continuation.homotopy import homotopy
+
+    two = jb.two_link()
+    sol = jb.solve(two, "ricochet", (7.7, 7.5), release_deg=20.0)
+    assert sol.converged
+    h = homotopy(two, Gait("ricochet"), sol.params, "three-link")
+    assert h.ended == "reached" and [leg.name for leg in h.legs] == ["torso.com"]
+    first = h.legs[0].family.branch.points[0]
+    np.testing.assert_allclose(first.point, [*np.asarray(sol.params)[:2], 0.0, math.radians(20)],
+                               atol=1e-10)  # fmt: skip
+    model, gait, point = h.final
+    assert model.parameters() == jb.three_link().parameters()
+    r, _ = _residual(jb.three_link(), gait, point)
+    assert r <= 1e-10
+    np.testing.assert_allclose(point[:3], THREE[0], rtol=2e-6)
+
+
+def test_homotopy_three_to_five_link_ends_at_an_exact_five_link_gait():
+    """Three-link 20 degrees -> five-link through elbow.compliance (from C_START, the start
+    being singular at 0): every point of the leg is a gait of its model, the endpoint one
+    of the free five-link model, and the leg starts O(C_START) from the lifted gait."""
+    from jaxbrach.continuation.homotopy import C_START, homotopy
+    from jaxbrach.continuation.report import model_at
+
+    three = jb.three_link()
+    sol = jb.solve(three, "ricochet", THREE[0], release_deg=THREE[1])
+    h = homotopy(three, Gait("ricochet"), sol.params, "five-link")
+    assert h.ended == "reached"
+    fam = h.legs[0].family
+    a, b, c, rel = np.asarray(sol.params)
+    first = fam.branch.points[0]
+    assert first.x[-1] == pytest.approx(C_START)
+    np.testing.assert_allclose(
+        first.point, [a, a, b, b, c, rel], atol=5 * C_START * 10
+    )  # O(C_START)
+    for p in fam.branch.points[:: max(1, len(fam.branch.points) // 6)]:
+        r, _ = _residual(model_at(fam, p), Gait("ricochet"), p.point)
+        assert r <= 1e-10
+    model, gait, point = h.final
+    assert float(model.params["elbow.compliance"]) == 1.0
+    r, _ = _residual(jb.five_link(), gait, point)
+    assert r <= 1e-10
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["--to", "five-link", "--release", "190"], "(0, 180)"),
+        (["--to", "point-mass"], "no homotopy from two-link to point-mass"),
+        (["--to", "three-link", "--via-release", "0"], "(0, 180)"),
+    ],
+)
+def test_homotopy_bad_input_exits_2_with_one_line(argv, words, two_file, capsys):
+    capsys.readouterr()
+    _bad_input(["homotopy", str(two_file), *argv], words, capsys)
+
+
+def test_branch_point_detection_and_the_other_direction():
+    """At a branch point J_z (c x (c + 1)) has a 2-d kernel; the other branch leaves along
+    the kernel vector w-orthogonal to the branch's tangent; a sign change of the bordered
+    determinant between two points is a branch point, of the tangent's parameter
+    component a fold.  (Checked on a synthetic Jacobian: no family met so far has a real
+    branch point; the one a first search reported at torso.com ~ 0.04 was the corrector
+    jumping sheets at a non-smooth point, which the distance guard now refuses.)"""
+    from jaxbrach.continuation.branch import Point, _changes
+    from jaxbrach.continuation.corrector import Metric, tangent
+    from jaxbrach.continuation.special import other_direction
+
+    rng = np.random.default_rng(0)
+    metric = Metric.make(np.ones(4))
+    w = np.asarray(metric.weight)
+    U, _, Vt = np.linalg.svd(rng.normal(size=(4, 4)))
+    J = U[:3, :3] @ np.diag([3.0, 1.0, 0.0]) @ Vt[:3]  # rank 2: a 2-d kernel
+    tau, _, _ = tangent(jnp.asarray(J + 1e-9 * Vt[:3]), jnp.asarray(Vt[3]), metric)
+    tau = np.asarray(tau)
+
+    def pt(tau, det):
+        z = np.zeros(4)
+        return Point(z, z, 0.0, 0, 0.1, tau, det, J, 0.0, 0.0, 0.0, 0.0)
+
+    d = other_direction(pt(tau, 0.0), metric)
+    np.testing.assert_allclose(J @ d, 0.0, atol=1e-12)  # in the kernel
+    assert abs(np.sum(w * d * tau)) < 1e-10  # w-orthogonal to the tangent
+    assert np.sum(w * d * d) == pytest.approx(1.0)
+    assert _changes(pt(tau, 1.0), pt(tau, -1.0)) == ["branch_point"]
+    flipped = tau.copy()
+    flipped[-1] *= -1
+    assert _changes(pt(tau, 1.0), pt(flipped, 1.0)) == ["fold"]
+
+
+def test_distance_guard_keeps_the_branch_at_a_non_smooth_point():
+    """The two-link continuous gait (8.540, -16.066), lifted into the three-link model and
+    continued in torso.com (continuous contact), reaches a non-smooth point near
+    torso.com = 0.039 (the section's zero crossing grazes and vanishes): there the corrector
+    used to jump to another sheet (stride length 0.245 -> 0.138 m in one step).  Now every
+    point stays on the sheet (the stride length changes smoothly) and the branch stops
+    short of the point, saying why."""
+    from jaxbrach.continuation.branch import Continuation
+
+    g3 = jb.solve(jb.two_link(), "continuous", (8.54, -16.07))
+    three0 = jb.three_link().replace({"torso.com": 0.0})
+    fine = Continuation(ds_max=0.05, max_turn_deg=5.0)
+    fam = continue_gait(three0, Gait("continuous"), [*np.asarray(g3.params), 0.0], "torso.com",
+                        0.06, settings=fine)  # fmt: skip
+    br = fam.branch
+    assert br.ended == "ds_min" and "section" in br.message  # the crossing grazes there
+    L = np.asarray([p.stride_length for p in br.points])
+    assert np.max(np.abs(np.diff(L))) < 0.01
+    assert 0.035 < br.points[-1].param < 0.045
