@@ -19,7 +19,13 @@ def cmd_reproduce(args) -> int:
     if args.strides < 1:
         raise BadInput(f"--strides must be >= 1, got {args.strides}")
     t0 = time.perf_counter()
-    res = reproduce(args.out, strides=args.strides, progress=_progress, figures=not args.no_figures)
+    res = reproduce(
+        args.out,
+        strides=args.strides,
+        progress=_progress,
+        figures=not args.no_figures,
+        by_homotopy=not args.no_homotopy,
+    )
     res["elapsed_s"] = time.perf_counter() - t0
     text = format_table(res)
     if res["files"]:
@@ -46,5 +52,10 @@ def add_parser(sub) -> None:
     )
     sp.add_argument("--strides", type=int, default=3, help="strides simulated per gait")
     sp.add_argument("--no-figures", action="store_true", help="skip figures/animation")
+    sp.add_argument(
+        "--no-homotopy",
+        action="store_true",
+        help="skip the gaits reached by homotopy from a two-link gait (~2 min)",
+    )
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.set_defaults(func=cmd_reproduce)

@@ -162,6 +162,8 @@ def ok(row: dict) -> bool:
         return False
     if row["energy_drift"] is None or row["energy_drift"] > 1e-9:
         return False
+    if row.get("published_rates") is None:  # a gait reached by homotopy, not published
+        return True
     if row["model"] == "point-mass":
         return row["closed_form_digits"] >= 10
     if row["model"] == "three-link":
@@ -172,9 +174,15 @@ def ok(row: dict) -> bool:
 
 
 def reproduce(
-    out_dir: str | None = None, strides: int = 3, progress=None, figures: bool = True
+    out_dir: str | None = None,
+    strides: int = 3,
+    progress=None,
+    figures: bool = True,
+    by_homotopy: bool = True,
 ) -> dict:
-    """Solve every published gait; write solution files (and figures) to `out_dir`."""
+    """Solve every published gait; write solution files (and figures) to `out_dir`.  With
+    `by_homotopy`, add the three- and five-link gaits reached by homotopy from a two-link
+    gait (`reproduce/homotopy.py`)."""
     rows, files, solved = [], [], []
     for pub in PUBLISHED:
         if progress:
@@ -186,6 +194,15 @@ def reproduce(
         if out_dir:
             name = f"{pub.model}-{pub.gait}.json"
             files.append(save_solution(os.path.join(out_dir, name), model, gait, report))
+    if by_homotopy:
+        from .homotopy import reproduce_by_homotopy
+
+        for row, (model, gait, report) in reproduce_by_homotopy(strides, progress):
+            row["ok"] = ok(row)
+            rows.append(row)
+            if out_dir:
+                name = f"{model.name}-{gait.kind}-homotopy.json"
+                files.append(save_solution(os.path.join(out_dir, name), model, gait, report))
     if out_dir and figures:
         files += write_figures(out_dir, solved, progress)
     return {"rows": rows, "files": files, "all_ok": all(r["ok"] for r in rows)}
@@ -228,6 +245,7 @@ def format_table(result: dict) -> str:
     lines.append("-" * len(lines[0]))
     for r in result["rows"]:
         rel = "" if r["release_deg"] is None else f"{r['release_deg']:.1f}°"
+        by = " (homotopy)" if r.get("reached_by") == "homotopy" else ""
         dig = r.get("closed_form_digits", r["digits_matched"])
         fmt = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
         mark = "" if r["ok"] else "   <-- FAILED"
@@ -235,9 +253,11 @@ def format_table(result: dict) -> str:
             f"{r['model']:<11} {r['gait']:<10} {rel:>7}  {dig:>6}  {r['residual']:8.1e}  "
             f"{fmt(r['energy_drift'], '8.1e')}  {fmt(r['catch_speed'], '8.1e')}  "
             f"{fmt(r['stride_period'], '9.6f')}  {fmt(r['stride_length'], '8.5f')}  "
-            f"{r['seconds']:5.1f}{mark}"
+            f"{r['seconds']:5.1f}{mark}{by}"
         )
-        lines.append("    published: " + ", ".join(r["published_text"]))
+        if r.get("route"):
+            lines.append("    route:     " + r["route"])
+        lines.append("    published: " + (", ".join(r["published_text"]) or "-"))
         lines.append("    found:     " + ", ".join(f"{v:.14g}" for v in r["rates"]))
         if "closed_form" in r:
             cf = r["closed_form"]
