@@ -91,6 +91,24 @@ def test_dynamic_similarity_along_a_branch_in_g():
     np.testing.assert_allclose(br.final.point[:2], np.asarray(TWO_CONT) / math.sqrt(2), rtol=1e-9)
 
 
+def test_natural_parameter_continuation_follows_the_same_family():
+    """Natural-parameter steps (g held at each step) give the same family in g as
+    pseudo-arclength: rates sqrt(g / 9.81) times the published ones at every point."""
+    from jaxbrach.continuation.branch import Continuation
+
+    fam = continue_gait(jb.two_link(), Gait("continuous"), TWO_CONT, "g", 9.81 * 1.5,
+                        settings=Continuation(method="natural"))  # fmt: skip
+    br = fam.branch
+    assert br.ended == "reached" and len(br.points) >= 3
+    for p in br.points:
+        np.testing.assert_allclose(p.point[:2], np.asarray(TWO_CONT) * math.sqrt(p.x[-1] / 9.81),
+                                   rtol=1e-9)  # fmt: skip
+    steps = np.diff([p.x[-1] for p in br.points])
+    assert np.all(steps > 0)  # the parameter moves monotonically
+    with pytest.raises(ValueError, match="method"):
+        Continuation(method="newton")
+
+
 def test_rigid_body_family_in_a_held_rate_satisfies_the_residual_at_every_point():
     """The rigid-body continuous gaits form a one-parameter family (one condition, two
     rates): followed in rate 1, every point is a gait."""
@@ -187,6 +205,9 @@ def test_newton_step_test_is_off_where_a_tolerance_is_infinite():
         ("rigid-body", "continuous", (*RIGID,), 1),
         ("two-link", "continuous", TWO_CONT, 0),
         ("three-link", "ricochet", (*THREE[0], math.radians(THREE[1])), 1),
+        # a continuous three-link gait found by continuation (issue 12): isolated, as the
+        # counting argument predicts (3 rates, 3 conditions)
+        ("three-link", "continuous", (14.463565, -26.091521, -36.981015), 0),
     ],
 )
 def test_family_dimension_matches_the_counting_argument(name, kind, point, expected):

@@ -57,7 +57,7 @@ def _progress_bar(enabled: bool, label: str):
 def _settings(args):
     from ..continuation.branch import Continuation
 
-    kw = {"max_points": args.max_points}
+    kw = {"max_points": args.max_points, "method": args.method}
     if args.ds is not None:
         kw.update(ds=args.ds)
     if args.ds_min is not None:
@@ -258,6 +258,12 @@ def add_parser(sub) -> None:
         action="append",
         metavar="I",
         help="hold rate I (1-based) where the family is wider",
+    )
+    sp.add_argument(
+        "--method",
+        choices=("palc", "natural"),
+        default="palc",
+        help="pseudo-arclength (default: passes folds) or natural-parameter steps",
     )
     sp.add_argument("--ds", type=float, help="first arclength step (scaled units, default 0.05)")
     sp.add_argument("--ds-min", type=float, help="smallest step before giving up (default 1e-4)")

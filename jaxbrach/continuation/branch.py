@@ -50,6 +50,10 @@ class Continuation:
         max_correction: a correction that moved the point by more than this times ds from
             its prediction (w-norm, scaled units) is a jump to another branch: retried at
             ds/2 (with the angle guard, what keeps the path on its branch).
+        method: "palc" (pseudo-arclength: passes folds) or "natural" (natural-parameter
+            continuation: the parameter stepped by ds * its scale, the rest predicted along
+            the tangent and corrected at that parameter; it cannot pass a fold, where it
+            stops with ds_min).
     """
 
     ds: float = 0.05
@@ -63,6 +67,11 @@ class Continuation:
     zero_flight_s: float = 1e-3
     locate_iters: int = 10
     max_correction: float = 0.5
+    method: str = "palc"
+
+    def __post_init__(self):
+        if self.method not in ("palc", "natural"):
+            raise ValueError(f"method must be 'palc' or 'natural', got {self.method!r}")
 
 
 @dataclasses.dataclass
@@ -151,6 +160,17 @@ class Follower:
         """Predict from p along tau (default p.tau) by ds and correct on the arclength."""
         return self.call(*self.arclength_args(p, ds, tau))
 
+    def natural_args(self, p: Point, ds: float):
+        """(x_pred, a, b, tau_ref) of a natural-parameter step: the parameter moves by
+        ds * its scale along the tangent's direction, the prediction along the tangent."""
+        scale = np.asarray(self.metric.scale)
+        tp = p.tau[-1] if abs(p.tau[-1]) > 1e-12 else 1e-12
+        h = ds / abs(tp)  # the tangent step whose parameter change is ds (scaled)
+        x_pred = p.x + h * scale * p.tau
+        a = np.zeros(self.K)
+        a[-1] = 1.0
+        return x_pred, a, float(x_pred[-1]), p.tau
+
     def natural(self, x_pred, value: float, tau_ref) -> Step:
         """Correct from x_pred at the parameter held at `value`."""
         a = np.zeros(self.K)
@@ -222,7 +242,10 @@ class Walker:
             self.final = final
             self._end("reached", "reached the target")
             return None
-        args = self.follower.arclength_args(p, st.ds)
+        if self.settings.method == "natural":
+            args = self.follower.natural_args(p, st.ds)
+        else:
+            args = self.follower.arclength_args(p, st.ds)
         self._pred = args[0]
         return args
 
