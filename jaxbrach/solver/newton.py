@@ -167,8 +167,7 @@ def newton_solve(
     loose=None,
     linear: Linear | None = None,
 ) -> NewtonResult:
-    """Newton on `problem.residual(u, point)` from u0 (square problems, or square once the
-    `linear` equations are appended).
+    """Newton on `problem.residual(u, point)` from u0 (square, with `linear` appended).
 
     Arguments:
         u0: (k,) initial unknowns; point: the gait's point for the held values.
@@ -180,13 +179,7 @@ def newton_solve(
     Raises:
         ValueError: (at trace time) for a non-square problem.
     """
-    if linear is None:
-        problem.check_square()
-    elif len(problem.unknowns) != problem.n_conditions + linear.m:
-        raise ValueError(
-            f"{len(problem.unknowns)} unknowns for {problem.n_conditions} conditions and "
-            f"{linear.m} linear equation(s): not square"
-        )
+    _check_square(problem, linear)
     if not problem.unknowns:  # nothing to solve for (the point-mass model): classify the point
         return _classify_point(problem, point, newton, integ)
     floor = jnp.asarray(integ.rtol)
@@ -245,6 +238,17 @@ def newton_solve(
     steps = jnp.maximum(k - 1, 0)  # Newton steps applied (the last evaluation takes none)
     nc = problem.n_conditions
     return NewtonResult(u, p, r[:nc], rmax, steps, result, hs, J[:nc])
+
+
+def _check_square(problem: ShootingProblem, linear: Linear | None) -> None:
+    """Refuse a system that is not square (with the linear equations appended)."""
+    if linear is None:
+        problem.check_square()
+    elif len(problem.unknowns) != problem.n_conditions + linear.m:
+        raise ValueError(
+            f"{len(problem.unknowns)} unknowns for {problem.n_conditions} conditions and "
+            f"{linear.m} linear equation(s): not square"
+        )
 
 
 def _step_small(step, u, newton: Newton):
