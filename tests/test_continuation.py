@@ -351,3 +351,21 @@ def test_distance_guard_keeps_the_branch_at_a_non_smooth_point():
     L = np.asarray([p.stride_length for p in br.points])
     assert np.max(np.abs(np.diff(L))) < 0.01
     assert 0.035 < br.points[-1].param < 0.045
+
+
+def test_batched_families_equal_one_at_a_time():
+    """`continue_many` (every member's corrector call in one vmapped program per step) gives
+    the branches of `continue_gait` one family at a time, point for point."""
+    from jaxbrach.continuation.batch import continue_many
+
+    model = jb.rigid_body()
+    members = [(model, Gait("continuous"), r) for r in (RIGID, (10.0, -9.9))]
+    starts = [jb.solve(model, "continuous", r, fix_rates=(0,)).params for _, _, r in members]
+    members = [(m, g, np.asarray(p)) for (m, g, _), p in zip(members, starts)]
+    batched = continue_many(members, "rate:1", 11.5)
+    for (m, g, p), fam in zip(members, batched):
+        one = continue_gait(m, g, p, "rate:1", 11.5)
+        assert fam.branch.ended == one.branch.ended == "reached"
+        assert len(fam.branch.points) == len(one.branch.points)
+        for a, b in zip(fam.branch.points, one.branch.points):
+            np.testing.assert_allclose(a.point, b.point, atol=1e-11)
