@@ -197,10 +197,9 @@ class Chain(eqx.Module):
         return self if form == self.elbow_form else dataclasses.replace(self, elbow_form=form)
 
     def with_known_compliance(self, unknowns=()) -> Chain:
-        """This chain with the one elbow form its compliance needs, if it is a concrete value
-        held fixed: "direct" (c >= COMPLIANCE_DIRECT_MIN) or "schur"; "cond" where it is
-        traced or among `unknowns` (a `ShootingProblem`'s).  Call it on the host before
-        tracing: the program then compiles one form, not both (the same digits)."""
+        """This chain with the one elbow form a held, concrete compliance needs ("direct" for
+        c >= COMPLIANCE_DIRECT_MIN, else "schur"); "cond" where it is traced or among
+        `unknowns`.  On the host, before tracing: one form compiled, the same digits."""
         return self.with_elbow_form(_compliance.known_form(self.structure, self.params, unknowns))
 
     def materialized(self) -> Chain:
