@@ -39,19 +39,19 @@ def _inputs(files) -> list[str]:
     return out
 
 
-def _progress_bar(enabled: bool, label: str):
-    def on_point(br):
-        if not enabled:
-            return
-        p = br.points[-1]
-        val = math.degrees(p.param) if br.problem.unknowns[-1] == "release" else p.param
-        sys.stderr.write(
-            f"\r{label}: param {val:.6g}  ds {p.ds:.3g}  points {len(br.points)}  "
-            f"folds {len(br.folds)}  branch points {len(br.branch_points)}   "
-        )
-        sys.stderr.flush()
+def progress_line(label: str, br) -> None:
+    """One progress line on stderr (overwritten in place): the branch's last point."""
+    p = br.points[-1]
+    val = math.degrees(p.param) if br.problem.unknowns[-1] == "release" else p.param
+    sys.stderr.write(
+        f"\r{label}: param {val:.6g}  ds {p.ds:.3g}  points {len(br.points)}  "
+        f"folds {len(br.folds)}  branch points {len(br.branch_points)}   "
+    )
+    sys.stderr.flush()
 
-    return on_point
+
+def _progress_bar(enabled: bool, label: str):
+    return (lambda br: progress_line(label, br)) if enabled else None
 
 
 def _settings(args):

@@ -8,22 +8,11 @@ import time
 from pathlib import Path
 
 from .common import EXIT_FAILED, EXIT_OK, BadInput, _emit, _progress
-from .continuation import _load
+from .continuation import _load, progress_line
 
 
 def _progress_bar(enabled: bool):
-    def on_point(leg, br):
-        if not enabled:
-            return
-        p = br.points[-1]
-        val = math.degrees(p.param) if leg == "release" else p.param
-        sys.stderr.write(
-            f"\rhomotopy {leg}: {val:.6g}  ds {p.ds:.3g}  points {len(br.points)}  "
-            f"folds {len(br.folds)}  branch points {len(br.branch_points)}      "
-        )
-        sys.stderr.flush()
-
-    return on_point
+    return (lambda leg, br: progress_line(f"homotopy {leg}", br)) if enabled else None
 
 
 def _solve_style(model, gait, point, strides):

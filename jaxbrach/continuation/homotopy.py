@@ -111,8 +111,8 @@ def _nearest(fam: Family, value: float) -> np.ndarray:
 class _Path:
     """Runs the legs, collecting them (and the alternatives at branch points)."""
 
-    def __init__(self, settings: Continuation, on_point, release_deg):
-        self.settings, self.on_point, self.release_deg = settings, on_point, release_deg
+    def __init__(self, settings: Continuation, on_point):
+        self.settings, self.on_point = settings, on_point
         self.legs: list[Leg] = []
         self.alternatives: list[tuple[Chain, Gait, np.ndarray]] = []
 
@@ -160,7 +160,7 @@ def homotopy(
             raise ValueError(f"{what} must be in (0, 180) degrees, got {v}")
     if via_release is not None and gait.ricochet:
         raise ValueError("--via-release applies to a continuous-contact source")
-    path = _Path(settings, on_point, release_deg)
+    path = _Path(settings, on_point)
     point = np.asarray(point, float)
     via = release_deg if via_release is None else via_release
     if via is not None and not gait.ricochet:
