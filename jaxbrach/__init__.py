@@ -106,6 +106,8 @@ _EXPORTS = {
     "solution_report": "analysis.report",
     "load_solution": "files.solution",
     "family_dimension": "analysis.family",
+    "sensitivity": "analysis.sensitivity",
+    "Sensitivity": "analysis.sensitivity",
     "Continuation": "continuation.branch",
     "Branch": "continuation.branch",
     "Family": "continuation.run",
@@ -143,6 +145,8 @@ _EXPORTS = {
 if TYPE_CHECKING:
     from .analysis.family import family_dimension as family_dimension
     from .analysis.report import solution_report as solution_report
+    from .analysis.sensitivity import Sensitivity as Sensitivity
+    from .analysis.sensitivity import sensitivity as sensitivity
     from .analysis.stride import StrideRecord as StrideRecord
     from .analysis.stride import simulate_strides as simulate_strides
     from .continuation.branch import Branch as Branch
@@ -236,6 +240,7 @@ __all__ = [
     "SearchResult",
     "SearchSettings",
     "Segment",
+    "Sensitivity",
     "ShootingProblem",
     "Solution",
     "StrideRecord",
@@ -282,6 +287,7 @@ __all__ = [
     "search",
     "segment",
     "segments",
+    "sensitivity",
     "shooting_residual",
     "simulate_strides",
     "snapshot_times",

@@ -1,4 +1,5 @@
-"""`jaxbrach solve`: one gait by Newton."""
+"""`jaxbrach solve`: one gait by Newton (and, with `--sensitivity`, its derivatives with
+respect to named model parameters)."""
 
 from __future__ import annotations
 
@@ -35,7 +36,59 @@ def _summary(rep: dict) -> str:
             f"{rep['strides_simulated']} strides {rep['periodicity_error']:.1e}",
             f"  family:       {rep['family_dimension']}-dimensional (0: an isolated gait)",
         ]
+    if rep.get("sensitivity"):
+        lines += _sensitivity_table(rep["sensitivity"], len(rep["rates"]), rep["gait"])
     return "\n".join(lines)
+
+
+def _sensitivity_table(sens: dict, n: int, gait: str) -> list[str]:
+    """The text table of `--sensitivity`: one row per parameter, per unit of it (SI)."""
+    heads = [f"d rate {i + 1}" for i in range(n)]
+    heads += ["d rel (deg)"] if gait == "ricochet" else []
+    heads += ["d period", "d stride", "d energy"]
+    width = max(12, *(len(name) for name in sens))
+    lines = [
+        "  sensitivity (per unit of the parameter; rates 1/s, period s, stride m, energy J;"
+        " held values 0):",
+        "    " + "parameter".ljust(width) + "".join(f"{h:>13}" for h in heads),
+    ]
+    for name, d in sens.items():
+        vals = list(d["rates"]) + ([d["release_deg"]] if gait == "ricochet" else [])
+        vals += [d["period"], d["stride_length"], d["energy"]]
+        lines.append("    " + name.ljust(width) + "".join(f"{v:>13.5e}" for v in vals))
+    return lines
+
+
+def _sensitivity_names(model, args):
+    """The `--sensitivity` names, checked against the model's (None: not asked for)."""
+    if args.sensitivity is None:
+        return None
+    from ..analysis.sensitivity import check_parameter_names
+
+    try:
+        return check_parameter_names(model, args.sensitivity)
+    except ValueError as e:
+        raise BadInput(f"--sensitivity: {e}") from None
+
+
+def _add_sensitivity(rep: dict, model, gait, sol, names, fixed, free_release: bool) -> None:
+    """rep["sensitivity"] of a converged gait (None where it did not converge).
+
+    Raises:
+        BadInput: a singular Jacobian (a family not held, a fold), with the reason.
+    """
+    from ..analysis.sensitivity import sensitivity
+
+    rep["sensitivity"] = None
+    if not rep["converged"]:
+        return
+    try:
+        sens = sensitivity(
+            model, gait, sol, names, fix_rates=tuple(sorted(fixed)), free_release=free_release
+        )
+    except ValueError as e:
+        raise BadInput(f"--sensitivity: {e}") from None
+    rep["sensitivity"] = sens.to_dict()
 
 
 def cmd_solve(args) -> int:
@@ -55,6 +108,7 @@ def cmd_solve(args) -> int:
             f"got {len(guess)}"
         )
     fixed = _fix_rates(args.fix_rate, model.n)
+    names = _sensitivity_names(model, args)
     for i, v in fixed.items():
         guess[i] = v
     gait = Gait(args.gait, crossing=args.crossing or 1)
@@ -77,6 +131,8 @@ def cmd_solve(args) -> int:
         rep["family_dimension"], rep["family_singular_values"] = family_dimension(
             model, gait, sol.params
         )
+    if names is not None:
+        _add_sensitivity(rep, model, gait, sol, names, fixed, args.free_release)
     if args.save:
         save_solution(args.save, model, gait, rep)
         _progress(f"saved {args.save}")
@@ -114,6 +170,14 @@ def add_parser(sub) -> None:
     )
     sp.add_argument(
         "--strides", type=int, default=3, help="strides simulated for verification (default 3)"
+    )
+    sp.add_argument(
+        "--sensitivity",
+        metavar="NAME[,NAME...]",
+        help="derivatives of the rates, release, period, stride length and energy with "
+        "respect to named model parameters (`jaxbrach params MODEL`), per unit of each (SI; "
+        "release in degrees), by the implicit function theorem; held rates (and a held "
+        "release) have sensitivity 0; exit 2 where the Jacobian is singular",
     )
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.add_argument("--save", metavar="FILE", help="write a solution file (JSON)")
