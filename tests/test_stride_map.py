@@ -72,7 +72,8 @@ def test_published_gait_repeats_with_located_catch(name, solved):
         assert s["periodicity_error"] <= 1e-8, s
         assert s["catch_speed"] <= 1e-8, s
         assert abs(s["energy"] - e0) <= 1e-9 * abs(e0), s
-        assert s["energy_lost"] == 0.0 and abs(s["energy_jump"]) <= 1e-9 * abs(e0)
+        assert 0.0 <= s["energy_lost"] <= 1e-12 * abs(e0)  # a zero-speed plastic catch
+        assert abs(s["energy_jump"]) <= 1e-9 * abs(e0)
         assert s["clearance"] <= 1e-9  # no hand above the ceiling (catch tolerance)
         assert 0 < s["catch_time"] < s["stride_time"]
         lengths.append(s["stride_length"])

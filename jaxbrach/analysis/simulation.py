@@ -1,4 +1,27 @@
-"""A gait simulated stride after stride on the compiled stride map (`stride_map`)."""
+"""A gait simulated stride after stride on the compiled stride map (`stride_map`), from its
+own start or a perturbed one, one at a time or a whole grid of perturbations at once.
+
+Outcomes (CLI.md, `classify`), per run of N strides:
+
+- "failed": an integration failed (exit 1; not one of CLI.md's outcomes, which all assume a
+  simulation that ran);
+- "fell": a stride fell (in flight, no hand holds and none can catch);
+- "periodic": every stride's `periodicity_error` (distance from the gait's start state,
+  angles mod 2 pi) <= PERIODIC_TOL = 1e-7;
+- "bounded": no energy lost (the total `energy_lost` <= LOST_TOL relative to the start
+  energy), yet not periodic: the massless-arm models, whose catches stay collisionless, and
+  massive-hand runs whose swing hand keeps missing (it still holds, swinging on one hold;
+  `strides_survived` tells those apart);
+- "settled": energy lost, then near a periodic gait: the last stride caught a new hold and
+  its end state repeats the previous stride's end state (`repeat_error`, translated: the
+  pinned states compared, angles mod 2 pi) to SETTLED_TOL = 1e-6.  A state that repeats
+  loses no more energy, so the motion is then on (or near) a periodic gait, the original or
+  another one;
+- "decaying": energy lost and not settled (it keeps going, or hangs on, losing energy).
+
+A miss is a per-stride flag (`missed`), not an outcome.  Per run, `strides_survived` counts
+the strides from the start that caught a new hold before the first miss, fall or failure.
+"""
 
 from __future__ import annotations
 
@@ -11,9 +34,14 @@ import numpy as np
 from ..gait.shooting import Gait, initial_state
 from ..hybrid.phases import Integrator
 from ..model.chain import Chain
-from .stride_map import STATUS_NAMES, STATUS_OK, StrideSettings, stride_map
+from .perturb import Perturbation
+from .stride_map import STATUS_NAMES, STATUS_OK, StrideSettings, stride_map, stride_map_batch
 
 PERIODIC_TOL = 1e-7  # a stride repeats the gait when its state is this close (max-abs)
+SETTLED_TOL = 1e-6  # ... and its own previous stride's end state (outcome "settled")
+LOST_TOL = 1e-12  # energy lost below this (relative to max(|E_start|, 1 J)) counts as none
+OUTCOMES = ("periodic", "bounded", "settled", "decaying", "fell", "failed")
+GRID_CHUNK = 64  # largest batch of one compiled grid program (smaller grids: next 2^k)
 
 # Per-stride keys, in the order the CLI prints them (CLI.md's first, then extras).
 STRIDE_KEYS = (
@@ -26,6 +54,7 @@ STRIDE_KEYS = (
     "missed",
     "fell",
     "caught",
+    "repeat_error",
     "catch_height",
     "clearance",
     "stride_time",
@@ -33,18 +62,24 @@ STRIDE_KEYS = (
     "hold",
     "status",
 )
+_FLOATS = ("energy", "energy_lost", "catch_speed", "catch_time", "stride_length")
+_FLOATS += ("catch_height", "clearance", "stride_time", "energy_jump", "hold")
 
 
 @dataclasses.dataclass
 class Simulation:
     """Strides of a simulated gait: `strides` (one dict per stride, `STRIDE_KEYS`),
-    `outcome` ("periodic", "missed", "fell", "bounded" or "failed"), `ok` (every stride's
-    integration succeeded), `y0` (the gait's start state)."""
+    `outcome` (`classify`), `ok` (every stride's integration succeeded), `y0` (the gait's
+    start state), `start` (the simulated start state: `y0` perturbed), `perturbation` and
+    `energy0` (the start's energy, J)."""
 
     strides: list
     outcome: str
     ok: bool
     y0: np.ndarray
+    start: np.ndarray | None = None
+    perturbation: Perturbation | None = None
+    energy0: float = math.nan
 
     @property
     def result(self) -> str:
@@ -53,26 +88,99 @@ class Simulation:
         bad = next(s["status"] for s in self.strides if s["status"] != "successful")
         return f"integration failed: {bad}"
 
+    @property
+    def energy_lost(self) -> float:
+        """Total energy lost in the plastic catches (J)."""
+        return float(sum(s["energy_lost"] for s in self.strides if s["caught"]))
 
-def _state_error(model: Chain, y, y0) -> float:
+    @property
+    def strides_survived(self) -> int:
+        """Strides from the start that caught a new hold, up to the first miss, fall or
+        failed integration."""
+        k = 0
+        for s in self.strides:
+            if not (s["caught"] and s["status"] == "successful"):
+                break
+            k += 1
+        return k
+
+    @property
+    def strides_caught(self) -> int:
+        return sum(1 for s in self.strides if s["caught"])
+
+    def summary(self) -> dict:
+        """One grid point's entry of `simulate --grid`'s `map`."""
+        speeds = [s["catch_speed"] for s in self.strides if s["caught"]]
+        return {
+            "perturbation": self.perturbation.to_dict() if self.perturbation else None,
+            "outcome": self.outcome,
+            "strides_survived": self.strides_survived,
+            "energy_lost": self.energy_lost,
+            "strides": len(self.strides),
+            "strides_caught": self.strides_caught,
+            "strides_missed": sum(1 for s in self.strides if s["missed"]),
+            "energy_start": self.energy0,
+            "energy_end": self.strides[-1]["energy"] if self.strides else math.nan,
+            "max_catch_speed": max(speeds) if speeds else None,
+            "result": self.result,
+        }
+
+
+def state_error(model: Chain, y, y0) -> float:
+    """Max-abs distance of two pinned states, angles mod 2 pi."""
     n = model.n
-    d = np.asarray(y) - np.asarray(y0)
+    d = np.asarray(y, float) - np.asarray(y0, float)
     d[:n] = d[:n] - 2 * np.pi * np.round(d[:n] / (2 * np.pi))
     return float(np.max(np.abs(d)))
 
 
-def classify(strides: list, ok: bool) -> str:
-    """The outcome (CLI.md): "periodic" (every stride's periodicity error <= 1e-7), "fell",
-    else "bounded" (no energy is lost yet: catches are not plastic); a missed catch is a
-    per-stride flag (`missed`), not an outcome.  "failed" (exit 1) when the integration
-    failed -- not one of CLI.md's outcomes, which all assume a simulation that ran."""
+def classify(strides: list, ok: bool, energy0: float | None = None) -> str:
+    """The outcome of a run (the module docstring); `energy0`: the start energy (J) that
+    LOST_TOL is relative to (default: the first stride's energy before its catch)."""
     if not ok:
         return "failed"
     if any(s["fell"] for s in strides):
         return "fell"
     if all(s["periodicity_error"] <= PERIODIC_TOL for s in strides):
         return "periodic"
-    return "bounded"
+    if energy0 is None:
+        energy0 = strides[0]["energy"] + strides[0]["energy_lost"] if strides else 0.0
+    lost = sum(s["energy_lost"] for s in strides if s["caught"])
+    if lost <= LOST_TOL * max(abs(energy0), 1.0):
+        return "bounded"
+    last = strides[-1]
+    if last["caught"] and last["repeat_error"] <= SETTLED_TOL:
+        return "settled"
+    return "decaying"
+
+
+def _record(model: Chain, r, i, y_in, ref) -> dict:
+    """One stride's dict from a (batched, NumPy) StrideResult `r`, member `i` (None: not
+    batched); `y_in` the stride's start state, `ref` the gait's."""
+
+    def get(k):
+        v = getattr(r, k)
+        return v if i is None else v[i]
+
+    status = int(get("status"))
+    rec = {k: float(get(k)) for k in _FLOATS}
+    for k in ("missed", "fell", "caught"):
+        rec[k] = bool(get(k))
+    rec["status"] = STATUS_NAMES[status]
+    good = status == STATUS_OK and not rec["fell"]
+    rec["periodicity_error"] = state_error(model, get("y"), ref) if good else math.inf
+    rec["repeat_error"] = state_error(model, get("y"), y_in) if good else math.inf
+    return {k: rec[k] for k in STRIDE_KEYS}
+
+
+def _gait_args(model: Chain, gait: Gait, rates, release):
+    n = model.n
+    rates = np.asarray(rates, float)
+    if rates.shape != (n,):
+        raise ValueError(f"{model.name} needs {n} rates, got {rates.shape[0]}")
+    if gait.ricochet and release is None:
+        raise ValueError("a ricochet gait needs its release angle")
+    return rates, {"ricochet": gait.ricochet, "release": release if gait.ricochet else 0.0}
 
 
 def simulate_gait(
@@ -84,49 +192,106 @@ def simulate_gait(
     y0=None,
     settings: StrideSettings | None = None,
     integ: Integrator | None = None,
+    perturbation: Perturbation | None = None,
 ) -> Simulation:
     """Simulate `strides` strides of a gait from its mid-swing start (all angles 0, `rates`),
-    or from `y0` (a perturbed start); `release` is theta_rel (rad) for ricochet.
+    from that start perturbed (`perturbation`), or from `y0`; `release` is theta_rel (rad)
+    for ricochet.
 
-    Each stride's `periodicity_error` is measured against the gait's start state; the
-    simulation stops at a fall or a failed integration (a miss goes on: the support hand
-    still holds)."""
-    n = model.n
-    rates = np.asarray(rates, float)
-    if rates.shape != (n,):
-        raise ValueError(f"{model.name} needs {n} rates, got {rates.shape[0]}")
-    if gait.ricochet and release is None:
-        raise ValueError("a ricochet gait needs its release angle")
+    Each stride's `periodicity_error` is measured against the gait's start state, its
+    `repeat_error` against the stride's own start; the simulation stops at a fall or a
+    failed integration (a miss goes on: the support hand still holds)."""
+    rates, kw = _gait_args(model, gait, rates, release)
     ref = np.asarray(initial_state(model, rates))
+    if perturbation is not None:
+        y0 = perturbation.start(model, rates)
     y = ref if y0 is None else np.asarray(y0, float)
-    hold, out, ok = 0.0, [], True
+    start, hold, out, ok = y, 0.0, [], True
     for _ in range(strides):
-        r = stride_map(
-            model,
-            y,
-            hold,
-            ricochet=gait.ricochet,
-            release=release if gait.ricochet else 0.0,
-            settings=settings,
-            integ=integ,
-        )
+        r = stride_map(model, y, hold, settings=settings, integ=integ, **kw)
         r = jax.tree_util.tree_map(np.asarray, r)
-        status = int(r.status)
-        rec = {k: float(getattr(r, k)) for k in STRIDE_KEYS if k not in ("status", "hold")}
-        for k in ("missed", "fell", "caught"):
-            rec[k] = bool(getattr(r, k))
-        rec["hold"] = float(r.hold)
-        rec["status"] = STATUS_NAMES[status]
-        if status == STATUS_OK and not rec["fell"]:
-            rec["periodicity_error"] = _state_error(model, r.y, ref)
+        rec = _record(model, r, None, y, ref)
         out.append(rec)
-        if status != STATUS_OK:
+        if rec["status"] != "successful":
             ok = False
             break
         if rec["fell"]:
             break
         y, hold = r.y, float(r.hold)
-    return Simulation(out, classify(out, ok), ok, ref)
+    e0 = float(model.energy(np.asarray(start)))
+    return Simulation(out, classify(out, ok, e0), ok, ref, start, perturbation, e0)
+
+
+def _batch_size(n: int, chunk: int) -> int:
+    return min(chunk, 1 << max(n - 1, 0).bit_length())
+
+
+def simulate_grid(
+    model: Chain,
+    gait: Gait,
+    rates,
+    release: float | None,
+    perturbations: list[Perturbation],
+    strides: int = 3,
+    settings: StrideSettings | None = None,
+    integ: Integrator | None = None,
+    chunk: int = GRID_CHUNK,
+    progress=None,
+) -> list[Simulation]:
+    """`simulate_gait` for many perturbed starts at once: one compiled program
+    (`stride_map_batch`, a vmap of the stride) steps a chunk of starts stride by stride;
+    each member stops at its own fall or failure (a code, never the batch's end).  Chunks
+    hold `chunk` starts (fewer: the next power of two, padded by repeating the last start).
+
+    `progress(points, points_total, stride, strides)`, if given, is called after every
+    stride of every chunk (`points`: the starts in the chunks begun so far).  Returns one
+    `Simulation` per perturbation, in order."""
+    rates, kw = _gait_args(model, gait, rates, release)
+    ref = np.asarray(initial_state(model, rates))
+    if not perturbations:
+        return []
+    starts = np.stack([p.start(model, rates) for p in perturbations])
+    total, bs = len(perturbations), _batch_size(len(perturbations), chunk)
+    sims: list[Simulation] = []
+    for lo in range(0, total, bs):
+        ys = starts[lo : lo + bs]
+        m = ys.shape[0]
+        ys = np.concatenate([ys, np.repeat(ys[-1:], bs - m, axis=0)])
+
+        def report(k, done=lo + m):
+            if progress is not None:
+                progress(done, total, k, strides)
+
+        records = _run_chunk(model, ys, strides, settings, integ, kw, ref, m, report)
+        for j, (recs, ok, e0) in enumerate(records):
+            p = perturbations[lo + j]
+            sims.append(Simulation(recs, classify(recs, ok, e0), ok, ref, ys[j], p, e0))
+    return sims
+
+
+def _run_chunk(model, ys, strides, settings, integ, kw, ref, m, report):
+    """Strides of one padded chunk; returns [(records, ok, start energy)] for its first `m`
+    members."""
+    holds = np.zeros(ys.shape[0])
+    records = [[] for _ in range(m)]
+    active, ok = np.ones(m, bool), np.ones(m, bool)
+    for k in range(strides):
+        r = stride_map_batch(model, ys, holds, settings=settings, integ=integ, **kw)
+        r = jax.tree_util.tree_map(np.asarray, r)
+        if k == 0:
+            energy0 = r.energy_start[:m].astype(float)
+        for j in np.flatnonzero(active):
+            rec = _record(model, r, j, ys[j], ref)
+            records[j].append(rec)
+            if rec["status"] != "successful":
+                ok[j] = active[j] = False
+            elif rec["fell"]:
+                active[j] = False
+        ys, holds = r.y, r.hold
+        report(k + 1)
+        if not active.any():
+            break
+    return list(zip(records, ok, energy0, strict=True))
 
 
 def finite_or_none(x):

@@ -9,7 +9,8 @@ first of several events (`jaxbrach.hybrid.stages`):
                                   miss: AGAIN
     FLIGHT (free)              -> catch: CATCH; fall: the stride ends, fell
     AGAIN  (pinned, old hold)  -> catch: CATCH; section: the stride ends, missed
-    CATCH  (hand swap)         -> ON (pinned, new hold) -> section: the stride ends
+    CATCH  (plastic impulse,   -> ON (pinned, new hold) -> section: the stride ends
+            hand swap)
 
 The stride ends at the next crossing of Sigma after the catch (theta_1 = 0 mod 2 pi,
 crossed in the direction s; event `sign * sin(theta_1)` upwards).  For the symmetric gait
@@ -24,8 +25,11 @@ Catch events.
   CROSS, hand height - delta upwards (the hand rose through the ceiling: it is caught where
   it crossed y = 0, located by stepping back, `stages.back_to_ceiling`), and PEAK, the
   hand's vertical velocity downwards: a peak within delta of the ceiling is a catch at the
-  peak; a lower one is passed by (the phase restarts there with PEAK off until the next
-  TROUGH, vy upwards, turns it back on: a zero of vy at the restart must not fire again).
+  peak; a higher one rose through the ceiling and peaked within one integrator step (CROSS
+  sees only the signs at the step's ends): it is caught where it crossed y = 0, stepped
+  back like a CROSS (event times: `stages.NewtonFromStepStart`); a lower one is passed by
+  (the phase restarts there with PEAK off until the next TROUGH, vy upwards, turns it back
+  on: a zero of vy at the restart must not fire again).
   (Gating the peak condition by the height instead does not work: diffrax sees only the
   signs at step ends, which lie outside the delta band around a tangential peak.)
   While a hand holds (SWING) a swing that comes back through the vertical
@@ -40,6 +44,12 @@ Catch events.
   ceiling is one arm length from the shoulder along the upward normal to the shoulder's
   velocity; the arm is placed there (no radial speed: collisionless, and smooth in the
   state: `jax.jacfwd` of the map works, with `diffrax.ForwardMode`).
+
+Every catch is perfectly plastic (`stages.plastic_impulse`, MODELS.md): the impulse at the
+grabbing hand (massless arms: along the new arm, at the shoulder) zeroes its velocity, the
+energy lost is reported, and the hands swap with the grabbing hand at rest.  The gaits'
+catches are at zero speed (nothing changes); a perturbed motion that reaches the ceiling
+with speed loses energy there.
 
 Failures are result codes (`STATUS_NAMES`), never NaNs: a failed stride returns its
 input state with the code set.
@@ -83,11 +93,12 @@ class StrideResult(eqx.Module):
 
     y, hold: the state at the end of the stride (pinned, on the new hold) and that hold's
         x; the input state where the stride failed or fell.
-    energy: total energy at the end (J); energy_start: at the start; energy_lost: lost at
-        the catch (0 until plastic catches exist: `stages.plastic_impulse`);
+    energy: total energy at the end (J); energy_start: at the start; energy_lost: lost in
+        the perfectly plastic catch (`stages.plastic_impulse`: >= 0, ~0 for a zero-speed
+        catch; so energy = energy_start - energy_lost up to the integration error);
         energy_jump: energy change of the hand swap itself (new pinned state minus the
-        state at the catch): ~0 for a zero-speed catch; today's placeholder catch keeps the
-        rates, so a catch with speed changes the energy by this (either sign).
+        state just after the impulse): ~0 for every catch (the grabbing hand is at rest
+        when the hands swap), a check of the impulse.
     catch_speed (m/s, the grabbing hand's speed; massless arms: the shoulder's radial
         speed), catch_time (s from the stride's start), catch_height (m): NaN where no
         catch happened (`caught` False).
@@ -140,23 +151,26 @@ class _Carry(eqx.Module):
     armed: jax.Array  # the swing-hand peak event is on (off from a low peak to a trough)
 
 
-def _after_catch(c: _Carry, model, t, y, free: bool, which_cross, ea, integ):
-    """Carry after a catch at (t, y): impulse, hand swap, then ON."""
+def _after_catch(c: _Carry, model, t, y, free: bool, back, ea, integ):
+    """Carry after a catch at (t, y) (`back`: the hand is above the ceiling, step back to
+    where it crossed y = 0): the plastic impulse, the hand swap, then ON."""
     f64 = jnp.float64
     if model.has_swing_arm:
-        tb, yb = st.back_to_ceiling(model, ea.kin, free, t, y, integ.mass_solve)
-        t = jnp.where(which_cross, tb, t)
-        y = jnp.where(which_cross, yb, y)
-        y, lost = st.plastic_impulse(model, y, free)
-        y_new, hold_rel, speed, height = st.catch_massive(model, ea.kin, y, free)
+        t, y = jax.lax.cond(
+            back,
+            lambda t, y: st.back_to_ceiling(model, ea.kin, free, t, y, integ.mass_solve),
+            lambda t, y: (t, y),
+            t,
+            y,
+        )  # only where needed (under vmap both run, selected)
+        y_new, hold_rel, speed, height, lost, y_post = st.catch_massive_plastic(
+            model, ea.kin, y, free
+        )
+        free_post = free
     else:
-        y, lost = st.plastic_impulse(model, y, free)
-        if free:
-            y_new, hold_rel, speed = st.catch_flight_massless(model, y)
-        else:
-            y_new, hold_rel, speed = st.catch_pinned_massless(model, y, ea.sign)
-        height = jnp.zeros((), f64)
-    jump = model.energy(y_new) - model.energy(y, free)
+        y_new, hold_rel, speed, lost, y_post = st.catch_massless(model, y, free, ea.sign)
+        height, free_post = jnp.zeros((), f64), True  # the impulse acts in free coordinates
+    jump = model.energy(y_new) - model.energy(y_post, free_post)
     return eqx.tree_at(
         lambda k: (
             k.mode, k.t, k.y_pin, k.hold_rel, k.catch_time, k.catch_speed,
@@ -200,19 +214,25 @@ def _restart(c: _Carry, t, y, free: bool, armed: bool) -> _Carry:
     )
 
 
-def _peak_height(model, ea, y, free: bool):
+def _peak_band(model, ea, y, free: bool):
+    """(high, over) of a swing-hand peak: high, at or above -delta (a catch); over, above
+    +delta: the hand rose through the ceiling and peaked within one integrator step (the
+    CROSS event saw no sign change at the step's ends), so it is caught where it crossed
+    y = 0 (`stages.back_to_ceiling`), not at the peak."""
     if not model.has_swing_arm:
-        return jnp.zeros(())
-    return st.swing_hand(ea.kin, y, free)[0]
+        return jnp.asarray(False), jnp.asarray(False)
+    h = st.swing_hand(ea.kin, y, free)[0]
+    return h >= -ea.delta, h > ea.delta
 
 
 def _pinned_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> _Carry:
     ph = st.run_phase(model, False, c.y_pin, c.t, s.t_max, ea, integ)
     c = eqx.tree_at(lambda k: k.clearance, c, jnp.maximum(c.clearance, ph.clearance))
     w = ph.which
-    peak, high = w == st.P_PEAK, _peak_height(model, ea, ph.y, False) >= -ea.delta
+    peak, (high, over) = w == st.P_PEAK, _peak_band(model, ea, ph.y, False)
     catch = (w == st.P_CROSS) | (peak & high) | (w == st.P_REST)
-    caught = _after_catch(c, model, ph.t, ph.y, False, w == st.P_CROSS, ea, integ)
+    back = (w == st.P_CROSS) | (peak & over)
+    caught = _after_catch(c, model, ph.t, ph.y, False, back, ea, integ)
     released = eqx.tree_at(
         lambda k: (k.mode, k.t, k.y_free, k.armed),
         c,
@@ -248,9 +268,10 @@ def _flight_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> 
     ph = st.run_phase(model, True, c.y_free, c.t, s.t_max, ea, integ)
     c = eqx.tree_at(lambda k: k.clearance, c, jnp.maximum(c.clearance, ph.clearance))
     w = ph.which
-    peak, high = w == st.F_PEAK, _peak_height(model, ea, ph.y, True) >= -ea.delta
+    peak, (high, over) = w == st.F_PEAK, _peak_band(model, ea, ph.y, True)
     catch = (w == st.F_CROSS) | (peak & high) | (w == st.F_NORMAL)
-    caught = _after_catch(c, model, ph.t, ph.y, True, w == st.F_CROSS, ea, integ)
+    back = (w == st.F_CROSS) | (peak & over)
+    caught = _after_catch(c, model, ph.t, ph.y, True, back, ea, integ)
     # FALL (no hold within reach), or no catch within t_max: a fall, not a failure
     fell = eqx.tree_at(
         lambda k: (k.mode, k.t, k.fell, k.energy_end),
@@ -368,6 +389,41 @@ def stride_map(
         model.anonymous().with_known_compliance(),  # one elbow form compiled
         jnp.asarray(y, f64),
         jnp.asarray(hold, f64),
+        jnp.asarray(ricochet, bool),
+        jnp.asarray(release, f64),
+        settings if settings is not None else StrideSettings(),
+        integ if integ is not None else Integrator(),
+    )
+
+
+@jit
+def _stride_batch_jit(model, ys, holds, ricochet, release, settings, integ):
+    def one(y, hold):
+        return stride(model, y, hold, ricochet, release, settings, integ)
+
+    return jax.vmap(one)(ys, holds)
+
+
+def stride_map_batch(
+    model: Chain,
+    ys,
+    holds,
+    *,
+    ricochet=False,
+    release=0.0,
+    settings: StrideSettings | None = None,
+    integ: Integrator | None = None,
+) -> StrideResult:
+    """`stride_map` over a batch: `ys` (B, 2n) pinned states on the holds `holds` (B,), one
+    gait (`ricochet`, `release`) for all; fields with a leading batch axis.  One compiled
+    program per model structure and batch size (`jax.vmap` of `stride`: the batch runs to
+    its slowest member; a member that fails or falls is flagged by its own codes and
+    never spoils the others)."""
+    f64 = jnp.float64
+    return _stride_batch_jit(
+        model.anonymous().with_known_compliance(),
+        jnp.asarray(ys, f64),
+        jnp.asarray(holds, f64),
         jnp.asarray(ricochet, bool),
         jnp.asarray(release, f64),
         settings if settings is not None else StrideSettings(),

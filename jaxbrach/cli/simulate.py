@@ -1,8 +1,11 @@
-"""`jaxbrach simulate`: a saved gait simulated stride after stride on the stride map."""
+"""`jaxbrach simulate`: a saved gait simulated stride after stride on the stride map, from its
+own start, a perturbed start (`--perturb`) or a whole grid of them (`--grid`)."""
 
 from __future__ import annotations
 
 import math
+import sys
+import time
 
 from .common import EXIT_FAILED, EXIT_OK, BadInput, _emit
 
@@ -11,34 +14,56 @@ def _fmt(v, spec):
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
 
 
-def _summary(doc: dict) -> str:
+def _head(doc: dict) -> str:
     rel = f", release {doc['release_deg']:.6g}°" if doc["release_deg"] is not None else ""
+    pert = doc.get("perturbation")
+    spec = " perturbed " + " ".join(pert["spec"]) if pert and pert["spec"] else ""
+    return f"{doc['model']} {doc['gait']}{rel}{spec}"
+
+
+def _summary(doc: dict) -> str:
     lines = [
-        f"{doc['model']} {doc['gait']}{rel}: {len(doc['strides'])} stride(s), "
-        f"outcome {doc['outcome']}",
-        f"  {'#':>2}  {'energy (J)':>14}  {'catch v':>8}  {'catch t':>9}  {'stride (m)':>12}  "
-        f"{'period. err':>11}  notes",
+        f"{_head(doc)}: {len(doc['strides'])} stride(s), outcome {doc['outcome']}, "
+        f"energy lost {_fmt(doc['energy_lost'], '.3e')} J",
+        f"  {'#':>2}  {'energy (J)':>14}  {'lost (J)':>9}  {'catch v':>8}  {'catch t':>9}  "
+        f"{'stride (m)':>12}  {'period. err':>11}  notes",
     ]
     for i, s in enumerate(doc["strides"], 1):
         notes = [k for k in ("missed", "fell") if s[k]]
         if s["status"] != "successful":
             notes.append(s["status"])
         lines.append(
-            f"  {i:>2}  {_fmt(s['energy'], '14.9f')}  {_fmt(s['catch_speed'], '8.1e')}  "
-            f"{_fmt(s['catch_time'], '9.6f')}  {_fmt(s['stride_length'], '12.9f')}  "
-            f"{_fmt(s['periodicity_error'], '11.1e')}  {' '.join(notes)}"
+            f"  {i:>2}  {_fmt(s['energy'], '14.9f')}  {_fmt(s['energy_lost'], '9.2e')}  "
+            f"{_fmt(s['catch_speed'], '8.1e')}  {_fmt(s['catch_time'], '9.6f')}  "
+            f"{_fmt(s['stride_length'], '12.9f')}  {_fmt(s['periodicity_error'], '11.1e')}  "
+            f"{' '.join(notes)}"
         )
     if doc["result"] != "simulated":
         lines.append(f"  {doc['result']}")
     return "\n".join(lines)
 
 
-def cmd_simulate(args) -> int:
-    from ..analysis.simulation import finite_or_none, simulate_gait
+def _grid_summary(doc: dict, labels: list[str]) -> str:
+    counts = ", ".join(f"{k} {v}" for k, v in doc["outcomes"].items())
+    lines = [
+        f"{_head(doc)}: {len(doc['map'])} grid point(s) x {doc['strides_requested']} "
+        f"stride(s): {counts}",
+        f"  {'perturbation':<32}  {'outcome':<9}  {'survived':>8}  {'lost (J)':>9}",
+    ]
+    for e, label in zip(doc["map"], labels, strict=True):
+        lines.append(
+            f"  {label:<32}  {e['outcome']:<9}  {e['strides_survived']:>8}  "
+            f"{_fmt(e['energy_lost'], '9.2e')}"
+        )
+    if "figure" in doc:
+        lines.append(f"  wrote {doc['figure']}")
+    return "\n".join(lines)
+
+
+def _load(args):
+    """(model, gait, rates, release rad or None, release_deg, document) of FILE."""
     from ..files.solution import load_solution
 
-    if args.strides < 1:
-        raise BadInput(f"--strides must be >= 1, got {args.strides}")
     try:
         model, gait, doc = load_solution(args.file)
     except ValueError as e:
@@ -53,23 +78,103 @@ def cmd_simulate(args) -> int:
     release_deg = doc.get("release_deg") if gait.ricochet else None
     if gait.ricochet and not (isinstance(release_deg, int | float) and 0 < release_deg < 180):
         raise BadInput(f"{args.file}: a ricochet gait needs release_deg in (0, 180)")
-    sim = simulate_gait(
-        model,
-        gait,
-        [float(r) for r in rates],
-        math.radians(release_deg) if gait.ricochet else None,
-        strides=args.strides,
+    release = math.radians(release_deg) if gait.ricochet else None
+    return model, gait, [float(r) for r in rates], release, release_deg
+
+
+def _perturbations(args, n):
+    """(the combined --perturb, the grid axes) of the arguments."""
+    from ..analysis.perturb import Perturbation, parse_grid_axis, parse_perturbation
+
+    try:
+        base = Perturbation()
+        for spec in args.perturb or []:
+            base = base.combine(parse_perturbation(spec, n))
+        axes = [parse_grid_axis(spec, n) for spec in args.grid or []]
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+    if args.out is not None and not axes:
+        raise BadInput("--out writes the stability map of a --grid run: give --grid")
+    if args.out is not None and len(axes) > 2:
+        raise BadInput(f"--out plots grids of 1 or 2 dimensions, got {len(axes)} --grid axes")
+    if args.batch < 1:
+        raise BadInput(f"--batch must be >= 1, got {args.batch}")
+    return base, axes
+
+
+def _progress_bar(enabled: bool):
+    t0 = time.perf_counter()
+
+    def show(points, total, stride, strides):
+        sys.stderr.write(
+            f"\rsimulate grid: points {points}/{total}, stride {stride}/{strides}, "
+            f"{time.perf_counter() - t0:.0f} s   "
+        )
+        sys.stderr.flush()
+
+    return show if enabled else None
+
+
+def _run_grid(args, head, model, gait, rates, release, base, axes) -> int:
+    from ..analysis.perturb import grid_perturbations
+    from ..analysis.simulation import OUTCOMES, simulate_grid
+
+    try:
+        points = grid_perturbations(axes, model.n, base)
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+    bar = _progress_bar(not args.no_progress)
+    sims = simulate_grid(
+        model, gait, rates, release, points, args.strides, chunk=args.batch, progress=bar
     )
+    if bar is not None:
+        sys.stderr.write("\n")  # end the progress line
+    entries = [s.summary() for s in sims]
+    counts = {k: sum(e["outcome"] == k for e in entries) for k in OUTCOMES}
     out = {
+        **head,
+        "grid": {"axes": [a.to_dict() for a in axes], "shape": [len(a.values) for a in axes]},
+        "map": entries,
+        "outcomes": {k: v for k, v in counts.items() if v},
+        "result": "simulated" if any(s.ok for s in sims) else "integration failed",
+    }
+    if args.out is not None:
+        from ..viz.stability_map import plot_stability_map
+
+        out["figure"] = plot_stability_map(out, f"{args.out}/stability-map.png")
+    _emit(out, args.json, _grid_summary(out, [p.label() for p in points]))
+    return EXIT_OK if any(s.ok for s in sims) else EXIT_FAILED
+
+
+def cmd_simulate(args) -> int:
+    from ..analysis.simulation import finite_or_none, simulate_gait
+
+    if args.strides < 1:
+        raise BadInput(f"--strides must be >= 1, got {args.strides}")
+    model, gait, rates, release, release_deg = _load(args)
+    base, axes = _perturbations(args, model.n)
+    head = {
         "model": model.name,
         "gait": gait.kind,
         "release_deg": release_deg,
         "crossing": gait.crossing if not gait.ricochet else None,
-        "rates": [float(r) for r in rates],
+        "rates": rates,
+        "strides_requested": args.strides,
+        "perturbation": base.to_dict() if base.specs else None,
+    }
+    if axes:
+        return _run_grid(args, head, model, gait, rates, release, base, axes)
+    sim = simulate_gait(
+        model, gait, rates, release, strides=args.strides, perturbation=base if base.specs else None
+    )
+    out = {
+        **head,
+        "start_rates": [float(x) for x in sim.start[model.n :]],
         "strides": [{k: finite_or_none(v) for k, v in s.items()} for s in sim.strides],
         "outcome": sim.outcome,
+        "energy_lost": sim.energy_lost,
+        "strides_survived": sim.strides_survived,
         "result": sim.result,
-        "strides_requested": args.strides,
     }
     _emit(out, args.json, _summary(out))
     return EXIT_OK if sim.ok else EXIT_FAILED
@@ -77,17 +182,52 @@ def cmd_simulate(args) -> int:
 
 def add_parser(sub) -> None:
     """Register `jaxbrach simulate`."""
+    from ..analysis.simulation import GRID_CHUNK
 
     sp = sub.add_parser(
         "simulate",
-        help="simulate a saved gait stride after stride (catches located as events)",
+        help="simulate a saved gait stride after stride, perturbed or over a grid of "
+        "perturbations (plastic catches)",
         description="Simulate a gait from a solution file stride after stride on the whole-"
-        "stride map: the catch located as an event (not assumed by symmetry), the hands "
-        "swapped, each stride ending at the next theta_1 = 0 crossing. Outcome: periodic "
-        "(every stride within 1e-7 of the gait), missed, fell or bounded. Exit 0 when the "
-        "simulation ran, 1 if the integration failed, 2 bad input.",
+        "stride map: the catch located as an event (not assumed by symmetry), perfectly "
+        "plastic when the hand arrives with speed (the energy lost reported), the hands "
+        "swapped, each stride ending at the next theta_1 = 0 crossing. --perturb changes the "
+        "mid-swing start; --grid simulates a whole grid of perturbations at once (one "
+        "vmapped program). Outcome: periodic (every stride within 1e-7 of the gait), "
+        "bounded (no energy lost, not periodic), settled (energy lost, then the last stride "
+        "repeats the one before to 1e-6), decaying (energy lost, not settled), fell (no "
+        "hold in flight), failed (integration). Exit 0 when the simulation ran (a grid: "
+        "when any point ran), 1 if the integration failed, 2 bad input.",
     )
     sp.add_argument("file", metavar="FILE", help="a solution file (`jaxbrach solve --save`)")
+    sp.add_argument(
+        "--perturb",
+        action="append",
+        metavar="SPEC",
+        help="perturb the start: energy=REL (scale the rates so the kinetic energy changes "
+        "by REL, relative) or rate=I:DELTA (add DELTA 1/s to rate I, 1-based); repeatable, "
+        "combined into one start",
+    )
+    sp.add_argument(
+        "--grid",
+        action="append",
+        metavar="SPEC",
+        help="a grid axis: energy=LO:HI:N or rate=I:LO:HI:N (N evenly spaced values); "
+        "repeatable: the Cartesian product, each point combined with --perturb",
+    )
     sp.add_argument("--strides", type=int, default=3, help="strides to simulate (default 3)")
+    sp.add_argument(
+        "--out",
+        metavar="DIR",
+        help="with --grid (1 or 2 axes): write DIR/stability-map.png",
+    )
+    sp.add_argument(
+        "--batch",
+        type=int,
+        default=GRID_CHUNK,
+        metavar="B",
+        help=f"grid points per compiled batch (default {GRID_CHUNK})",
+    )
+    sp.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.set_defaults(func=cmd_simulate)

@@ -1,6 +1,6 @@
 """Pure stage functions of a whole stride: event conditions, one phase integrated to the
-first of several events, the crossing back-located onto the ceiling, the catch (with its
-place for a plastic impulse) and the hand swaps.
+first of several events, the crossing back-located onto the ceiling, the catch (the
+perfectly plastic impulse at the grabbing hand, `plastic_impulse`) and the hand swaps.
 
 Everything here is a pure JAX function of arrays (no host round trips), so the stride map
 built from it (`jaxbrach.analysis.stride_map`) jits, vmaps and differentiates.
@@ -20,8 +20,10 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import optimistix as optx
 
 from ..gait.symmetry import swap_pairs, wrap
+from ..model import compliance as _compliance
 from ..model.chain import Chain
 from .phases import Integrator, event_root_finder, field
 
@@ -218,10 +220,49 @@ class Phase(eqx.Module):
     clearance: jax.Array
 
 
+EVENT_F_FLOOR = 100.0  # x event_tol: an event value this small counts as a root (rounding)
+
+
+class NewtonFromStepStart(optx.Newton):
+    """Newton for event times, started at the start of the step where the event's sign
+    changed (diffrax starts it at the step's end).  A hand that rises through the ceiling
+    and peaks within one step has its height condition positive and falling at the step's
+    end: Newton from there runs off the bracket and fails (a perturbed two-link gait at
+    +1e-3 energy did); from the step's start the condition is negative and rising, and on
+    a concave rise Newton converges monotonically to the upward crossing.  For the other
+    (transversal) events either end converges to the same root.
+
+    It also stops once the time step is below tolerance with the event value within
+    EVENT_F_FLOOR x atol of zero: a hand velocity of ~10 m/s is known to ~1e-14 m/s only,
+    so Newton's plain test |f| <= atol = 1e-14 can fail at the root itself (a trough of a
+    perturbed two-link swing did, after four missed strides)."""
+
+    def step(self, fn, y, args, options, state, tags):
+        lower, first = options.get("lower"), getattr(state, "step", None)  # optimistix 0.1
+        if lower is not None and first is not None:
+            y = jnp.where(first == 0, lower, y)
+        return super().step(fn, y, args, options, state, tags)
+
+    def terminate(self, fn, y, args, options, state, tags):
+        done, result = super().terminate(fn, y, args, options, state, tags)
+        diffsize, f = getattr(state, "diffsize", None), getattr(state, "f", None)
+        if diffsize is None or f is None:
+            return done, result
+        located = (diffsize < 1.0) & (self.norm(f) <= EVENT_F_FLOOR * self.atol)
+        return done | located, result
+
+
+def _root_finder(integ: Integrator):
+    if integ.event_root == "newton":
+        return NewtonFromStepStart(rtol=integ.event_tol, atol=integ.event_tol)
+    return event_root_finder(integ)
+
+
 def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Integrator):
-    """Integrate the pinned (free=False) or free phase from (t0, y0) to its first event."""
+    """Integrate the pinned (free=False) or free phase from (t0, y0) to its first event
+    (event times by `NewtonFromStepStart`)."""
     conds, dirs = (FLIGHT_EVENTS, FLIGHT_DIRECTIONS) if free else (PINNED_EVENTS, PINNED_DIRECTIONS)
-    event = diffrax.Event(conds, root_finder=event_root_finder(integ), direction=dirs)
+    event = diffrax.Event(conds, root_finder=_root_finder(integ), direction=dirs)
 
     def height(t, y, args):
         return free_hand_height(args[1].kin, y, free, args[1].massive)
@@ -266,36 +307,97 @@ def _rk4(f, y, dt):
     return y + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
+BACK_SUBSTEPS = 16  # RK4 steps per step back onto the ceiling
+BACK_TAU_MAX = 0.05  # s: the longest step back (from a peak above the catch band)
+
+
+def _back(f, y, tau):
+    dt = -tau / BACK_SUBSTEPS
+    return jax.lax.fori_loop(0, BACK_SUBSTEPS, lambda _, z: _rk4(f, z, dt), y)
+
+
 def back_to_ceiling(model: Chain, kin: Kin, free: bool, t, y, mass_solve: str = "lapack"):
-    """From a state whose swing hand rose through the ceiling (to h = delta), step back to
-    where it crossed h = 0: Newton in the time step tau, each iterate one RK4 step back
-    from `y` (tau <~ 1e-5 s for delta = 1e-9 m: RK4's error ~ (L tau)^5 is at rounding).
+    """From a state whose swing hand came up through the ceiling -- it rose to h = delta
+    (the CROSS event) or peaked above delta within one integrator step (a PEAK above the
+    catch band: the step's ends both lie below delta) -- step back to where it crossed
+    h = 0: Newton in the time step tau (dh/dtau = -vy), each iterate BACK_SUBSTEPS RK4
+    steps back from `y`, started from the local parabola h - vy tau + a tau^2 / 2 = 0 (a
+    the hand's vertical acceleration).  RK4's error ~ (L tau / BACK_SUBSTEPS)^5 per step:
+    at rounding for a CROSS (tau ~ delta / vy), ~1e-10 for the milliseconds back from a
+    peak ~1e-4 m above the ceiling (a perturbed two-link gait at +1e-3 energy).
 
     Returns (t - tau, state there)."""
     f = model.materialized().vector_field(free, mass_solve)  # derived once, not per RK4 stage
+
+    def vy_of(z):
+        return swing_hand(kin, z, free)[1]
+
     h0, vy0, _, _ = swing_hand(kin, y, free)
-    tau0 = jnp.clip(h0 / jnp.maximum(vy0, 1e-30), 0.0, 1e-4)
+    a0 = jax.jvp(vy_of, (y,), (f(0.0, y, None),))[1]
+    h0 = jnp.maximum(h0, 0.0)
+    root = jnp.sqrt(vy0**2 + 2.0 * jnp.maximum(-a0, 0.0) * h0)
+    tau0 = jnp.clip(2.0 * h0 / jnp.maximum(vy0 + root, 1e-30), 0.0, BACK_TAU_MAX)
 
-    def body(_, carry):
-        tau, yb = carry
-        h, vy, _, _ = swing_hand(kin, yb, free)
-        tau = jnp.clip(tau + h / jnp.maximum(vy, 1e-30), 0.0, 1e-4)
-        return tau, _rk4(f, y, -tau)
+    def body(_, tau):
+        h, vy, _, _ = swing_hand(kin, _back(f, y, tau), free)
+        return jnp.clip(tau + h / jnp.maximum(vy, 1e-30), 0.0, BACK_TAU_MAX)
 
-    # the concave height is approached from above: Newton converges monotonically
-    tau, yb = jax.lax.fori_loop(0, 12, body, (tau0, y))
-    return t - tau, yb
+    tau = jax.lax.fori_loop(0, 8, body, tau0)
+    return t - tau, _back(f, y, tau)
 
 
-def plastic_impulse(model: Chain, y, free: bool):
-    """The place of the catch impulse: returns (state after the catch, energy lost).
+def hand_jacobian(kin: Kin, y, free: bool):
+    """Jh (2 x nq): the swing hand's velocity as a linear map of the generalised velocities
+    (pinned: the rates; free: (dx, dy, rates)), by `jax.jacfwd` of `swing_hand`'s velocity
+    with respect to them (exact: that velocity is linear in them)."""
+    nq = y.shape[0] // 2
+    q = y[:nq]
+    return jax.jacfwd(lambda dq: swing_hand(kin, jnp.concatenate([q, dq]), free)[2])(y[nq:])
 
-    Today every catch keeps the velocities (a zero-speed catch changes none) and loses no
-    energy; a catch with nonzero hand speed then just drops the hand's velocity at the
-    hand swap.  The perfectly plastic catch of MODELS.md ("Perturbed motion":
-    q+ = q- - M^-1 Jh^T (Jh M^-1 Jh^T)^-1 Jh q-) goes here.
-    """
-    return y, jnp.zeros(())
+
+def radial_jacobian(model: Chain, y_free, hold_rel):
+    """Massless arm: the 1 x (n + 2) row Jh in free-flight coordinates that gives the
+    shoulder's velocity along the new arm (unit vector hold -> shoulder, the arm direction
+    `place_massless_arm` uses), so that the plastic catch removes exactly that component."""
+    th1 = jnp.arctan2(y_free[0] - hold_rel, -y_free[1])
+    u_r = jnp.stack([jnp.sin(th1), -jnp.cos(th1)])
+    return jnp.concatenate([u_r, jnp.zeros(model.n, u_r.dtype)])[None, :]
+
+
+def _inverse_mass_times(model: Chain, q, free: bool, F):
+    """M^-1 F for the columns of F (nq x k), M the kinetic-energy metric of the pinned or free
+    chain: with compliant joints M + J D^T D, applied in the null-space form that is exact
+    for every compliance, c = 0 (locked: the joint's relative rate is left unchanged)
+    included (`compliance.compliant_accelerations`)."""
+    M = model.mass_matrix(q, free)
+    if model.structure.compliant_joint is None:
+        return jnp.linalg.solve(M, F)
+    cols = [_compliance.compliant_accelerations(model, M, F[:, j], free) for j in range(F.shape[1])]
+    return jnp.stack(cols, axis=1)
+
+
+def plastic_impulse(model: Chain, y, free: bool, jh):
+    """The perfectly plastic catch (e = 0, MODELS.md "Perturbed motion"): an impulse Jh^T lam
+    at the grabbing point brings its velocity Jh dq to zero.  Returns (state after the
+    impulse, energy lost):
+
+        dq+ = dq- - M^-1 Jh^T (Jh M^-1 Jh^T)^-1 Jh dq-,
+        lost = 1/2 (Jh dq-)^T (Jh M^-1 Jh^T)^-1 (Jh dq-) >= 0,
+
+    M = `model.mass_matrix(q, free)`: the free chain's in flight, the pinned chain's while
+    the other hand still holds (it lets go at the catch: the hand swap that follows).  `jh`
+    (k x nq): `hand_jacobian` (massive hands, k = 2) or `radial_jacobian` (massless arms,
+    k = 1, free coordinates).  Positions are unchanged; a zero-speed catch (Jh dq- = 0)
+    changes nothing and loses 0.  Pure JAX: jit, vmap and jacfwd go through."""
+    model = model.materialized()
+    nq = y.shape[0] // 2
+    q, dq = y[:nq], y[nq:]
+    minv_jt = _inverse_mass_times(model, q, free, jh.T)  # nq x k
+    w = jh @ minv_jt  # k x k, symmetric positive definite
+    v = jh @ dq
+    lam = jnp.linalg.solve(0.5 * (w + w.T), v)
+    lost = jnp.maximum(0.5 * jnp.dot(v, lam), 0.0)
+    return jnp.concatenate([q, dq - minv_jt @ lam]), lost
 
 
 def swap_massive(model: Chain, theta, dtheta):
@@ -321,28 +423,51 @@ def place_massless_arm(model: Chain, sh, v_sh, hold_rel, theta, dtheta):
     return jnp.concatenate([wrap(new_theta), new_rate]), jnp.abs(jnp.dot(v_sh, u_r))
 
 
-def catch_pinned_massless(model: Chain, y, sign):
-    """Continuous contact, massless arm: at rest (dtheta_1 = 0) the new arm grabs the
-    ceiling one arm length from the shoulder, ahead (direction `sign`).  Returns
-    (new pinned state, new hold x relative to the old hold, catch speed)."""
+def _rest_hold(model: Chain, sh, sign):
+    """Continuous contact: the new hold one arm length from the shoulder, ahead."""
+    return sh[0] + sign * jnp.sqrt(jnp.maximum(model.arm_reach**2 - sh[1] ** 2, 0.0))
+
+
+def _normal_hold(model: Chain, sh, v_sh):
+    """Flight: the new hold one arm length along the upward normal to the velocity."""
+    normal = jnp.sign(v_sh[0]) * jnp.stack([-v_sh[1], v_sh[0]])
+    normal = normal / jnp.sqrt(jnp.sum(v_sh**2) + 1e-300)
+    return sh[0] + model.arm_reach * normal[0]
+
+
+def catch_massless(model: Chain, y, free: bool, sign):
+    """A massless arm grabs: the new hold (continuous contact, `free` False: when the
+    shoulder is at rest, one arm length ahead, direction `sign`; flight: along the upward
+    normal to the shoulder's velocity), the plastic impulse along the new arm
+    (`radial_jacobian`, in free-flight coordinates: the old arm lets go), then the arm
+    placed from the post-impact shoulder velocity.  Under these rules the radial speed is
+    ~0 (collisionless); the impulse handles any other placement too.
+
+    Returns (new pinned state, new hold x relative to the old hold, radial speed before
+    the impulse, energy lost, free state after the impulse)."""
     n = model.n
-    sh, v_sh = model.shoulder(y)
-    reach = model.arm_reach
-    hold_rel = sh[0] + sign * jnp.sqrt(jnp.maximum(reach**2 - sh[1] ** 2, 0.0))
-    y_new, speed = place_massless_arm(model, sh, v_sh, hold_rel, y[:n], y[n:])
-    return y_new, hold_rel, speed
+    yf = y if free else model.release(y)
+    sh, v_sh = yf[:2], yf[n + 2 : n + 4]
+    hold_rel = _normal_hold(model, sh, v_sh) if free else _rest_hold(model, sh, sign)
+    jh = radial_jacobian(model, yf, hold_rel)
+    speed = jnp.abs(jh @ yf[n + 2 :])[0]
+    yf, lost = plastic_impulse(model, yf, True, jh)
+    y_new, _ = place_massless_arm(
+        model, yf[:2], yf[n + 2 : n + 4], hold_rel, yf[2 : n + 2], yf[n + 4 :]
+    )
+    return y_new, hold_rel, speed, lost, yf
+
+
+def catch_pinned_massless(model: Chain, y, sign):
+    """Continuous contact, massless arm (`catch_massless`).  Returns (new pinned state, new
+    hold x relative to the old hold, catch speed)."""
+    return catch_massless(model, y, False, sign)[:3]
 
 
 def catch_flight_massless(model: Chain, y):
-    """Flight, massless arm: the arm is placed along the upward normal to the shoulder's
-    velocity (no radial speed).  Returns (new pinned state, new hold x rel., speed)."""
-    n = model.n
-    sh, v_sh = y[:2], y[n + 2 : n + 4]
-    normal = jnp.sign(v_sh[0]) * jnp.stack([-v_sh[1], v_sh[0]])
-    normal = normal / jnp.sqrt(jnp.sum(v_sh**2) + 1e-300)
-    hold_rel = sh[0] + model.arm_reach * normal[0]
-    y_new, speed = place_massless_arm(model, sh, v_sh, hold_rel, y[2 : n + 2], y[n + 4 :])
-    return y_new, hold_rel, speed
+    """Flight, massless arm (`catch_massless`).  Returns (new pinned state, new hold x
+    relative to the old hold, catch speed)."""
+    return catch_massless(model, y, True, 1.0)[:3]
 
 
 def catch_massive(model: Chain, kin: Kin, y, free: bool):
@@ -352,3 +477,14 @@ def catch_massive(model: Chain, kin: Kin, y, free: bool):
     h, _, vel, pos = swing_hand(kin, y, free)
     theta, dtheta = (y[2 : n + 2], y[n + 4 :]) if free else (y[:n], y[n:])
     return swap_massive(model, theta, dtheta), pos[0], jnp.sqrt(jnp.sum(vel**2)), h
+
+
+def catch_massive_plastic(model: Chain, kin: Kin, y, free: bool):
+    """Massive hands, the perfectly plastic catch: the impulse at the swing hand
+    (`plastic_impulse` with `hand_jacobian`; pinned: the support hand still holds while it
+    acts, then lets go), then the hand swap (`catch_massive`).  Returns (new pinned state,
+    new hold x relative to the old hold, hand speed before the impulse, catch height,
+    energy lost, state after the impulse)."""
+    _, hold_rel, speed, h = catch_massive(model, kin, y, free)
+    y_post, lost = plastic_impulse(model, y, free, hand_jacobian(kin, y, free))
+    return catch_massive(model, kin, y_post, free)[0], hold_rel, speed, h, lost, y_post

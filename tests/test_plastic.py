@@ -1,0 +1,382 @@
+"""Perfectly plastic catches (MODELS.md "Perturbed motion") and `simulate --perturb/--grid`.
+
+Cheap models only: the impulse on random states (small jitted programs; massless arms: the
+point mass and the rigid body) and the two-link gait from its published rates (no solve; one
+stride program and one batched program).  The zero-speed catches of the published gaits
+(every model) are checked in test_stride_map."""
+
+import json
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxbrach as jb
+from jaxbrach.analysis import simulation
+from jaxbrach.analysis.perturb import Perturbation, parse_perturbation
+from jaxbrach.analysis.simulation import classify, simulate_gait
+from jaxbrach.analysis.stride_map import StrideResult
+from jaxbrach.cli import main
+from jaxbrach.gait.shooting import Gait
+from jaxbrach.hybrid import stages
+
+TWO_LINK = [1.5505189108055, 11.733043896405]  # MODELS.md, continuous, 1st crossing
+RIGID_BODY = [9.0, -8.94693865402]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache():
+    jb.enable_compilation_cache()  # honours JAXBRACH_CACHE_DIR, as the CLI does
+
+
+BATCH = 16  # every batch of states padded to this: one compiled program per model and form
+
+
+@eqx.filter_jit
+def _impulses_jit(model, ys, free: bool, holds):
+    kin = stages.Kin.of(model)
+
+    def one(y, hold):
+        f = free
+        if model.has_swing_arm:
+            jh = stages.hand_jacobian(kin, y, f)
+        else:
+            y, f = (y if free else model.release(y)), True
+            jh = stages.radial_jacobian(model, y, hold)
+        yp, lost = stages.plastic_impulse(model, y, f, jh)
+        nq = y.shape[0] // 2
+        out = dict(e0=model.energy(y, f), e1=model.energy(yp, f), lost=lost, yp=yp, y=y)
+        out.update(v=jh @ yp[nq:], jh=jh, M=model.mass_matrix(y[:nq], f))
+        out.update(ke=model.lagrangian_parts(y[:nq], y[nq:], f)[0])
+        return out
+
+    return jax.vmap(one)(ys, holds)
+
+
+def _impulses(model, ys, free: bool, holds=None):
+    """For a batch of pre-impact states, as NumPy: energy before (e0) and after (e1), lost,
+    the states used (y: massless pinned states released to free coordinates) and after
+    (yp), the grabbing point's velocity after (v), Jh, M and the kinetic energy before (ke).
+    Massive hands: the swing hand (pinned or free); massless arms: the shoulder's radial
+    velocity along the arm to `holds`."""
+    ys = np.asarray(ys, float)
+    k = ys.shape[0]
+    holds = np.zeros(k) if holds is None else np.asarray(holds, float)
+    pad = np.concatenate([ys, np.repeat(ys[-1:], BATCH - k, axis=0)])
+    hp = np.concatenate([holds, np.repeat(holds[-1:], BATCH - k)])
+    out = _impulses_jit(model, pad, free, hp)
+    return {key: np.asarray(v)[:k] for key, v in out.items()}
+
+
+def _random_states(model, free, k, seed):
+    rng = np.random.default_rng(seed)
+    n = model.n
+    ys = rng.normal(size=(k, 2 * n + (4 if free else 0)))
+    if free:
+        ys[:, 1] = -np.abs(ys[:, 1]) - 0.2  # the shoulder below the ceiling
+    return ys, rng.uniform(-0.5, 0.5, size=k)
+
+
+CASES = [
+    ("rigid-body", False),
+    ("rigid-body", True),
+    ("two-link", False),
+    ("two-link", True),
+    ("three-link", False),
+    ("three-link", True),
+]
+
+
+@pytest.mark.parametrize("name, free", CASES)
+def test_plastic_catch_never_adds_energy_and_stops_the_hand(name, free):
+    model = jb.get_model(name)
+    ys, holds = _random_states(model, free, BATCH, seed=hash((name, free)) % 2**32)
+    r = _impulses(model, ys, free, holds)
+    scale = np.maximum(1.0, np.abs(r["e0"]))
+    assert np.all(r["lost"] >= 0) and np.all(r["e1"] <= r["e0"] + 1e-13 * scale)
+    assert np.median(r["lost"]) > 1e-3  # generic states do lose energy
+    np.testing.assert_allclose(r["e0"] - r["e1"], r["lost"], rtol=1e-10, atol=1e-12)
+    assert np.max(np.abs(r["v"])) <= 1e-12  # the hand (massive) / radial speed at rest
+    nq = ys.shape[1] // 2 + (0 if model.has_swing_arm or free else 2)
+    np.testing.assert_array_equal(r["yp"][:, :nq], r["y"][:, :nq])  # positions do not jump
+
+
+def test_two_link_pinned_catch_arrests_the_chain():
+    """Both hands on the ceiling leave the two-link chain no freedom: the plastic catch in
+    continuous contact stops every link and takes all the kinetic energy."""
+    model = jb.get_model("two-link")
+    ys, holds = _random_states(model, False, BATCH, seed=3)
+    r = _impulses(model, ys, False, holds)
+    assert np.max(np.abs(r["yp"][:, 2:])) <= 1e-9  # (random poses: some near a singular Jh)
+    np.testing.assert_allclose(r["lost"], r["ke"], rtol=1e-9)
+
+
+def test_plastic_catch_is_carnot_and_gauss():
+    """Three-link pinned: the energy lost is the kinetic energy of the velocity change
+    (Carnot), and the post-impact rates are the admissible ones (hand at rest) closest to
+    the pre-impact rates in the mass metric (Gauss): moving along the null space of Jh
+    only moves away."""
+    model = jb.get_model("three-link")
+    ys, holds = _random_states(model, False, BATCH, seed=5)
+    r = _impulses(model, ys, False, holds)
+    for y, z, e, M, jh in zip(r["y"], r["yp"], r["lost"], r["M"], r["jh"], strict=True):
+        d = z[3:] - y[3:]
+        assert 0.5 * d @ M @ d == pytest.approx(e, rel=1e-10)
+        null = np.linalg.svd(jh)[2][-1]  # Jh is 2 x 3: a one-dimensional null space
+        for eps in (1e-3, -1e-3, 0.3):
+            w = d + eps * null
+            assert 0.5 * w @ M @ w > 0.5 * d @ M @ d
+
+
+def test_zero_relative_velocity_catch_changes_nothing():
+    """Massive hand: rates in the null space of Jh (three-link pinned; two-link free) leave
+    the hand at rest: the impulse is zero.  Massless arm: a shoulder moving perpendicular
+    to the arm (the rules' placement) has no radial speed."""
+    for name, free in (("three-link", False), ("two-link", True)):
+        model = jb.get_model(name)
+        ys, holds = _random_states(model, free, BATCH, seed=7)
+        nq = ys.shape[1] // 2
+        for y, jh in zip(ys, _impulses(model, ys, free, holds)["jh"], strict=True):
+            y[nq:] = 2.0 * np.linalg.svd(jh)[2][-1]  # the hand's velocity is zero
+        r = _impulses(model, ys, free, holds)
+        assert np.all(r["lost"] <= 1e-28) and np.max(np.abs(r["yp"] - ys)) <= 1e-14
+    pm = jb.point_mass_model()
+    # shoulder at (0.2, -0.5), hold at x = 0.2 - 0.5 (arm at 45 deg): tangential velocity
+    y = np.array([[0.2, -0.5, 0.0, 0.8, 0.8, 0.0]])
+    r = _impulses(pm, y, True, np.array([-0.3]))
+    assert r["lost"][0] <= 1e-30 and np.max(np.abs(r["yp"] - y)) <= 1e-15
+    # the flight rule places the rigid body's arm along the velocity normal: no radial
+    # speed, nothing lost, the pinned state after has the free state's energy
+    rb = jb.get_model("rigid-body")
+    reach, v = float(rb.arm_reach), np.array([1.1, -0.6])
+    gap = -reach * abs(v[0]) / np.linalg.norm(v)  # the shoulder where the catch event fires
+    yf = jnp.asarray([0.1, gap, 0.0, 0.4, *v, 0.0, 2.0])
+    y_new, hold, speed, lost, y_post = eqx.filter_jit(stages.catch_massless)(rb, yf, True, 1.0)
+    assert float(speed) <= 1e-15 and float(lost) <= 1e-30
+    assert float(jnp.hypot(yf[0] - hold, yf[1])) == pytest.approx(reach, rel=1e-14)
+    assert float(rb.energy(y_new)) == pytest.approx(float(rb.energy(yf, True)), rel=1e-14)
+
+
+def test_head_on_point_mass_catch_loses_the_radial_kinetic_energy():
+    pm = jb.point_mass_model()
+    m = float(pm.total_mass)
+    sh, hold = np.array([0.25, -0.4]), -0.1
+    u = (sh - [hold, 0.0]) / np.linalg.norm(sh - [hold, 0.0])  # arm: hold -> shoulder
+    t = np.array([-u[1], u[0]])
+    vs = [1.3 * u, -0.7 * u, 0.9 * u + 0.4 * t]  # head-on (both ways) and oblique
+    ys = np.array([[*sh, 0.0, *v, 0.0] for v in vs])
+    r = _impulses(pm, ys, True, np.full(3, hold))
+    v_r = np.array([v @ u for v in vs])
+    np.testing.assert_allclose(r["lost"], 0.5 * m * v_r**2, rtol=1e-13)  # by hand
+    np.testing.assert_allclose(r["e0"] - r["e1"], 0.5 * m * v_r**2, rtol=1e-12)
+    np.testing.assert_allclose(r["yp"][:2, 3:5], 0.0, atol=1e-15)  # head-on: it stops dead
+    np.testing.assert_allclose(r["yp"][2, 3:5], 0.4 * t, atol=1e-15)  # oblique: keeps v_t
+
+
+def test_compliant_elbow_plastic_catch():
+    """Five-link elbows at compliance 0.5 (a finite joint inertia in the metric) and 0
+    (locked: the joint's relative rate stays 0): energy balance and the hand at rest."""
+    base = jb.get_model("five-link")
+    for c in (0.5, 0.0):
+        model = base.replace({"elbow.compliance": c})
+        ys, holds = _random_states(model, True, BATCH, seed=11)
+        D = model.joint_rates_matrix(True)
+        nq = D.shape[1]
+        if c == 0.0:  # locked elbows: rates with no relative elbow rate
+            P = np.eye(nq) - D.T @ np.linalg.solve(D @ D.T, D)
+            ys[:, nq:] = ys[:, nq:] @ P.T
+        r = _impulses(model, ys, True, holds)
+        np.testing.assert_allclose(r["e0"] - r["e1"], r["lost"], rtol=1e-10, atol=1e-12)
+        assert np.all(r["lost"] > 0) and np.max(np.abs(r["v"])) <= 1e-12
+        if c == 0.0:
+            assert np.max(np.abs(r["yp"][:, nq:] @ D.T)) <= 1e-12
+
+
+# --- the whole stride: perturbed gaits --------------------------------------------------
+
+
+def _two_link(spec, strides):
+    model = jb.get_model("two-link")
+    p = parse_perturbation(spec, model.n) if spec else None
+    return simulate_gait(model, Gait("continuous"), TWO_LINK, None, strides, perturbation=p)
+
+
+def _energy_balance(sim):
+    e, out = sim.energy0, []
+    for s in sim.strides:
+        out.append(s["energy"] - (e - s["energy_lost"]))
+        e = s["energy"]
+    return np.max(np.abs(out))
+
+
+def test_perturbation_specs_scale_the_kinetic_energy():
+    model = jb.get_model("two-link")
+    rates = np.asarray(TWO_LINK)
+    M0 = model.mass_matrix_mid_swing()
+    p = parse_perturbation("energy=+1e-3", 2)
+    ke0, ke1 = (0.5 * r @ M0 @ r for r in (rates, p.rates(rates)))
+    assert ke1 / ke0 - 1 == pytest.approx(1e-3, rel=1e-12)
+    q = Perturbation().combine(p).combine(parse_perturbation("rate=2:-0.25", 2))
+    np.testing.assert_allclose(q.rates(rates), math.sqrt(1.001) * rates + [0.0, -0.25])
+    assert q.specs == ("energy=0.001", "rate=2:-0.25") and q.energy == 1e-3
+
+
+def test_energy_adding_perturbation_loses_energy_at_plastic_catches():
+    sim = _two_link("energy=+1e-3", 3)
+    assert sim.ok and sim.outcome == "decaying" and sim.strides_survived == 3
+    added = sim.energy0 - _two_link(None, 1).energy0
+    assert added == pytest.approx(9.302307748e-3, rel=1e-6)  # 1e-3 of the mid-swing KE
+    for s in sim.strides:
+        assert s["caught"] and not s["missed"] and s["catch_speed"] > 0.05
+        assert s["energy_lost"] > 1e-3 and abs(s["energy_jump"]) <= 1e-12
+        assert abs(s["catch_height"]) <= 1e-12  # caught where it crossed the ceiling
+    # the first catch takes more than the energy added (the chain is arrested)
+    first = sim.strides[0]
+    assert first["energy_lost"] == pytest.approx(0.0139791, rel=1e-4)
+    assert first["energy_lost"] > added
+    assert first["catch_speed"] == pytest.approx(0.150540, rel=1e-4)
+    assert _energy_balance(sim) <= 1e-9  # energy after = before - lost, stride by stride
+    assert sim.energy_lost == pytest.approx(sum(s["energy_lost"] for s in sim.strides))
+
+
+def test_catch_speed_grows_as_the_square_root_of_the_perturbation():
+    speeds = [_two_link(f"energy={e}", 1).strides[0]["catch_speed"] for e in (1e-3, 1e-5)]
+    assert speeds[0] / speeds[1] == pytest.approx(10.0, rel=0.05)
+
+
+def test_energy_removing_perturbation_misses():
+    sim = _two_link("energy=-1e-3", 2)
+    assert sim.ok and sim.outcome == "bounded" and sim.strides_survived == 0
+    for s in sim.strides:
+        assert s["missed"] and not s["caught"] and not s["fell"]
+        assert s["stride_length"] == 0.0 and s["hold"] == 0.0 and s["energy_lost"] == 0.0
+        assert s["energy"] == pytest.approx(sim.energy0, rel=1e-11)  # still holding: no loss
+        assert s["clearance"] < -1e-4  # the swing hand stays below the ceiling
+
+
+def _stride(**kw):
+    rec = dict(energy=-1.0, energy_lost=0.0, periodicity_error=1e-3, repeat_error=1e-3)
+    rec.update(caught=True, missed=False, fell=False, status="successful")
+    return {**rec, **kw}
+
+
+def test_outcomes():
+    """The documented criteria (`analysis.simulation`): periodic against the gait; bounded
+    without energy lost; settled when the last stride repeats its predecessor to 1e-6;
+    decaying otherwise; a fall or a failed integration first."""
+    assert classify([_stride(periodicity_error=1e-8)] * 3, True) == "periodic"
+    assert classify([_stride(), _stride(missed=True, caught=False)], True) == "bounded"
+    lossy = [_stride(energy_lost=1e-3), _stride(energy_lost=1e-9)]
+    assert classify([*lossy, _stride(repeat_error=5e-7)], True) == "settled"
+    assert classify([*lossy, _stride(repeat_error=5e-6)], True) == "decaying"
+    assert classify([*lossy, _stride(repeat_error=0.0, caught=False)], True) == "decaying"
+    assert classify([*lossy, _stride(fell=True)], True) == "fell"
+    assert classify([_stride(status="integrator_failed")], False) == "failed"
+
+
+def test_grid_members_stop_on_their_own(monkeypatch):
+    """One member falls, one fails: both stop, flagged; the others run every stride."""
+    model = jb.point_mass_model()
+    calls = []
+
+    def fake_batch(model, ys, holds, **kw):
+        k = len(calls)
+        calls.append(ys.shape)
+        b = ys.shape[0]
+        fell = np.zeros(b, bool)
+        status = np.zeros(b, int)
+        fell[0] = k == 0
+        status[1] = 16 if k == 1 else 0
+        ok = ~fell & (status == 0)
+        z = np.zeros(b)
+        return StrideResult(
+            y=ys, hold=holds + np.where(ok, 1.0, 0.0), energy=z, energy_start=z, energy_lost=z,
+            energy_jump=z, catch_speed=z, catch_time=z + 1, catch_height=z,
+            stride_length=np.where(ok, 1.0, 0.0), stride_time=z + 1, periodicity_error=z,
+            clearance=z, caught=ok, missed=np.zeros(b, bool), fell=fell, status=status,
+            phases=np.full(b, 2),
+        )  # fmt: skip
+
+    monkeypatch.setattr(simulation, "stride_map_batch", fake_batch)
+    points = [parse_perturbation(f"rate=1:{d}", 1) for d in (0.1, 0.2, 0.3)]
+    sims = simulation.simulate_grid(model, Gait("continuous"), [5.0], None, points, 3)
+    assert calls == [(4, 2)] * 3  # 3 starts padded to one batch of 4, 3 strides
+    assert [len(s.strides) for s in sims] == [1, 2, 3]
+    assert [s.outcome for s in sims] == ["fell", "failed", "bounded"]
+    assert [s.strides_survived for s in sims] == [0, 1, 3] and not sims[1].ok
+    np.testing.assert_allclose([s.start[1] for s in sims], [5.1, 5.2, 5.3])
+
+
+# --- the command line ---------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def gait_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("plastic") / "two-link.json"
+    path.write_text(json.dumps({"model": "two-link", "gait": "continuous", "rates": TWO_LINK}))
+    return str(path)
+
+
+def _run(argv, capsys):
+    rc = main(argv)
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_grid_equals_one_perturbation_at_a_time(gait_file, tmp_path, capsys):
+    argv = ["simulate", gait_file, "--strides", "2", "--json", "--no-progress"]
+    grid = ["--grid", "energy=-1e-3:1e-3:2", "--grid", "rate=2:0:0.002:2"]
+    rc, out, _ = _run([*argv, *grid, "--out", str(tmp_path)], capsys)
+    assert rc == 0
+    doc = json.loads(out)
+    assert doc["grid"]["shape"] == [2, 2] and len(doc["map"]) == 4
+    assert (tmp_path / "stability-map.png").stat().st_size > 10_000
+    for entry in doc["map"]:
+        specs = entry["perturbation"]["spec"]
+        rc, one, _ = _run([*argv, *(a for s in specs for a in ("--perturb", s))], capsys)
+        one = json.loads(one)
+        assert rc == 0 and one["outcome"] == entry["outcome"]
+        assert one["strides_survived"] == entry["strides_survived"]
+        assert one["energy_lost"] == pytest.approx(entry["energy_lost"], rel=1e-8, abs=1e-15)
+    outcomes = {tuple(e["perturbation"]["spec"]): e["outcome"] for e in doc["map"]}
+    assert outcomes[("energy=-0.001", "rate=2:0.0")] == "bounded"  # misses, still holding
+    assert outcomes[("energy=0.001", "rate=2:0.0")] == "decaying"
+    # a 3-point strip (the same compiled batch of 4) and the readable table
+    rc, out, err = _run(["simulate", gait_file, "--strides", "1", "--grid", "energy=-1e-3:1e-3:3"],
+                        capsys)  # fmt: skip
+    assert rc == 0 and "periodic 1" in out and "grid: points 3/3" in err and "{" not in out
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--perturb", "energy"], "expected energy=REL"),
+        (["--perturb", "energy=abc"], "must be a number"),
+        (["--perturb", "energy=-1.5"], "> -1"),
+        (["--perturb", "rate=3:0.1"], "out of range"),
+        (["--perturb", "rate=1"], "rate=I:DELTA"),
+        (["--perturb", "speed=2"], "expected energy=REL"),
+        (["--grid", "energy=0:1"], "expected energy=LO:HI:N"),
+        (["--grid", "energy=0:1:0"], "N must be >= 1"),
+        (["--grid", "rate=0:0:1:3"], "out of range"),
+        (["--grid", "energy=0:1:2", "--grid", "energy=0:1:2"], "given twice"),
+        (["--strides", "0"], "--strides must be >= 1"),
+        (["--strides", "-2"], "--strides must be >= 1"),
+        (["--out", "somewhere"], "give --grid"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(gait_file, args, words, capsys):
+    rc, out, err = _run(["simulate", gait_file, *args], capsys)
+    assert rc == 2 and out == "" and words in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_a_file_that_is_not_a_solution(tmp_path, capsys):
+    path = tmp_path / "x.json"
+    path.write_text(json.dumps({"model": "two-link", "branch": []}))
+    rc, out, err = _run(["simulate", str(path), "--perturb", "energy=1e-3"], capsys)
+    assert rc == 2 and out == "" and "not a jaxbrach solution file" in err
+    assert len(err.strip().splitlines()) == 1
