@@ -106,6 +106,11 @@ _EXPORTS = {
     "solution_report": "analysis.report",
     "load_solution": "files.solution",
     "family_dimension": "analysis.family",
+    "floquet": "analysis.floquet",
+    "Floquet": "analysis.floquet",
+    "floquet_along": "analysis.floquet_along",
+    "catch_speed_fit": "analysis.catch_speed",
+    "plot_floquet": "viz.floquet",
     "sensitivity": "analysis.sensitivity",
     "Sensitivity": "analysis.sensitivity",
     "Continuation": "continuation.branch",
@@ -143,7 +148,11 @@ _EXPORTS = {
 }
 
 if TYPE_CHECKING:
+    from .analysis.catch_speed import catch_speed_fit as catch_speed_fit
     from .analysis.family import family_dimension as family_dimension
+    from .analysis.floquet import Floquet as Floquet
+    from .analysis.floquet import floquet as floquet
+    from .analysis.floquet_along import floquet_along as floquet_along
     from .analysis.report import solution_report as solution_report
     from .analysis.sensitivity import Sensitivity as Sensitivity
     from .analysis.sensitivity import sensitivity as sensitivity
@@ -216,6 +225,7 @@ if TYPE_CHECKING:
     from .viz.figures import plot_snapshots as plot_snapshots
     from .viz.figures import plot_summary as plot_summary
     from .viz.figures import snapshot_times as snapshot_times
+    from .viz.floquet import plot_floquet as plot_floquet
     from .viz.poses import Segment as Segment
     from .viz.poses import pose_at as pose_at
     from .viz.poses import segments as segments
@@ -227,6 +237,7 @@ __all__ = [
     "Chain",
     "Continuation",
     "Family",
+    "Floquet",
     "Gait",
     "Homotopy",
     "Integrator",
@@ -249,6 +260,7 @@ __all__ = [
     "arm_link",
     "batch_newton",
     "box_sample",
+    "catch_speed_fit",
     "condition_labels",
     "continue_gait",
     "custom_chain",
@@ -259,6 +271,8 @@ __all__ = [
     "energy_phase_grid",
     "family_dimension",
     "five_link",
+    "floquet",
+    "floquet_along",
     "forearm_link",
     "frame_times",
     "get_model",
@@ -272,6 +286,7 @@ __all__ = [
     "newton_solve",
     "plot_atlas",
     "plot_branch",
+    "plot_floquet",
     "plot_hand_distance",
     "plot_search_map",
     "plot_snapshots",

@@ -6,7 +6,17 @@ import argparse
 import os
 import sys
 
-from . import continuation, figures, homotopy, params, reproduce, search, simulate, solve
+from . import (
+    continuation,
+    figures,
+    homotopy,
+    params,
+    reproduce,
+    search,
+    simulate,
+    solve,
+    stability,
+)
 from .common import EXIT_BAD_INPUT, EXIT_OK, BadInput, _Parser
 
 
@@ -24,7 +34,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    for command in (params, solve, reproduce, search, continuation, homotopy, figures, simulate):
+    for command in (
+        params,
+        solve,
+        reproduce,
+        search,
+        continuation,
+        homotopy,
+        figures,
+        simulate,
+        stability,
+    ):
         command.add_parser(sub)
     return p
 
