@@ -8,6 +8,7 @@ import sys
 
 from . import (
     continuation,
+    devices,
     figures,
     homotopy,
     params,
@@ -44,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
         figures,
         simulate,
         stability,
+        devices,
     ):
         command.add_parser(sub)
     return p

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 
 from .common import (
@@ -16,6 +15,8 @@ from .common import (
     _floats,
     _model,
 )
+
+SEARCH_FORMAT = "jaxbrach-search/1"  # search.json and `search --json`
 
 
 def _search_guesses(args, model):
@@ -81,8 +82,10 @@ def _write_search_files(args, model, gait, res, out, guesses, energy, phase) -> 
             items.append((f"gait {k + 1}{tag}", model, rec))
         out["files"].append(_plot.plot_summary(items, os.path.join(args.out, "gallery.png")))
     path = os.path.join(args.out, "search.json")
-    with open(path, "w") as f:
-        json.dump(out, f, indent=1)
+    from ..files.atomic import write_json_atomic
+    from ..files.solution import _clean
+
+    write_json_atomic(path, _clean(out), indent=1)
     out["files"].append(path)
 
 
@@ -141,6 +144,9 @@ def cmd_search(args) -> int:
             "files": [],
         }
     )
+    from .devices import environment
+
+    out = {"format": SEARCH_FORMAT, **out, "environment": environment()}
     if args.out:
         _write_search_files(args, model, gait, res, out, guesses, energy, phase)
     _emit(out, args.json, _search_text(model, gait, res, out, args.out))

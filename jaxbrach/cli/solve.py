@@ -136,6 +136,10 @@ def cmd_solve(args) -> int:
     if args.save:
         save_solution(args.save, model, gait, rep)
         _progress(f"saved {args.save}")
+    if args.json:
+        from .devices import environment
+
+        rep = {**rep, "environment": environment()}
     _emit(rep, args.json, _summary(rep))
     return EXIT_OK if rep["converged"] else EXIT_FAILED
 

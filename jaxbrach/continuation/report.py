@@ -16,6 +16,8 @@ from ..solver.solve import Solution
 from .branch import Point, Special
 from .run import Family
 
+BRANCH_FORMAT = "jaxbrach-branch/1"  # `continue --json` documents (a family each)
+
 
 def model_at(fam: Family, p: Point) -> Chain:
     """The model with the point's named-parameter unknowns put in."""
@@ -75,6 +77,7 @@ def family_dict(fam: Family, final_report: dict | None, end_report: dict | None)
     """The `continue --json` object (without the command's own keys)."""
     br = fam.branch
     return {
+        "format": BRANCH_FORMAT,
         "model": fam.model.name,
         "gait": fam.gait.kind,
         "start_gait": (fam.start_gait or fam.gait).kind,

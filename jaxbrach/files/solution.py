@@ -13,6 +13,7 @@ from ..model.builders import MODELS
 from ..model.chain import Chain
 from ..model.parameters import Structure
 from ..model.segments import Link
+from .atomic import write_json_atomic
 
 FORMAT = "jaxbrach-solution/2"  # /2: named parameters and the structure; /1 files load too
 
@@ -84,10 +85,7 @@ def save_solution(path, chain: Chain, gait: Gait, report: dict) -> str:
         "crossing": gait.crossing,
         **{k: v for k, v in report.items() if k not in ("model", "gait", "crossing")},
     }
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_clean(doc), indent=2) + "\n")
-    return str(path)
+    return write_json_atomic(path, _clean(doc))
 
 
 def load_solution(path) -> tuple[Chain, Gait, dict]:

@@ -1,0 +1,109 @@
+"""`jaxbrach devices`: what JAX sees here, how a search would run on it, the caches in use."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+
+from .common import EXIT_OK, _emit
+
+LIBRARIES = ("jaxbrach", "jax", "jaxlib", "diffrax", "optimistix", "equinox", "lineax")
+
+
+def versions() -> dict[str, str | None]:
+    """Installed versions of jaxbrach and the libraries its results depend on."""
+    out: dict[str, str | None] = {}
+    for name in LIBRARIES:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:  # e.g. run from a source tree
+            out[name] = None
+    return out
+
+
+def environment() -> dict:
+    """What a result was computed with: library versions and the device (for JSON outputs)."""
+    import jax
+
+    devices = jax.devices()
+    return {
+        "versions": versions(),
+        "backend": jax.default_backend(),
+        "devices": len(devices),
+        "device_kinds": sorted({d.device_kind for d in devices}),
+    }
+
+
+def describe() -> dict:
+    """The devices document of CLI.md (`jaxbrach devices --json`)."""
+    import jax
+
+    from ..infra.exported import _cache_dir
+    from ..searcher.batch import SearchSettings, _cpu_cores
+
+    devices = jax.devices()
+    settings = SearchSettings()
+    platform = devices[0].platform
+    kinds = sorted({d.device_kind for d in devices})
+    exported = _cache_dir()
+    return {
+        "backend": jax.default_backend(),
+        "devices": len(devices),
+        "device_kinds": kinds,
+        "cores": _cpu_cores(),
+        "search": {
+            "strategy": settings.resolved_strategy(platform),
+            "workers": settings.resolved_workers(devices),
+            "chunk": settings.chunk,
+            "guesses_per_call": settings.chunk * len(devices),
+            "sharded": len(devices) > 1,
+        },
+        "cache_dir": jax.config.jax_compilation_cache_dir or None,
+        "exported_dir": str(exported) if exported else None,
+        "xla_flags": os.environ.get("XLA_FLAGS") or None,
+        "versions": versions(),
+    }
+
+
+def _text(doc: dict) -> str:
+    s = doc["search"]
+    v = doc["versions"]
+    lines = [
+        f"backend      {doc['backend']}: {doc['devices']} device(s), "
+        + ", ".join(doc["device_kinds"]),
+        f"host cores   {doc['cores']}",
+        f"search       strategy {s['strategy']}, {s['workers']} worker(s), chunk {s['chunk']} "
+        f"per device ({s['guesses_per_call']} guesses per call"
+        + (", sharded over the devices)" if s["sharded"] else ")"),
+        f"cache        {doc['cache_dir'] or 'off'}",
+        f"programs     {doc['exported_dir'] or 'off (the compilation cache is off)'}",
+        "versions     " + ", ".join(f"{k} {v[k] or '?'}" for k in LIBRARIES),
+    ]
+    if doc["xla_flags"]:
+        lines.append(f"XLA_FLAGS    {doc['xla_flags']}")
+    if doc["backend"] == "cpu" and doc["devices"] == 1 and doc["cores"] > 1:
+        lines.append(
+            "             (one CPU device: a search runs one call per core; "
+            "XLA_FLAGS=--xla_force_host_platform_device_count=N gives N devices)"
+        )
+    return "\n".join(lines)
+
+
+def cmd_devices(args) -> int:
+    doc = describe()
+    _emit(doc, args.json, _text(doc))
+    return EXIT_OK
+
+
+def add_parser(sub) -> None:
+    """Register `jaxbrach devices`."""
+
+    sp = sub.add_parser(
+        "devices",
+        help="the JAX backend and devices, how a search would run, the caches in use",
+        description="Show the JAX backend and its devices (kind, count), the host's cores, how "
+        "`search` would run here (strategy, workers, guesses per call), the compilation "
+        "cache and stored-program folders, and the library versions.",
+    )
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.set_defaults(func=cmd_devices)

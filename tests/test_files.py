@@ -1,0 +1,68 @@
+"""Files written whole or not at all, format versions, and `jaxbrach devices`."""
+
+import json
+import os
+
+import jax
+import pytest
+
+import jaxbrach as jb
+from jaxbrach.cli import main
+from jaxbrach.files import atomic
+
+
+def test_atomic_write_replaces_whole_and_leaves_no_temporary(tmp_path):
+    path = tmp_path / "new" / "doc.json"  # a missing folder is created
+    atomic.write_json_atomic(path, {"a": 1})
+    assert json.loads(path.read_text()) == {"a": 1}
+    atomic.write_json_atomic(path, {"a": 2})
+    assert json.loads(path.read_text()) == {"a": 2}
+    assert sorted(p.name for p in path.parent.iterdir()) == ["doc.json"]
+
+
+def test_interrupted_write_keeps_the_old_file(tmp_path, monkeypatch):
+    path = tmp_path / "doc.json"
+    atomic.write_json_atomic(path, {"old": True})
+
+    def interrupted(src, dst):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(atomic.os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        atomic.write_json_atomic(path, {"old": False})
+    assert json.loads(path.read_text()) == {"old": True}
+    assert [p.name for p in tmp_path.iterdir()] == ["doc.json"]  # the temporary is gone
+
+
+def test_non_finite_numbers_are_refused_not_written(tmp_path):
+    path = tmp_path / "doc.json"
+    with pytest.raises(ValueError):
+        atomic.write_json_atomic(path, {"x": float("nan")})
+    assert not path.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_solution_file_carries_its_format_and_loads(tmp_path):
+    model = jb.point_mass_model()
+    report = {"rates": [5.0], "converged": True, "release_deg": None}
+    path = jb.save_solution(tmp_path / "pm.json", model, jb.Gait("continuous"), report)
+    doc = json.loads(open(path).read())
+    assert doc["format"] == "jaxbrach-solution/2"
+    chain, gait, back = jb.load_solution(path)
+    assert chain.name == "point-mass" and gait.kind == "continuous" and back["rates"] == [5.0]
+
+
+def test_devices_json(capsys):
+    assert main(["devices", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["backend"] == jax.default_backend()
+    assert doc["devices"] == len(jax.devices()) and doc["device_kinds"]
+    assert doc["cores"] == len(os.sched_getaffinity(0))
+    s = doc["search"]
+    assert s["strategy"] in ("map", "vmap") and s["workers"] >= 1
+    assert s["guesses_per_call"] == s["chunk"] * doc["devices"]
+    assert doc["versions"]["jax"] == jax.__version__
+    assert doc["versions"]["jaxbrach"] == jb.__version__
+    assert "cache_dir" in doc
+    assert main(["devices"]) == 0
+    text = capsys.readouterr().out
+    assert "backend" in text and "{" not in text
