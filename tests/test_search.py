@@ -168,24 +168,26 @@ def _run_on_host_devices(script: str, n: int, *args: str) -> dict:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-DEVICE_SCRIPT = textwrap.dedent("""
+DEVICE_CODE = textwrap.dedent("""
     import json, sys
     import numpy as np, jax, jaxbrach as jb
     from jaxbrach.searcher import SearchSettings, batch_newton, box_sample, energy_phase_grid
     from jaxbrach.gait.shooting import Gait
-    rates, _, _ = energy_phase_grid(jb.two_link(), 40, (4.0, 16.0))
-    res = batch_newton(jb.two_link(), Gait("continuous"), rates,
-                       settings=SearchSettings(chunk=8))
-    vm = batch_newton(jb.two_link(), Gait("continuous"), rates,
-                      settings=SearchSettings(chunk=8, strategy="vmap"))
-    box = box_sample([(9.0, 11.0), (3.0, 4.0), (-7.5, -6.5)], 6)
-    ric = batch_newton(jb.three_link(), Gait("ricochet"), box, release_deg=20.0,
-                       settings=SearchSettings(chunk=2))
-    print(json.dumps({"devices": [res.devices, vm.devices, ric.devices],
-                      "params": res.params.tolist(), "code": res.code.tolist(),
-                      "vmap_params": vm.params.tolist(), "vmap_code": vm.code.tolist(),
-                      "ricochet_params": ric.params.tolist(), "ricochet_code": ric.code.tolist()}))
+    def device_run():
+        rates, _, _ = energy_phase_grid(jb.two_link(), 40, (4.0, 16.0))
+        res = batch_newton(jb.two_link(), Gait("continuous"), rates,
+                           settings=SearchSettings(chunk=8))
+        vm = batch_newton(jb.two_link(), Gait("continuous"), rates,
+                          settings=SearchSettings(chunk=8, strategy="vmap"))
+        box = box_sample([(9.0, 11.0), (3.0, 4.0), (-7.5, -6.5)], 6)
+        ric = batch_newton(jb.three_link(), Gait("ricochet"), box, release_deg=20.0,
+                           settings=SearchSettings(chunk=2))
+        return {"devices": [res.devices, vm.devices, ric.devices],
+                "params": res.params.tolist(), "code": res.code.tolist(),
+                "vmap_params": vm.params.tolist(), "vmap_code": vm.code.tolist(),
+                "ricochet_params": ric.params.tolist(), "ricochet_code": ric.code.tolist()}
 """)
+DEVICE_SCRIPT = DEVICE_CODE + "print(json.dumps(device_run()))\n"
 
 
 def test_results_do_not_depend_on_device_count():
@@ -195,7 +197,11 @@ def test_results_do_not_depend_on_device_count():
     agree to the batch's accuracy, not bit for bit: measured, "map" two-link bit-identical,
     three-link ricochet within 2e-13, "vmap" two-link within 1.3e-6 (round-off moved a
     Newton path within its tolerance)."""
-    out = {n: _run_on_host_devices(DEVICE_SCRIPT, n) for n in (1, 2)}
+    if len(jax.devices()) != 1:
+        pytest.skip("this process must have one device (it is the one-device baseline)")
+    namespace: dict = {}
+    exec(DEVICE_CODE, namespace)  # one device: here, sharing this process's compiled programs
+    out = {1: namespace["device_run"](), 2: _run_on_host_devices(DEVICE_SCRIPT, 2)}
     assert out[1]["devices"] == [1, 1, 1] and out[2]["devices"] == [2, 2, 2]
     assert np.sum(np.array(out[1]["code"]) == CONVERGED) >= 20
     assert np.sum(np.array(out[1]["ricochet_code"]) == CONVERGED) >= 3
