@@ -66,3 +66,32 @@ def test_devices_json(capsys):
     assert main(["devices"]) == 0
     text = capsys.readouterr().out
     assert "backend" in text and "{" not in text
+
+
+TIMINGS = ("elapsed_s", "compile_s", "seconds")
+
+
+def _without_timings(x):
+    if isinstance(x, dict):
+        return {k: _without_timings(v) for k, v in x.items() if k not in TIMINGS}
+    if isinstance(x, list):
+        return [_without_timings(v) for v in x]
+    return x
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["solve", "two-link", "--gait", "continuous", "--guess", "1.55,11.7", "--json"],
+        ["search", "two-link", "--gait", "continuous", "--grid", "60", "--json", "--no-progress"],
+    ],
+    ids=["solve", "search"],
+)
+def test_same_command_twice_gives_identical_json(argv, capsys):
+    docs = []
+    for _ in range(2):
+        assert main(list(argv)) == 0
+        docs.append(json.loads(capsys.readouterr().out))
+    a, b = (json.dumps(_without_timings(d), sort_keys=True) for d in docs)
+    assert a == b  # byte for byte, timings aside
+    assert docs[0]["environment"]["versions"]["diffrax"] and docs[0]["environment"]["devices"] >= 1

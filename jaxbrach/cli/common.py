@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -151,3 +152,39 @@ def _add_gait_args(sp) -> None:
         help="continuous contact: section at the K-th crossing (default 1)",
     )
     add_set_arg(sp)
+
+
+FILE_OUT_COMMANDS = ("plot", "animate")  # their --out is a file; every other --out a folder
+
+
+def _check_writable(path: str, flag: str, folder: bool) -> None:
+    """Refuse, before any work, an output path that cannot be written: one under a regular
+    file, in a folder we may not write, a folder where a file is asked for or the reverse.
+    A missing folder is fine (it is created when written)."""
+    p = os.path.abspath(path)
+    if os.path.exists(p):
+        if folder and not os.path.isdir(p):
+            raise BadInput(f"{flag} {path}: is a file, not a folder")
+        if not folder and os.path.isdir(p):
+            raise BadInput(f"{flag} {path}: is a folder; give a file name")
+        if not os.access(p if folder else os.path.dirname(p), os.W_OK):
+            raise BadInput(f"{flag} {path}: not writable (permission denied)")
+        return
+    parent = os.path.dirname(p)
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise BadInput(f"{flag} {path}: cannot be created, {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK):
+        raise BadInput(f"{flag} {path}: cannot be created in {parent} (permission denied)")
+
+
+def check_output_paths(args) -> None:
+    """`_check_writable` for the output flags of the parsed command (--out, --save, --hand)."""
+    out = getattr(args, "out", None)
+    if out:
+        _check_writable(out, "--out", folder=args.command not in FILE_OUT_COMMANDS)
+    for flag in ("save", "hand"):
+        value = getattr(args, flag, None)
+        if value:
+            _check_writable(value, f"--{flag}", folder=False)

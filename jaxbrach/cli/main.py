@@ -18,7 +18,7 @@ from . import (
     solve,
     stability,
 )
-from .common import EXIT_BAD_INPUT, EXIT_OK, BadInput, _Parser
+from .common import EXIT_BAD_INPUT, EXIT_OK, BadInput, _Parser, check_output_paths
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -80,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command is None:
             parser.print_help()
             return EXIT_BAD_INPUT
+        check_output_paths(args)
         from ..infra.cache import enable_compilation_cache
 
         enable_compilation_cache()

@@ -14,9 +14,35 @@ from .common import (
     _emit,
     _floats,
     _model,
+    _progress,
 )
 
 SEARCH_FORMAT = "jaxbrach-search/1"  # search.json and `search --json`
+
+
+MAX_GRID = 50_000_000  # guesses held in memory at once: ~40 x n_p bytes each
+BIG_GRID = 2_000_000  # beyond this a CPU search runs for hours: say so up front
+# measured on 2 CPU cores (README, benchmarks): seconds per guess, by unknowns
+SECONDS_PER_GUESS = {2: 0.5e-3, 3: 5e-3, 4: 5e-3, 5: 23e-3, 6: 23e-3}
+
+
+def _check_grid_size(n: int, n_p: int) -> None:
+    """Refuse a grid that would exhaust memory; warn, with an estimate, of one that would
+    run for hours on the CPU."""
+    import jax
+
+    gb = n * n_p * 8 * 40 / 1e9  # guesses, results, codes and the chunks' copies
+    if n > MAX_GRID:
+        raise BadInput(
+            f"--grid {n}: ~{gb:.0f} GB of guesses and results in memory at once; "
+            f"search at most {MAX_GRID:,} guesses per run (split the --energy or --box range)"
+        )
+    if n > BIG_GRID and jax.default_backend() == "cpu":
+        hours = n * SECONDS_PER_GUESS.get(n_p, 23e-3) / 3600
+        _progress(
+            f"note: --grid {n:,} on the CPU: roughly {hours:.1f} h at the measured rate; "
+            "a GPU is faster; try a smaller grid first"
+        )
 
 
 def _search_guesses(args, model):
@@ -127,6 +153,7 @@ def cmd_search(args) -> int:
     _check_gait_args(args)
     if args.grid < 1:
         raise BadInput(f"--grid must be >= 1, got {args.grid}")
+    _check_grid_size(args.grid, model.n + int(args.gait == "ricochet"))
     gait = Gait(args.gait, crossing=args.crossing or 1)
     guesses, energy, phase = _search_guesses(args, model)
     if args.chunk < 1 or (args.workers is not None and args.workers < 1):

@@ -1,0 +1,118 @@
+"""Bad input, every command: exit 2, one line on stderr that says what is wrong, no
+traceback, nothing on stdout and no file written (issue 14's corpus)."""
+
+import json
+import os
+
+import pytest
+
+from jaxbrach.cli import main
+
+GOOD = {
+    "format": "jaxbrach-solution/2",
+    "model": "two-link",
+    "gait": "continuous",
+    "crossing": 1,
+    "rates": [1.5505189108055, 11.733043896405],
+    "release_deg": None,
+    "converged": True,
+}
+FILES = {
+    "good": json.dumps(GOOD),
+    "notjson": "hello",
+    "trunc": json.dumps(GOOD)[:40],
+    "list": "[1, 2]",
+    "norates": json.dumps({k: v for k, v in GOOD.items() if k != "rates"}),
+    "nanrates": json.dumps({**GOOD, "rates": [1.5, None]}),
+    "threerates": json.dumps({**GOOD, "rates": [1.5, 2, 3]}),
+    "unknownmodel": json.dumps({**GOOD, "model": "six-link"}),
+    "ric_norel": json.dumps(
+        {**GOOD, "model": "three-link", "gait": "ricochet", "rates": [9.99, 3.5, -6.92]}
+    ),
+    "notbranch": json.dumps({"a": 1}),
+    "afile": "x",
+}
+
+SOLVE2 = ["solve", "two-link", "--gait", "continuous", "--guess"]
+SEARCH2 = ["search", "two-link", "--gait", "continuous"]
+SEARCH3 = ["search", "three-link", "--gait", "ricochet"]
+# (argv with {name} for the files above, words the message must contain)
+CASES = [
+    (["params", "six-link"], "known models"),
+    (["params", "two-link", "--set", "arm.mass"], "NAME=VALUE"),
+    (["params", "two-link", "--set", "arm.mas=1"], "no parameter 'arm.mas'"),
+    (["params", "two-link", "--set", "arm.mass=nan"], "finite"),
+    (["params", "two-link", "--set", "arm.mass=-1"], "arm.mass"),
+    ([*SOLVE2, "1,2", "--release", "20"], "ricochet only"),
+    ([*SOLVE2, "1,2", "--sensitivity", "arm.mas"], "arm.mas"),
+    ([*SOLVE2, "1,2", "--save", "{afile}/x.json"], "is a file, not a folder"),
+    ([*SOLVE2, "1,2", "--save", "{dir}"], "is a folder"),
+    ([*SOLVE2, "inf,2"], "finite"),
+    ([*SEARCH2, "--grid", "0"], "--grid"),
+    ([*SEARCH2, "--grid", "-5"], "--grid"),
+    ([*SEARCH2, "--grid", "1000000000000"], "GB"),
+    ([*SEARCH2, "--energy", "5,1"], "LO < HI"),
+    ([*SEARCH2, "--energy", "5"], "LO,HI"),
+    ([*SEARCH2, "--energy", "-1,5"], "0 < LO"),
+    ([*SEARCH3, "--release", "20", "--box", "8:12,2:5"], "3 LO:HI pairs"),
+    ([*SEARCH3, "--release", "20", "--box", "12:8,2:5,-9:-5"], "LO < HI"),
+    ([*SEARCH3, "--box", "8:12,2:5,-9:-5"], "--release"),
+    ([*SEARCH2, "--release", "20"], "ricochet only"),
+    ([*SEARCH2, "--crossing", "0"], "--crossing"),
+    ([*SEARCH2, "--chunk", "0"], "--chunk"),
+    ([*SEARCH2, "--grid", "100", "--out", "{afile}/d"], "is a file, not a folder"),
+    (["continue", "{missing}", "--param", "g", "--to", "5"], "no such"),
+    (["continue", "{notjson}", "--param", "g", "--to", "5"], "not JSON"),
+    (["continue", "{good}", "--param", "torso.mas", "--to", "5"], "unknown parameter"),
+    (["continue", "{good}", "--param", "g", "--to", "nan"], "finite"),
+    (["continue", "{good}", "--param", "g", "--to", "5", "--ds", "0"], "--ds"),
+    (["continue", "{good}", "--param", "g", "--to", "5", "--max-points", "0"], "max-points"),
+    (["continue", "{good}", "--param", "g", "--to", "5", "--method", "foo"], "invalid choice"),
+    (["continue", "{good}", "--param", "g", "--to", "5", "--out", "{afile}"], "not a folder"),
+    (["homotopy", "{good}", "--to", "six-link"], "six-link"),
+    (["homotopy", "{good}", "--to", "two-link"], "two-link"),
+    (["homotopy", "{missing}", "--to", "three-link"], "no such"),
+    (["stability", "{missing}"], "no such"),
+    (["stability", "{list}"], "solution"),
+    (["stability", "--along", "{notbranch}"], "branch"),
+    (["stability"], "FILE"),
+    (["simulate", "{good}", "--perturb", "energy=abc"], "energy"),
+    (["simulate", "{good}", "--perturb", "energy=-2"], "energy"),
+    (["simulate", "{good}", "--perturb", "rate=9:0.1"], "rate"),
+    (["simulate", "{good}", "--perturb", "spin=1"], "energy="),
+    (["simulate", "{good}", "--grid", "energy=0:1:0"], "grid"),
+    (["simulate", "{good}", "--strides", "-1"], "--strides"),
+    (["simulate", "{trunc}"], "not JSON"),
+    (["simulate", "{nanrates}"], "rates"),
+    (["simulate", "{threerates}"], "rates"),
+    (["simulate", "{norates}"], "solution"),
+    (["simulate", "{unknownmodel}"], "six-link"),
+    (["simulate", "{ric_norel}"], "release"),
+    (["plot", "{good}", "--out", "{dir}/x.txt"], ".png"),
+    (["plot", "{missing}", "--out", "{dir}/x.png"], "no such"),
+    (["animate", "{good}", "--out", "{dir}/x.png"], ".gif"),
+    (["reproduce", "--out", "{afile}/sub"], "is a file, not a folder"),
+    (["devices", "--bogus"], "unrecognized"),
+]
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("inputs")
+    out = {"dir": str(d), "missing": str(d / "missing.json")}
+    for name, text in FILES.items():
+        (d / f"{name}.json" if name != "afile" else d / name).write_text(text)
+        out[name] = str(d / (f"{name}.json" if name != "afile" else name))
+    return out
+
+
+@pytest.mark.parametrize("argv, words", CASES, ids=[" ".join(a[:4]) for a, _ in CASES])
+def test_bad_input_exits_2_with_one_line(argv, words, files, capsys):
+    before = sorted(os.listdir(files["dir"]))
+    rc = main([a.format(**files) for a in argv])
+    out, err = capsys.readouterr()
+    assert rc == 2, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert words in err, err
+    assert out == ""
+    assert sorted(os.listdir(files["dir"])) == before  # nothing written
