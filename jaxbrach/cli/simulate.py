@@ -4,6 +4,7 @@ own start, a perturbed start (`--perturb`) or a whole grid of them (`--grid`).""
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 
@@ -141,7 +142,7 @@ def _run_grid(args, head, model, gait, rates, release, base, axes) -> int:
     if args.out is not None:
         from ..viz.stability_map import plot_stability_map
 
-        out["figure"] = plot_stability_map(out, f"{args.out}/stability-map.png")
+        out["figure"] = plot_stability_map(out, os.path.join(args.out, "stability-map.png"))
     _emit(out, args.json, _grid_summary(out, [p.label() for p in points]))
     return EXIT_OK if any(s.ok for s in sims) else EXIT_FAILED
 
