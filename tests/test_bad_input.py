@@ -30,6 +30,7 @@ FILES = {
         {**GOOD, "model": "three-link", "gait": "ricochet", "rates": [9.99, 3.5, -6.92]}
     ),
     "notbranch": json.dumps({"a": 1}),
+    "future": json.dumps({**GOOD, "format": "jaxbrach-solution/9"}),
     "afile": "x",
 }
 
@@ -83,11 +84,13 @@ CASES = [
     (["simulate", "{good}", "--grid", "energy=0:1:0"], "grid"),
     (["simulate", "{good}", "--strides", "-1"], "--strides"),
     (["simulate", "{trunc}"], "not JSON"),
-    (["simulate", "{nanrates}"], "rates"),
-    (["simulate", "{threerates}"], "rates"),
+    (["simulate", "{nanrates}"], "field 'rates'"),
+    (["simulate", "{threerates}"], "field 'rates'"),
     (["simulate", "{norates}"], "solution"),
     (["simulate", "{unknownmodel}"], "six-link"),
-    (["simulate", "{ric_norel}"], "release"),
+    (["simulate", "{ric_norel}"], "field 'release_deg'"),
+    (["simulate", "{future}"], "newer jaxbrach"),
+    (["stability", "{nanrates}"], "field 'rates'"),
     (["plot", "{good}", "--out", "{dir}/x.txt"], ".png"),
     (["plot", "{missing}", "--out", "{dir}/x.png"], "no such"),
     (["animate", "{good}", "--out", "{dir}/x.png"], ".gif"),

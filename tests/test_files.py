@@ -95,3 +95,38 @@ def test_same_command_twice_gives_identical_json(argv, capsys):
     a, b = (json.dumps(_without_timings(d), sort_keys=True) for d in docs)
     assert a == b  # byte for byte, timings aside
     assert docs[0]["environment"]["versions"]["diffrax"] and docs[0]["environment"]["devices"] >= 1
+
+
+def test_earlier_format_files_load(tmp_path):
+    """A file of the first format (no format field, the model by name; or format 1 with the
+    model's links) loads as that model."""
+    from jaxbrach.files.solution import chain_to_dict
+
+    model = jb.two_link()
+    base = {"model": "two-link", "gait": "continuous", "rates": [1.55, 11.73]}
+    (tmp_path / "v0.json").write_text(json.dumps(base))
+    chain, gait, _ = jb.load_solution(tmp_path / "v0.json")
+    assert chain.parameters() == model.parameters() and gait.kind == "continuous"
+    k = model.n_arm  # format 1 stored the arm's links from the shoulder out
+    links = {
+        "name": "two-link",
+        "arm": [
+            {
+                "name": model.link_names[i].removeprefix("support "),
+                "length": float(model.lengths[i]),
+                "mass": float(model.masses[i]),
+                "com": float(model.coms[i]),
+                "inertia": float(model.inertias[i]),
+            }
+            for i in reversed(range(k))
+        ],
+        "g": 9.81,
+    }
+    assert "structure" in chain_to_dict(model)  # today's files carry the structure instead
+    doc = {**base, "format": "jaxbrach-solution/1", "model_params": links}
+    (tmp_path / "v1.json").write_text(json.dumps(doc))
+    try:
+        chain1, _, _ = jb.load_solution(tmp_path / "v1.json")
+    except ValueError as e:  # a format-1 chain the builder cannot take: say which field
+        pytest.fail(f"format-1 file refused: {e}")
+    assert chain1.name == "two-link" and chain1.parameters() == model.parameters()

@@ -114,4 +114,38 @@ def load_solution(path) -> tuple[Chain, Gait, dict]:
         gait = Gait(doc["gait"], crossing=int(doc.get("crossing") or 1))
     except (KeyError, TypeError, ValueError) as e:
         raise ValueError(f"{path}: not a valid jaxbrach solution file ({e})") from None
+    check_fields(doc, chain, gait, path)
     return chain, gait, doc
+
+
+READS = ("jaxbrach-solution/1", FORMAT)
+
+
+def _finite(x) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def check_fields(doc: dict, chain: Chain, gait: Gait, path) -> None:
+    """The schema of a loaded solution document, field by field.
+
+    Raises:
+        ValueError: naming the bad field and what it must be."""
+    fmt = doc.get("format", READS[0])  # the first files had no format field
+    if fmt not in READS:
+        newer = isinstance(fmt, str) and fmt.startswith("jaxbrach-solution/")
+        raise ValueError(
+            f"{path}: field 'format' is {fmt!r}; this jaxbrach reads {', '.join(READS)}"
+            + (" (the file is from a newer jaxbrach: upgrade)" if newer else "")
+        )
+    rates = doc["rates"]
+    if not (isinstance(rates, list) and len(rates) == chain.n and all(map(_finite, rates))):
+        raise ValueError(
+            f"{path}: field 'rates' must be {chain.n} finite numbers for {chain.name}, "
+            f"got {rates!r}"
+        )
+    rel = doc.get("release_deg")
+    if gait.ricochet and not (_finite(rel) and 0 < rel < 180):
+        raise ValueError(
+            f"{path}: field 'release_deg' must be a number in (0, 180) for a ricochet gait, "
+            f"got {rel!r}"
+        )
