@@ -17,6 +17,7 @@ from .common import (
     _progress,
 )
 
+EXIT_INTERRUPTED = 130  # Ctrl-C or SIGTERM: the partial result saved (128 + SIGINT)
 SEARCH_FORMAT = "jaxbrach-search/1"  # search.json and `search --json`
 
 
@@ -115,15 +116,10 @@ def _write_search_files(args, model, gait, res, out, guesses, energy, phase) -> 
     out["files"].append(path)
 
 
-def _search_text(model, gait, res, out, folder) -> str:
-    """The human-readable report of a search: totals, codes, one line per distinct gait."""
-    lines = [
-        f"{model.name} {gait.kind}: {out['n_guesses']} guesses, {out['n_converged']} "
-        f"converged, {out['n_distinct']} distinct gaits in {out['elapsed_s']:.1f} s "
-        f"({out['devices']} device(s) x {out['workers']} worker(s), {out['strategy']})",
-        "  codes: " + ", ".join(f"{k} {v}" for k, v in out["codes"].items() if v),
-    ]
-    for k, s in enumerate(res.solutions):
+def _solution_lines(solutions) -> list[str]:
+    """One readable line per distinct gait."""
+    lines = []
+    for k, s in enumerate(solutions):
         rates = ", ".join(f"{r:.10g}" for r in s["rates"])
         tags = ", ".join(
             t
@@ -139,43 +135,169 @@ def _search_text(model, gait, res, out, folder) -> str:
             f"T = {s['stride_period']:.4f} s, E = {s['energy']:.4g} J, "
             f"{s['count']} guess{'es' if s['count'] != 1 else ''}" + (f"  ({tags})" if tags else "")
         )
+    return lines
+
+
+def _search_text(model, gait, res, out, folder) -> str:
+    """The human-readable report of a search: totals, codes, one line per distinct gait."""
+    lines = [
+        f"{model.name} {gait.kind}: {out['n_guesses']} guesses, {out['n_converged']} "
+        f"converged, {out['n_distinct']} distinct gaits in {out['elapsed_s']:.1f} s "
+        f"({out['devices']} device(s) x {out['workers']} worker(s), {out['strategy']})",
+        "  codes: " + ", ".join(f"{k} {v}" for k, v in out["codes"].items() if v),
+    ]
+    lines += _solution_lines(res.solutions)
     if out["files"]:
         lines.append(f"  wrote {len(out['files'])} files to {folder}")
     return "\n".join(lines)
 
 
+def _definition(args, model, gait, guesses, settings) -> dict:
+    """What makes a search the same search (checked by --resume), in a fixed order."""
+    import hashlib
+
+    import numpy as np
+
+    from ..searcher.layout import _search_devices
+
+    devices = _search_devices(None)
+    box = _box(args.box, model.n) if args.box else None
+    energy = None if box else (_floats(args.energy, "--energy") if args.energy else [0.5, 30.0])
+    return {
+        "model": model.name,
+        "parameters": model.parameters(),
+        "gait": gait.kind,
+        "crossing": gait.crossing if not gait.ricochet else None,
+        "release_deg": args.release,
+        "grid": args.grid,
+        "energy": energy,
+        "box": box,
+        "seed": args.seed if box else None,
+        "strategy": settings.resolved_strategy(devices[0].platform),
+        "chunk_rows": settings.chunk * len(devices),  # chunk i: rows i * chunk_rows onwards
+        "guesses_sha256": hashlib.sha256(np.ascontiguousarray(guesses, float)).hexdigest(),
+    }
+
+
+def _interrupted(args, model, gait, guesses, store, settings, t0) -> int:
+    """Ctrl-C or SIGTERM: polish what the finished chunks found (a second interrupt skips
+    the polish: the raw chunks are on disk and --resume polishes everything), write
+    search.json marked partial, print one line on stderr, exit 130."""
+    import math
+    import time
+
+    from ..searcher.run import finish_search
+    from .devices import environment
+
+    rows = store.definition["chunk_rows"]
+    n_chunks, finished = math.ceil(len(guesses) / rows), sorted(store.finished)
+    out = {
+        "format": SEARCH_FORMAT,
+        "partial": True,
+        "model": model.name,
+        "gait": gait.kind,
+        "release_deg": args.release,
+        "crossing": gait.crossing if not gait.ricochet else None,
+        "n_guesses": len(guesses),
+        "n_chunks": n_chunks,
+        "finished_chunks": finished,
+        "n_searched": 0,
+        "n_converged": 0,
+        "n_distinct": 0,
+        "polished": False,
+        "solutions": [],
+    }
+    if finished:
+        try:
+            meta = dict(devices=rows // settings.chunk, strategy=store.definition["strategy"])
+            sub, batch = store.batch_result(guesses, rows, **meta, compile_s=0.0, elapsed_s=0.0)
+            res = finish_search(
+                model, gait, sub, batch, release_deg=args.release, settings=settings
+            )
+            summary = res.summary()
+            out.update({k: summary[k] for k in ("n_converged", "n_distinct", "codes", "solutions")})
+            out.update(n_searched=len(sub), polished=True)
+        except KeyboardInterrupt:  # a second interrupt: save the record without the polish
+            _progress("jaxbrach: interrupted again: saving without the polish")
+    out.update(elapsed_s=time.perf_counter() - t0, definition=store.definition, files=[])
+    out["environment"] = environment()
+    saved = "nothing saved (no --out DIR)"
+    if args.out:
+        from ..files.atomic import write_json_atomic
+        from ..files.solution import _clean
+
+        path = write_json_atomic(os.path.join(args.out, "search.json"), _clean(out), indent=1)
+        out["files"].append(path)
+        saved = f"wrote {path} (partial); rerun the same command with --resume to finish it"
+    text = f"{model.name} {gait.kind}: partial search, {out['n_searched']} guesses searched"
+    _emit(out, args.json, "\n".join([text, *_solution_lines(out["solutions"])]))
+    _progress(
+        f"jaxbrach: interrupted: {len(finished)}/{n_chunks} chunks ({out['n_searched']}/"
+        f"{len(guesses)} guesses) done, {out['n_distinct']} distinct gaits so far; {saved}"
+    )
+    return EXIT_INTERRUPTED
+
+
 def cmd_search(args) -> int:
+    import time
+
     from ..gait.shooting import Gait
     from ..searcher import SearchSettings, search
+    from ..searcher.progress import ResumeError, SearchProgress, terminate_as_interrupt
     from ..searcher.run import _progress_bar
 
+    t0 = time.perf_counter()
     model = _model(args.model, args.set)
     _check_gait_args(args)
     if args.grid < 1:
         raise BadInput(f"--grid must be >= 1, got {args.grid}")
+    if args.resume and not args.out:
+        raise BadInput("--resume needs --out DIR: the folder of the interrupted search")
     _check_grid_size(args.grid, model.n + int(args.gait == "ricochet"))
     gait = Gait(args.gait, crossing=args.crossing or 1)
     guesses, energy, phase = _search_guesses(args, model)
     if args.chunk < 1 or (args.workers is not None and args.workers < 1):
         raise BadInput("--chunk and --workers must be >= 1")
     settings = SearchSettings(strategy=args.strategy, chunk=args.chunk, workers=args.workers)
+    definition = _definition(args, model, gait, guesses, settings)
+    try:
+        store = SearchProgress(args.out, definition, resume=args.resume)
+        done = store.done()
+    except ResumeError as e:
+        raise BadInput(str(e)) from None
     bar = None if args.no_progress else _progress_bar(len(guesses))
-    res = search(model, gait, guesses, release_deg=args.release, settings=settings, progress=bar)
-    out = res.summary()
-    out.update(
-        {
-            "model": model.name,
-            "gait": gait.kind,
-            "release_deg": args.release,
-            "crossing": gait.crossing if not gait.ricochet else None,
-            "files": [],
-        }
-    )
-    from .devices import environment
+    with terminate_as_interrupt():
+        try:
+            res = search(
+                model,
+                gait,
+                guesses,
+                release_deg=args.release,
+                settings=settings,
+                progress=bar,
+                done=done,
+                on_chunk=store.add,
+            )
+        except KeyboardInterrupt:
+            return _interrupted(args, model, gait, guesses, store, settings, t0)
+        del done
+        out = res.summary()
+        out.update(
+            {
+                "partial": False,
+                "model": model.name,
+                "gait": gait.kind,
+                "release_deg": args.release,
+                "crossing": gait.crossing if not gait.ricochet else None,
+                "files": [],
+            }
+        )
+        from .devices import environment
 
-    out = {"format": SEARCH_FORMAT, **out, "environment": environment()}
-    if args.out:
-        _write_search_files(args, model, gait, res, out, guesses, energy, phase)
+        out = {"format": SEARCH_FORMAT, **out, "environment": environment()}
+        if args.out:
+            _write_search_files(args, model, gait, res, out, guesses, energy, phase)
+            store.clear()
     _emit(out, args.json, _search_text(model, gait, res, out, args.out))
     return EXIT_OK if res.solutions else EXIT_FAILED
 
@@ -215,6 +337,14 @@ def add_parser(sub) -> None:
         help="batch calls at once, a thread each (default: on CPU cores / devices, else 1)",
     )
     sp.add_argument("--out", metavar="DIR", help="write solution files, search.json, map.png")
+    sp.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the interrupted search in --out DIR (Ctrl-C or SIGTERM saves its "
+        "finished chunks there, and search.json marked partial, then exits 130): give the "
+        "same arguments plus --resume; the finished chunks are not rerun, and the result "
+        "is that of an uninterrupted search",
+    )
     sp.add_argument("--no-figures", action="store_true", help="skip the map figure")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     sp.add_argument("--json", action="store_true", help="print one JSON object")

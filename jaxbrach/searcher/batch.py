@@ -340,27 +340,53 @@ def _prepare_program(program: list, static, mesh, placement, size, n_p, devices,
 
 
 def _run_chunks(
-    run_chunk, prepare, starts, outs: tuple, model: Chain, N: int, settings, devices, progress
+    run_chunk,
+    prepare,
+    starts,
+    outs: tuple,
+    model: Chain,
+    N: int,
+    settings,
+    devices,
+    progress,
+    done=None,
+    on_chunk=None,
 ):
-    """Run every chunk on the worker pool into `outs`; return (compile_s, elapsed_s, workers)."""
-    out_p, out_r, out_k, out_c, out_tr, out_ts, out_y = outs
+    """Run every chunk not in `done` (index -> results) on the worker pool into `outs`,
+    calling `on_chunk(i, results)` as each finishes; return (compile_s, elapsed_s, workers).
+    An interrupt stops the pool (the running chunks finish and are dropped)."""
     t0 = time.perf_counter()
-    done, n_conv = 0, 0
+    n_done, n_conv = 0, 0
     distinct = Deduplicator(DEDUP_BATCH_TOL)
     workers = settings.resolved_workers(devices)
     ready: list[float] = []
+    done = done or {}
+
+    def put(i, results):
+        nonlocal n_done, n_conv
+        c, sl = results[3], slice(starts[i], starts[i] + len(results[3]))
+        for out, x in zip(outs, results, strict=True):
+            out[sl] = x
+        n_done, n_conv = n_done + len(c), n_conv + int(np.sum(c == CONVERGED))
+        distinct.add(results[0][c == CONVERGED, : model.n])
+
+    for i in sorted(done):
+        put(i, done[i])
+    todo = [i for i in range(len(starts)) if i not in done]
     tasks = _run_pool(
-        run_chunk, len(starts), workers, prepare, lambda: ready.append(time.perf_counter())
+        lambda j: run_chunk(todo[j]),
+        len(todo),
+        workers,
+        prepare,
+        lambda: ready.append(time.perf_counter()),
     )
     with contextlib.closing(tasks):  # an error here (in `progress`, say) stops the workers
-        for i, (p, r, k, c, tr, ts, y) in tasks:
-            sl = slice(starts[i], starts[i] + len(c))
-            out_p[sl], out_r[sl], out_k[sl], out_c[sl] = p, r, k, c
-            out_tr[sl], out_ts[sl], out_y[sl] = tr, ts, y
-            done, n_conv = done + len(c), n_conv + int(np.sum(c == CONVERGED))
-            distinct.add(p[c == CONVERGED, : model.n])
+        for j, results in tasks:
+            put(todo[j], results)
+            if on_chunk is not None:
+                on_chunk(todo[j], results)
             if progress:
-                progress(done, N, n_conv, len(distinct))
+                progress(n_done, N, n_conv, len(distinct))
     return max(ready, default=t0) - t0, time.perf_counter() - t0, workers
 
 
@@ -375,6 +401,8 @@ def batch_newton(
     devices=None,
     progress: Callable[..., None] | None = None,
     on_traced: Callable[[], None] | None = None,
+    done: dict | None = None,
+    on_chunk: Callable[[int, tuple], None] | None = None,
 ) -> BatchResult:
     """Masked Newton from every row of `guesses` (N, n rates), sharded over `devices`.
 
@@ -406,6 +434,9 @@ def batch_newton(
         progress: called as progress(done, total, n_converged, n_distinct) as chunks
             finish (distinct: converged rates grouped at a relative 1e-5, mirror images
             merged, before any polish).
+        done: chunk index -> its results (a resumed search): those chunks are not run.
+        on_chunk: called as on_chunk(index, results) as each chunk finishes (chunk i holds
+            rows i * chunk * devices onwards; results: the `BatchResult` fields of its rows).
     """
     params, n_p, free = _search_params(model, gait, guesses, release_deg, free)
     devices = _search_devices(devices)
@@ -438,6 +469,6 @@ def batch_newton(
 
     outs = _empty_outputs(N, n_p, model, gait)
     compile_s, elapsed_s, workers = _run_chunks(
-        run_chunk, prepare, starts, outs, model, N, settings, devices, progress
+        run_chunk, prepare, starts, outs, model, N, settings, devices, progress, done, on_chunk
     )
     return BatchResult(*outs, len(devices), strategy, compile_s, elapsed_s, workers)

@@ -143,10 +143,14 @@ def search(
     progress: Callable | None = None,
     dedup_tol: float = 1e-6,
     max_distinct: int = 200,
+    done: dict | None = None,
+    on_chunk: Callable | None = None,
 ) -> SearchResult:
     """Newton from every guess, then deduplicate (mirror images merged), polish every
     distinct root at tight tolerances (the same compiled program: Tsit5 at 1e-12, max
-    |residual| <= 1e-10), verify it over one simulated stride and classify it.
+    |residual| <= 1e-10), verify it over one simulated stride and classify it
+    (`finish_search`).  `done`, `on_chunk`: finished chunks to skip, and a call as each
+    chunk finishes (`batch_newton`; a resumable search, `searcher.progress`).
     """
     t0 = time.perf_counter()
     model = model.with_known_compliance()  # held fixed: one elbow form compiled
@@ -157,18 +161,54 @@ def search(
     warm = threading.Thread(
         target=_warm_verification, args=(model, gait, guesses, release_deg), daemon=True
     )
-    batch = batch_newton(
+    try:
+        batch = batch_newton(
+            model,
+            gait,
+            guesses,
+            release_deg=release_deg,
+            settings=settings,
+            devices=devices,
+            progress=progress,
+            on_traced=warm.start,
+            done=done,
+            on_chunk=on_chunk,
+        )
+    finally:  # interrupted too: the verification of what was found needs its programs
+        if warm.ident is not None:
+            warm.join()
+    return finish_search(
         model,
         gait,
         guesses,
+        batch,
         release_deg=release_deg,
         settings=settings,
         devices=devices,
-        progress=progress,
-        on_traced=warm.start,
+        dedup_tol=dedup_tol,
+        max_distinct=max_distinct,
+        t0=t0,
     )
-    if warm.ident is not None:
-        warm.join()
+
+
+def finish_search(
+    model: Chain,
+    gait: Gait,
+    guesses,
+    batch: BatchResult,
+    *,
+    release_deg: float | None = None,
+    settings: SearchSettings = SearchSettings(),
+    devices=None,
+    dedup_tol: float = 1e-6,
+    max_distinct: int = 200,
+    t0: float | None = None,
+) -> SearchResult:
+    """Deduplicate the converged rows of `batch` (the results of `guesses`), polish each
+    distinct root, verify and classify it: the search's second half (also run on the
+    finished chunks of an interrupted search)."""
+    t0 = time.perf_counter() if t0 is None else t0
+    model = model.with_known_compliance()
     conv = np.flatnonzero(batch.converged)
     reps, lab, counts = deduplicate(batch.params[conv][:, : model.n], tol=DEDUP_BATCH_TOL)
     labels = np.full(len(guesses), -1)
