@@ -230,7 +230,10 @@ class NewtonFromStepStart(optx.Newton):
     end: Newton from there runs off the bracket and fails (a perturbed two-link gait at
     +1e-3 energy did); from the step's start the condition is negative and rising, and on
     a concave rise Newton converges monotonically to the upward crossing.  For the other
-    (transversal) events either end converges to the same root.
+    (transversal) events either end converges to the same root.  Upstream: diffrax starts
+    the event root find at the step's end (a PR to start it at the step's start,
+    patrick-kidger/diffrax#644, was closed unmerged).  Scoped: only the stride map's
+    phases (`run_phase`) use it; the shooting half stride keeps diffrax's own root find.
 
     It also stops once the time step is below tolerance with the event value within
     EVENT_F_FLOOR x atol of zero: a hand velocity of ~10 m/s is known to ~1e-14 m/s only,
