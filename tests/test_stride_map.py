@@ -6,6 +6,7 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optimistix as optx
 import pytest
 
 import jaxbrach as jb
@@ -191,3 +192,14 @@ def test_cli_simulate(solved, tmp_path, capsys):
     out = capsys.readouterr()
     assert rc == 2 and "no such solution file" in out.err and out.out == ""
     assert len(out.err.strip().splitlines()) == 1
+
+
+def test_event_root_workaround_is_scoped_to_the_stride_map():
+    """NewtonFromStepStart (diffrax starts event Newton at the step's end) serves the stride
+    map's phases only; the shooting half stride keeps optimistix's own Newton."""
+    from jaxbrach.hybrid import phases
+    from jaxbrach.hybrid.phases import Integrator
+
+    integ = Integrator()
+    assert type(stages._root_finder(integ)) is stages.NewtonFromStepStart
+    assert type(phases.event_root_finder(integ)) is optx.Newton
