@@ -223,7 +223,10 @@ def test_cli_along(rigid, tmp_path, capsys):
     [
         (lambda d: ["stability", str(d / "missing.json")], "no such solution file"),
         (lambda d: ["stability", _write(d, "x.json", {"a": 1})], "not a jaxbrach solution file"),
-        (lambda d: ["stability", _write(d, "r.json", _rateless())], "finite rates"),
+        (
+            lambda d: ["stability", _write(d, "r.json", _rateless())],
+            "field 'rates' must be 2 finite numbers",
+        ),
         (lambda d: ["stability", "--along", _write(d, "s.json", _rateless())], "not a branch"),
         (lambda d: ["stability", "--along", _write(d, "b.json", _pointless())], "no 2 rates"),
         (lambda d: ["stability", "--out", str(d)], "give a solution FILE"),
