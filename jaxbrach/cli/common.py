@@ -188,3 +188,16 @@ def check_output_paths(args) -> None:
         value = getattr(args, flag, None)
         if value:
             _check_writable(value, f"--{flag}", folder=False)
+
+
+def load_gait_file(path):
+    """(model, gait, rates, release_deg or None, document) of a solution file, its fields
+    checked on load (`files.solution.check_fields`); a bad file is `BadInput`."""
+    from ..files.solution import load_solution
+
+    try:
+        model, gait, doc = load_solution(path)
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+    release_deg = float(doc["release_deg"]) if gait.ricochet else None
+    return model, gait, [float(r) for r in doc["rates"]], release_deg, doc

@@ -8,7 +8,7 @@ import os
 import sys
 import time
 
-from .common import EXIT_FAILED, EXIT_OK, BadInput, _emit
+from .common import EXIT_FAILED, EXIT_OK, BadInput, _emit, load_gait_file
 
 
 def _fmt(v, spec):
@@ -62,25 +62,10 @@ def _grid_summary(doc: dict, labels: list[str]) -> str:
 
 
 def _load(args):
-    """(model, gait, rates, release rad or None, release_deg, document) of FILE."""
-    from ..files.solution import load_solution
-
-    try:
-        model, gait, doc = load_solution(args.file)
-    except ValueError as e:
-        raise BadInput(str(e)) from None
-    rates = doc.get("rates")
-    if (
-        not isinstance(rates, list)
-        or len(rates) != model.n
-        or not all(isinstance(r, int | float) and math.isfinite(r) for r in rates)
-    ):
-        raise BadInput(f"{args.file}: needs {model.n} finite rates for {model.name}, got {rates!r}")
-    release_deg = doc.get("release_deg") if gait.ricochet else None
-    if gait.ricochet and not (isinstance(release_deg, int | float) and 0 < release_deg < 180):
-        raise BadInput(f"{args.file}: a ricochet gait needs release_deg in (0, 180)")
-    release = math.radians(release_deg) if gait.ricochet else None
-    return model, gait, [float(r) for r in rates], release, release_deg
+    """(model, gait, rates, release rad or None, release_deg) of FILE."""
+    model, gait, rates, release_deg, _ = load_gait_file(args.file)
+    release = math.radians(release_deg) if release_deg is not None else None
+    return model, gait, rates, release, release_deg
 
 
 def _perturbations(args, n):

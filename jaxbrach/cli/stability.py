@@ -7,28 +7,13 @@ import math
 import sys
 from pathlib import Path
 
-from .common import EXIT_FAILED, EXIT_OK, BadInput, _emit, _progress
+from .common import EXIT_FAILED, EXIT_OK, BadInput, _emit, _progress, load_gait_file
 
 
 def _load_gait(path):
-    """(model, gait, rates, release rad or None, document) of a solution file."""
-    from ..files.solution import load_solution
-
-    try:
-        model, gait, doc = load_solution(path)
-    except ValueError as e:
-        raise BadInput(str(e)) from None
-    rates = doc.get("rates")
-    if (
-        not isinstance(rates, list)
-        or len(rates) != model.n
-        or not all(isinstance(r, int | float) and math.isfinite(r) for r in rates)
-    ):
-        raise BadInput(f"{path}: needs {model.n} finite rates for {model.name}, got {rates!r}")
-    rel = doc.get("release_deg") if gait.ricochet else None
-    if gait.ricochet and not (isinstance(rel, int | float) and 0 < rel < 180):
-        raise BadInput(f"{path}: a ricochet gait needs release_deg in (0, 180)")
-    return model, gait, [float(r) for r in rates], math.radians(rel) if rel is not None else None
+    """(model, gait, rates, release rad or None) of a solution file."""
+    model, gait, rates, rel, _ = load_gait_file(path)
+    return model, gait, rates, math.radians(rel) if rel is not None else None
 
 
 def _load_branch(path) -> dict:
