@@ -32,10 +32,16 @@ def _floats(text: str, what: str) -> list[float]:
     return vals
 
 
-def _emit(obj: dict, as_json: bool, text: str) -> None:
-    """Print one JSON object (non-finite numbers as null, CLI.md) or the readable text."""
+def _emit(obj: dict, as_json: bool, text: str, environment: bool = False) -> None:
+    """Print one JSON object (non-finite numbers as null, CLI.md) or the readable text;
+    `environment`: the JSON also says the library versions and the device (a result)."""
     if as_json:
         from ..files.solution import _clean
+
+        if environment:
+            from .devices import environment as env
+
+            obj = {**obj, "environment": env()}
 
         print(json.dumps(_clean(obj), allow_nan=False))
     else:

@@ -232,11 +232,7 @@ def cmd_continue(args) -> int:
     else:
         out = {"families": docs, "elapsed_s": time.perf_counter() - t0, "files": written}
         text = "\n".join(_summary(d) for d in docs)
-    if args.json:
-        from .devices import environment
-
-        out = {**out, "environment": environment()}
-    _emit(out, args.json, text)
+    _emit(out, args.json, text, environment=True)
     return EXIT_OK if reached else EXIT_FAILED
 
 

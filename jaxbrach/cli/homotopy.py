@@ -103,11 +103,7 @@ def cmd_homotopy(args) -> int:
     for f in files:
         _progress(f"wrote {f}")
     doc.update(elapsed_s=time.perf_counter() - t0, files=files)
-    if args.json:
-        from .devices import environment
-
-        doc = {**doc, "environment": environment()}
-    _emit(doc, args.json, _summary(doc))
+    _emit(doc, args.json, _summary(doc), environment=True)
     return EXIT_OK if doc["final"] is not None and doc["final"]["converged"] else EXIT_FAILED
 
 

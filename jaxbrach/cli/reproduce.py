@@ -34,11 +34,7 @@ def cmd_reproduce(args) -> int:
         f"\n{'all gaits reproduced' if res['all_ok'] else 'SOME GAITS FAILED'} "
         f"in {res['elapsed_s']:.1f} s"
     )
-    if args.json:
-        from .devices import environment
-
-        res = {**res, "environment": environment()}
-    _emit(res, args.json, text)
+    _emit(res, args.json, text, environment=True)
     return EXIT_OK if res["all_ok"] else EXIT_FAILED
 
 

@@ -136,11 +136,7 @@ def cmd_solve(args) -> int:
     if args.save:
         save_solution(args.save, model, gait, rep)
         _progress(f"saved {args.save}")
-    if args.json:
-        from .devices import environment
-
-        rep = {**rep, "environment": environment()}
-    _emit(rep, args.json, _summary(rep))
+    _emit(rep, args.json, _summary(rep), environment=True)
     return EXIT_OK if rep["converged"] else EXIT_FAILED
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from pathlib import Path
@@ -18,13 +17,12 @@ def _load_gait(path):
 
 def _load_branch(path) -> dict:
     from ..analysis.floquet_along import branch_points
+    from ..files.solution import read_json_file
 
     try:
-        doc = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise BadInput(f"no such branch file: {path}") from None
-    except json.JSONDecodeError as e:
-        raise BadInput(f"{path} is not JSON ({e})") from None
+        doc = read_json_file(path, "branch")
+    except ValueError as e:
+        raise BadInput(str(e)) from None
     try:
         branch_points(doc)
     except (ValueError, TypeError) as e:

@@ -88,18 +88,26 @@ def save_solution(path, chain: Chain, gait: Gait, report: dict) -> str:
     return write_json_atomic(path, _clean(doc))
 
 
+def read_json_file(path, what: str = "solution"):
+    """The JSON document in `path`.
+
+    Raises:
+        ValueError: "no such {what} file" or "is not JSON (...)"."""
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"no such {what} file: {path}") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path} is not JSON ({e})") from None
+
+
 def load_solution(path) -> tuple[Chain, Gait, dict]:
     """Read a solution file: (chain, gait, document).
 
     Raises:
         ValueError: if the file is not a jaxbrach solution file.
     """
-    try:
-        doc = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ValueError(f"no such solution file: {path}") from None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path} is not JSON ({e})") from None
+    doc = read_json_file(path)
     if not isinstance(doc, dict) or "rates" not in doc or "gait" not in doc:
         raise ValueError(f"{path} is not a jaxbrach solution file (no rates/gait)")
     try:
