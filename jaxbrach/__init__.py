@@ -114,6 +114,7 @@ _EXPORTS = {
     "solve": "solver.solve",
     "StrideRecord": "analysis.stride",
     "simulate_strides": "analysis.stride",
+    "verify_gait": "analysis.verify",
     "solution_report": "analysis.report",
     "gait_descriptors": "analysis.descriptors",
     "gibbon_likeness": "analysis.gibbon",
@@ -184,6 +185,7 @@ if TYPE_CHECKING:
     from .analysis.sensitivity import sensitivity as sensitivity
     from .analysis.stride import StrideRecord as StrideRecord
     from .analysis.stride import simulate_strides as simulate_strides
+    from .analysis.verify import verify_gait as verify_gait
     from .continuation.branch import Branch as Branch
     from .continuation.branch import Continuation as Continuation
     from .continuation.homotopy import Homotopy as Homotopy
@@ -343,6 +345,7 @@ __all__ = [
     "sensitivity",
     "shooting_residual",
     "simulate_strides",
+    "verify_gait",
     "snapshot_times",
     "solution_report",
     "solve",

@@ -296,7 +296,7 @@ def test_grid_members_stop_on_their_own(monkeypatch):
             y=ys, hold=holds + np.where(ok, 1.0, 0.0), energy=z, energy_start=z, energy_lost=z,
             energy_jump=z, catch_speed=z, catch_time=z + 1, catch_height=z,
             stride_length=np.where(ok, 1.0, 0.0), stride_time=z + 1, periodicity_error=z,
-            clearance=z, caught=ok, missed=np.zeros(b, bool), fell=fell, status=status,
+            clearance=z, energy_drift=z, caught=ok, missed=np.zeros(b, bool), fell=fell, status=status,
             phases=np.full(b, 2),
         )  # fmt: skip
 

@@ -319,7 +319,8 @@ def test_progress_and_forward_are_separate_facts(small_search):
         assert s["forward"] == (s["direction"] == "forward")
         assert s["forward"] == (s["stride_length"] > FORWARD_MIN_STRIDE)
         assert s["stride_length"] >= 0 or not s["progress"]  # the forward member
-        assert s["descriptors"]["stride_length"] == s["stride_length"]
+        # the stride map's located catch and the sampled reconstruction's assumed one
+        assert s["descriptors"]["stride_length"] == pytest.approx(s["stride_length"], abs=1e-9)
         assert s["gibbon_like"] == (s["because"] == []) == (s["gibbon_score"] >= 0.5)
     assert any(s["forward"] for s in res.solutions)  # the published gait moves on
     published = min(res.solutions, key=lambda s: np.max(np.abs(s["rates"] - PUBLISHED_TWO_LINK)))
@@ -590,8 +591,11 @@ def test_fixed_angle_ricochet_keeps_roots_whose_mirror_is_no_root():
     """A ricochet released at theta_1 = theta_rel: the mirror image of a root (rates negated)
     releases at -theta_rel, no root of the problem, so roots are not merged with (and not
     replaced by) their mirror images before the polish (they were: a root with rate 1 < 0
-    was polished from its mirror and lost).  And MODELS.md's verification: the root with
-    rate 1 < 0 swings its hand above the ceiling, so it is reported, but as no valid gait."""
+    was polished from its mirror and lost).  And MODELS.md's verification on the JAX stride
+    map: the root with rate 1 < 0 (released, as the shooting problem releases it, where
+    theta_1 rises through +theta_rel) swings its hand up into the ceiling before the
+    gait's catch (its sampled symmetric motion rises above it), so the located catch hits
+    at metres per second: it is reported, but as no valid gait."""
     guesses = np.array([[-2.64, 13.44], [-2.6, 13.5], [7.7, 7.55]])
     res = jb.search(jb.two_link(), "ricochet", guesses, release_deg=20.0)
     rates = np.array([s["rates"] for s in res.solutions])
@@ -602,5 +606,7 @@ def test_fixed_angle_ricochet_keeps_roots_whose_mirror_is_no_root():
     assert np.max(np.abs(rates[gait] - [7.726556, 7.550806])) < 1e-5, rates
     assert res.solutions[gait]["verified"] and res.solutions[gait]["violations"] == []
     bad = res.solutions[back]
-    assert not bad["verified"] and bad["max_hand_height"] > 0.01
-    assert any("above the ceiling" in v for v in bad["violations"]), bad["violations"]
+    assert not bad["verified"] and bad["catch_speed"] > 1.0  # m/s: a colliding catch
+    assert bad["max_hand_height"] <= 1e-8  # the ceiling stops the hand: it is caught there
+    assert any(v.startswith("catch speed") for v in bad["violations"]), bad["violations"]
+    assert bad["descriptors"]["max_hand_height"] > 0.01  # the symmetric motion, sampled

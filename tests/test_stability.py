@@ -128,7 +128,9 @@ def test_rigid_body_ricochet_is_not_symplectic(rigid, ric):
         return np.array([px, hold])
 
     tsit = ph.Integrator(solver=diffrax.Tsit5(), rtol=1e-13, atol=1e-13)  # quicker to compile
-    h = 1e-5
+    # h = 1e-4: central differences are ~4e-8 off from truncation and event-location noise
+    # (~4e-12 in the hold) alike; at 1e-5 the noise alone is ~4e-7 (measured)
+    h = 1e-4
     d = [(px_and_hold(gm.z0 + h * e) - px_and_hold(gm.z0 - h * e)) / (2 * h) for e in np.eye(2)]
     bracket = d[0][0] * d[1][1] - d[1][0] * d[0][1]  # dPx/dtheta2 dh/dp2 - dPx/dp2 dh/dtheta2
     assert ric.det == pytest.approx(1.0 + bracket, abs=1e-7)

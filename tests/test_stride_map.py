@@ -15,6 +15,7 @@ from jaxbrach.analysis.stride_map import STATUS_OK, _stride_jit, stride_map
 from jaxbrach.cli import main
 from jaxbrach.gait.shooting import Gait
 from jaxbrach.hybrid import stages
+from jaxbrach.infra import stored
 from jaxbrach.model.closed_form import point_mass_continuous, point_mass_ricochet
 
 # The published gaits of MODELS.md: (model, gait, guess, release_deg, fixed rates)
@@ -113,9 +114,11 @@ def test_one_program_serves_every_gait_of_a_model(solved):
     model = solved["point-mass continuous"][0]
     y = jnp.concatenate([jnp.zeros(1), jnp.asarray([7.0])])
     a = stride_map(model, y, 0.0, ricochet=False)
-    before = _stride_jit._cached._cache_size()  # the jax.jit inside eqx.filter_jit
+    # traced here (the jax.jit inside eqx.filter_jit), or loaded as a stored program
+    # where the compilation cache is on (`infra.stored`): one program either way
+    before = (_stride_jit._cached._cache_size(), len(stored._COMPILED))
     b = stride_map(model, y, 3.0, ricochet=True, release=math.radians(45.0))
-    assert _stride_jit._cached._cache_size() == before
+    assert (_stride_jit._cached._cache_size(), len(stored._COMPILED)) == before
     assert int(a.status) == int(b.status) == STATUS_OK
     assert float(b.stride_length) > float(a.stride_length) > 0  # flight carries further
     assert float(b.hold) == pytest.approx(3.0 + float(b.stride_length), abs=1e-12)

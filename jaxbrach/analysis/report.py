@@ -11,13 +11,14 @@ from ..gait.shooting import Gait
 from ..model.chain import Chain
 from ..solver.solve import RESULTS, Solution, result_name
 from .stride import StrideRecord, simulate_strides
-from .verify import violations
+from .verify import verification, violations
 
 
-def verify(model: Chain, gait: Gait, sol: Solution, strides: int = 3) -> StrideRecord:
-    """Simulate `strides` strides of a solved gait through the hand swap."""
+def sampled_stride(model: Chain, gait: Gait, sol: Solution) -> StrideRecord:
+    """One sampled stride of a solved gait (the descriptors' and pictures' samples; the
+    verification is `analysis.verify.verify_gait`'s, on the JAX stride map)."""
     return simulate_strides(
-        model, gait, sol.params, float(sol.half.t_release), float(sol.half.t_section), strides
+        model, gait, sol.params, float(sol.half.t_release), float(sol.half.t_section), 1
     )
 
 
@@ -26,7 +27,7 @@ def report(sol: Solution, strides: int = 3) -> dict:
 
     Arguments:
         sol: a `Solution` (not a batch).
-        strides: strides simulated to verify it.
+        strides: strides of the JAX stride map that verify it (`verify_gait`).
 
     Returns:
         The report dict (`solution_report`).
@@ -71,7 +72,7 @@ def solution_report(model: Chain | str, gait: Gait | str, sol: Solution, strides
         model, gait: the solution's model and gait (objects or names); refused where they
             are not the solution's.
         sol: a `Solution`.
-        strides: strides simulated to verify it.
+        strides: strides of the JAX stride map that verify it (`verify_gait`).
 
     Returns:
         A dict: the CLI.md keys, plus `result_name`, `verified` and `violations` (the
@@ -115,14 +116,16 @@ def solution_report(model: Chain | str, gait: Gait | str, sol: Solution, strides
         "max_hand_height",
     )
     if converged:
-        rec = verify(model, gait, sol, strides)
-        m = rec.metrics()
+        m = verification(model, gait, sol, strides)
         out.update({k: m[k] for k in keys})
         out["strides_simulated"] = strides
-        out["periodicity_errors"] = rec.state_errors
+        out["periodicity_errors"] = m["state_errors"]
+        out["catch_times"] = m["catch_times"]
+        out["stride_failure"] = m["stride_failure"]
+        out["verified_on"] = m["verified_on"]
         from .gibbon import judge_stride  # descriptors, gibbon_like, because, gibbon_score
 
-        out.update(judge_stride(model, gait, rec))
+        out.update(judge_stride(model, gait, sampled_stride(model, gait, sol)))
         _verify_and_warn(out)
     else:
         out.update({k: None for k in keys})

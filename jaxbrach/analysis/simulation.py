@@ -61,11 +61,12 @@ STRIDE_KEYS = (
     "clearance",
     "stride_time",
     "energy_jump",
+    "energy_drift",
     "hold",
     "status",
 )
 _FLOATS = ("energy", "energy_lost", "catch_speed", "catch_time", "stride_length")
-_FLOATS += ("catch_height", "clearance", "stride_time", "energy_jump", "hold")
+_FLOATS += ("catch_height", "clearance", "stride_time", "energy_jump", "energy_drift", "hold")
 
 
 @dataclasses.dataclass

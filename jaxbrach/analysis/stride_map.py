@@ -81,11 +81,18 @@ class StrideSettings(eqx.Module):
     """Numbers of the stride map, as arrays (one compiled program serves them all).
 
     delta: catch tolerance (m).  t_max: longest phase (s) before its event counts as not
-    reached (in flight: a fall).
+    reached (in flight: a fall).  release_side: where a ricochet releases, 0 (default):
+    at sign * theta_1 = theta_rel, on the side the stride travels to (sign: theta_1's rate
+    at the start); +1: at theta_1 = +theta_rel whatever the direction, the shooting
+    problem's fixed-angle rule (`gait.shooting`: the roots it finds with theta_1's rate
+    < 0 release there; the verification simulates them so); -1: at theta_1 = -theta_rel.
     """
 
     delta: jax.Array = eqx.field(default_factory=lambda: jnp.asarray(1e-9), converter=jnp.asarray)
     t_max: jax.Array = eqx.field(default_factory=lambda: jnp.asarray(4.0), converter=jnp.asarray)
+    release_side: jax.Array = eqx.field(
+        default_factory=lambda: jnp.asarray(0.0), converter=jnp.asarray
+    )
 
 
 class StrideResult(eqx.Module):
@@ -106,6 +113,8 @@ class StrideResult(eqx.Module):
         (max-abs distance of the end state from the start state, angles mod 2 pi; inf
         where the stride fell or failed), clearance (m, highest free hand over the
         stride; massless arms: 0, their hands only touch the holds).
+    energy_drift: J, the largest |E - (energy_start - energy lost so far)| at the
+        integrator's steps along the stride (the verification's energy conservation).
     caught, missed, fell: bools; status: `STATUS_NAMES` index; phases: how many phases
         (diffrax solves) the stride took.
     """
@@ -123,6 +132,7 @@ class StrideResult(eqx.Module):
     stride_time: jax.Array
     periodicity_error: jax.Array
     clearance: jax.Array
+    energy_drift: jax.Array
     caught: jax.Array
     missed: jax.Array
     fell: jax.Array
@@ -144,6 +154,8 @@ class _Carry(eqx.Module):
     energy_jump: jax.Array
     energy_end: jax.Array
     clearance: jax.Array
+    energy_start: jax.Array
+    energy_drift: jax.Array
     caught: jax.Array
     missed: jax.Array
     fell: jax.Array
@@ -189,10 +201,15 @@ def _event_args(model, kin, c: _Carry, sign, ricochet, release, s: StrideSetting
     massive = model.has_swing_arm
     swing, again, flight = mode == SWING, mode == AGAIN, mode == FLIGHT
     hand = (swing | again | flight) if massive else jnp.asarray(False)
+    rel_sign = jnp.where(s.release_side == 0, sign, jnp.sign(s.release_side))
+    # a release on the side the stride comes from: the swing first comes back through the
+    # vertical (part of the gait, not a miss)
+    behind = ricochet & (rel_sign != sign)
     return st.EventArgs(
         kin=kin,
         massive=massive,
         sign=sign,
+        rel_sign=rel_sign,
         release=release,
         delta=s.delta,
         cross=hand if massive else flight,  # massless: the normal-distance catch in flight
@@ -200,7 +217,7 @@ def _event_args(model, kin, c: _Carry, sign, ricochet, release, s: StrideSetting
         trough=hand & ~c.armed,
         rest=jnp.asarray(False) if massive else swing,
         rel=swing & ricochet,
-        back=swing & massive,
+        back=swing & massive & ~behind,
         end=again | (mode == ON),
         fall=flight,
     )
@@ -225,9 +242,22 @@ def _peak_band(model, ea, y, free: bool):
     return h >= -ea.delta, h > ea.delta
 
 
+def _track(c: _Carry, ph) -> _Carry:
+    """The clearance and the energy drift, updated by one phase's steps (the energy due:
+    the start's, less what the plastic catch took)."""
+    due = c.energy_start - c.energy_lost
+    dev = jnp.maximum(jnp.abs(ph.energy_hi - due), jnp.abs(ph.energy_lo - due))
+    dev = jnp.where(jnp.isfinite(dev), dev, 0.0)  # a phase without steps (failed: coded)
+    return eqx.tree_at(
+        lambda k: (k.clearance, k.energy_drift),
+        c,
+        (jnp.maximum(c.clearance, ph.clearance), jnp.maximum(c.energy_drift, dev)),
+    )
+
+
 def _pinned_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> _Carry:
     ph = st.run_phase(model, False, c.y_pin, c.t, s.t_max, ea, integ)
-    c = eqx.tree_at(lambda k: k.clearance, c, jnp.maximum(c.clearance, ph.clearance))
+    c = _track(c, ph)
     w = ph.which
     peak, (high, over) = w == st.P_PEAK, _peak_band(model, ea, ph.y, False)
     catch = (w == st.P_CROSS) | (peak & high) | (w == st.P_REST)
@@ -266,7 +296,7 @@ def _phase_code(ph):
 
 def _flight_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> _Carry:
     ph = st.run_phase(model, True, c.y_free, c.t, s.t_max, ea, integ)
-    c = eqx.tree_at(lambda k: k.clearance, c, jnp.maximum(c.clearance, ph.clearance))
+    c = _track(c, ph)
     w = ph.which
     peak, (high, over) = w == st.F_PEAK, _peak_band(model, ea, ph.y, True)
     catch = (w == st.F_CROSS) | (peak & high) | (w == st.F_NORMAL)
@@ -304,6 +334,7 @@ def stride(
         y_free=jnp.zeros(2 * n + 4, f64), hold_rel=zero, catch_time=jnp.asarray(jnp.nan),
         catch_speed=jnp.asarray(jnp.nan), catch_height=jnp.asarray(jnp.nan),
         energy_lost=zero, energy_jump=zero, energy_end=zero, clearance=jnp.asarray(-jnp.inf),
+        energy_start=model.energy(y), energy_drift=zero,
         caught=jnp.asarray(False), missed=jnp.asarray(False), fell=jnp.asarray(False),
         status=jnp.asarray(STATUS_OK), armed=jnp.asarray(True),
     )  # fmt: skip
@@ -337,7 +368,7 @@ def _result(model: Chain, y0, hold, c: _Carry) -> StrideResult:
         y=y_end,
         hold=new_hold,
         energy=energy,
-        energy_start=model.energy(y0),
+        energy_start=c.energy_start,
         energy_lost=c.energy_lost,
         energy_jump=c.energy_jump,
         catch_speed=c.catch_speed,
@@ -347,6 +378,7 @@ def _result(model: Chain, y0, hold, c: _Carry) -> StrideResult:
         stride_time=c.t,
         periodicity_error=jnp.where(ok, jnp.max(jnp.abs(d)), jnp.inf),
         clearance=jnp.where(model.has_swing_arm, c.clearance, 0.0),
+        energy_drift=c.energy_drift,
         caught=c.caught & ok,
         missed=c.missed,
         fell=c.fell,
@@ -366,7 +398,7 @@ def _result(model: Chain, y0, hold, c: _Carry) -> StrideResult:
     )
 
 
-@jit
+@jit(store="stride-map")  # a warm process loads it (the verification of every solve)
 def _stride_jit(model, y, hold, ricochet, release, settings, integ):
     return stride(model, y, hold, ricochet, release, settings, integ)
 

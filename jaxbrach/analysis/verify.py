@@ -1,5 +1,11 @@
-"""What a found gait must satisfy (MODELS.md, "verification"), checked on its simulated
-strides: the checks a gait fails, each named with its value."""
+"""What a found gait must satisfy (MODELS.md, "verification"), measured on its strides by
+the JAX stride map (`analysis.stride_map`: the whole stride, the catch located by an event,
+not assumed by symmetry) and checked: the checks a gait fails, each named with its value.
+
+`verify_gait` runs the strides and measures; `violations` checks the measurements against
+`TOLERANCES`.  The sampled NumPy strides (`analysis.stride.simulate_strides`) draw the
+pictures and feed the gait descriptors; they do not decide whether a gait verifies.
+"""
 
 from __future__ import annotations
 
@@ -29,15 +35,16 @@ def violations(metrics: dict) -> list[str]:
     """The MODELS.md verification checks that a gait's measurements fail.
 
     Arguments:
-        metrics: measurements by name (`StrideRecord.metrics()`, plus `residual`); the
-            names of `TOLERANCES` that are present are checked (`catch_height` by its
-            magnitude), a missing or null one is skipped, a NaN fails.
+        metrics: measurements by name (`verify_gait`'s, plus `residual`); the names of
+            `TOLERANCES` that are present are checked (`catch_height` by its magnitude),
+            a missing or null one is skipped, a NaN fails; a `stride_failure` is reported
+            first.
 
     Returns:
         One readable line per failed check (empty: the gait verifies), e.g. "a hand
         0.632 m above the ceiling (allowed 1e-08)".
     """
-    out = []
+    out = [metrics["stride_failure"]] if metrics.get("stride_failure") else []
     for name, tol in TOLERANCES.items():
         value = metrics.get(name)
         if value is None:
@@ -46,3 +53,138 @@ def violations(metrics: dict) -> list[str]:
         if math.isnan(v) or v > tol:
             out.append(f"{_WHAT[name].format(v=v)} (allowed {tol:g})")
     return out
+
+
+def unfollowed(gait) -> str | None:
+    """Why the stride map cannot follow a gait's rule (None: it can).  It catches at the
+    first rest of the shoulder (massless arms) or the first peak of the hand at the
+    ceiling and releases at the first crossing of the release angle; a gait whose section
+    or release comes after `crossing` > 1 zeros of theta_1's rate is verified on its
+    sampled reconstruction instead (`verification`)."""
+    if gait.crossing != 1:
+        return (
+            f"crossing {gait.crossing}: the stride map follows the first crossing only, so "
+            "the sampled reconstruction (catch at the solved section) verifies it"
+        )
+    return None
+
+
+def verification(model, gait, sol, strides: int = 3) -> dict:
+    """`verify_gait`'s measurements of a solved gait (`Solution`), and `verified_on`: "stride
+    map", or where the stride map cannot follow the gait (`unfollowed`), the reason, and the
+    measurements of its sampled reconstruction (`analysis.stride.simulate_strides`: the
+    catch assumed at the symmetric time)."""
+    import numpy as np
+
+    p = np.asarray(sol.params)
+    why = unfollowed(gait)
+    if why is None:
+        release, side = release_angle(gait, sol)
+        m = verify_gait(model, gait, p[: model.n], release, strides, release_side=side)
+        return {**m, "verified_on": "stride map"}
+    from .stride import simulate_strides
+
+    t_r, t_s = float(sol.half.t_release), float(sol.half.t_section)
+    rec = simulate_strides(model, gait, p, t_r, t_s, strides)
+    extra = {"state_errors": rec.state_errors, "catch_times": [rec.t_catch] * strides}
+    return {**rec.metrics(), **extra, "stride_failure": None, "verified_on": why}
+
+
+def release_angle(gait, sol) -> tuple[float | None, float]:
+    """(theta_rel in rad, its side +1/-1) of a solved gait as the stride map releases it
+    (`verify_gait`): the release parameter of a gait released at an angle; for one
+    released by rate, the angle theta_1 had at its release (the first time theta_1 reaches
+    it is that release where theta_1's rate keeps its sign until then: `crossing` 1)."""
+    import numpy as np
+
+    if not gait.ricochet:
+        return None, 1.0
+    if gait.release_on == "angle":
+        return float(np.asarray(sol.params)[-1]), 1.0
+    a = float(np.asarray(sol.half.y_release)[0])
+    return abs(a), 1.0 if a >= 0 else -1.0
+
+
+def verify_gait(
+    model, gait, rates, release: float | None = None, strides: int = 3, release_side: float = 1.0
+) -> dict:
+    """MODELS.md's verification measured on `strides` strides of the JAX stride map, from
+    the gait's start (all angles 0, `rates`), each stride from the last one's end.
+
+    Arguments:
+        model, gait: the gait's model and gait (objects or names).
+        rates: its mid-swing rates (1/s).
+        release: theta_rel (rad) of a ricochet gait; None for continuous contact.  A
+            gait released by rate (`Gait(release_on="rate")`) is verified as the gait
+            released at the angle where its solution released (|theta_1| there, and
+            `release_side` its sign: `release_angle`).
+        strides: strides simulated (>= 1).
+        release_side: +1 (default): the release where theta_1 rises through
+            +theta_rel, the shooting problem's rule, whichever way the gait starts; -1:
+            through -theta_rel (`StrideSettings.release_side`).
+
+    Returns:
+        A dict of measurements (the keys `violations` checks, SI units):
+        `stride_period` and `stride_length` (the first stride; the catch located),
+        `energy` (J, at the start), `energy_drift` (relative: the largest |E - E0| at the
+        integrator's steps of every stride, plastic losses included), `catch_speed` (m/s,
+        largest over the catches; massless arms: the shoulder's radial speed),
+        `catch_height` (m, largest |height| of a grabbing hand), `max_hand_height` (m, the
+        highest free hand; massless arms: 0, their hands only touch the holds),
+        `periodicity_error` (largest distance of a stride's end state from the start,
+        angles mod 2 pi), `state_errors` and `catch_times` (per stride) and
+        `stride_failure` (None, or what went wrong in which stride: a miss, a fall, an
+        integration failure; `violations` reports it).
+    """
+    from .simulation import simulate_gait
+    from .stride_map import StrideSettings
+
+    if strides < 1:
+        raise ValueError(f"strides={strides}: verify at least one stride")
+    settings = StrideSettings(release_side=float(release_side))
+    sim = simulate_gait(model, gait, rates, release, strides=strides, settings=settings)
+    return _measure(sim, strides)
+
+
+def _measure(sim, strides: int) -> dict:
+    """`verify_gait`'s measurements of a `Simulation` of the gait itself."""
+    runs = sim.strides
+    e0 = float(sim.energy0)
+    scale = max(abs(e0), 1e-300)
+    # stride k starts where stride k-1 ended; along it E is within energy_drift of its
+    # start energy less what its catch took: |E - E0| <= |E_start - E0| + drift + lost
+    starts = [e0] + [float(s["energy"]) for s in runs[:-1]]
+    drift = max(
+        abs(e - e0) + float(s["energy_drift"]) + float(s["energy_lost"])
+        for e, s in zip(starts, runs, strict=True)
+    )
+    failure = _stride_failure(runs, strides)
+    errors = [float(s["periodicity_error"]) for s in runs]
+    first = runs[0]
+    return {
+        "stride_period": float(first["stride_time"]),
+        "stride_length": float(first["stride_length"]),
+        "energy": e0,
+        "energy_drift": drift / scale,
+        "catch_speed": max(float(s["catch_speed"]) for s in runs),
+        "catch_height": max(abs(float(s["catch_height"])) for s in runs),
+        "max_hand_height": max(float(s["clearance"]) for s in runs),
+        "periodicity_error": max(errors),
+        "state_errors": errors,
+        "catch_times": [float(s["catch_time"]) for s in runs],
+        "stride_failure": failure,
+    }
+
+
+def _stride_failure(runs: list, strides: int) -> str | None:
+    """What went wrong with the strides of a gait (None: every stride caught)."""
+    for k, s in enumerate(runs):
+        if s["status"] != "successful":
+            return f"stride {k + 1}: {s['status'].replace('_', ' ')}"
+        if s["fell"]:
+            return f"stride {k + 1} fell (no handhold within reach)"
+        if s["missed"]:
+            return f"stride {k + 1} missed the handhold"
+    if len(runs) < strides:
+        return f"only {len(runs)} of {strides} strides ran"
+    return None

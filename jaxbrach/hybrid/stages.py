@@ -20,6 +20,7 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import lineax as lx
 import optimistix as optx
 
 from ..model import compliance as _compliance
@@ -50,7 +51,9 @@ class EventArgs(eqx.Module):
 
     kin: the chain's levers (`Kin`); massive: static, whether the hands have mass.
     sign: +1/-1, the direction of travel (sign of theta_1's rate at the stride's start).
-    release: theta_rel (rad, > 0); release when sign * theta_1 = theta_rel.
+    release: theta_rel (rad, > 0); release when rel_sign * theta_1 rises through
+    theta_rel (rel_sign: the side of the release, +1/-1; the direction of travel `sign`
+    unless the gait's rule fixes it: `StrideSettings.release_side`).
     delta: catch tolerance (m): a swing-hand peak within delta of the ceiling is a catch.
     cross, peak, trough, rest, rel, back, end, fall: which conditions are on (bools).
     """
@@ -58,6 +61,7 @@ class EventArgs(eqx.Module):
     kin: Kin
     massive: bool = eqx.field(static=True)
     sign: jax.Array
+    rel_sign: jax.Array
     release: jax.Array
     delta: jax.Array
     cross: jax.Array
@@ -145,9 +149,9 @@ def cond_rest(t, y, args, **kwargs):
 
 
 def cond_release(t, y, args, **kwargs):
-    """sign * theta_1 - theta_rel (up)."""
+    """rel_sign * theta_1 - theta_rel (up)."""
     model, ea = args
-    return _on(ea.rel, ea.sign * y[0] - ea.release)
+    return _on(ea.rel, ea.rel_sign * y[0] - ea.release)
 
 
 def cond_back(t, y, args, **kwargs):
@@ -210,14 +214,17 @@ FLIGHT_DIRECTIONS = (True, False, True, False, False)
 
 class Phase(eqx.Module):
     """The end of one phase: time, state, which event (index; -1 none), diffrax result
-    (0 event, 1 no event before t_max, 2 integrator failure) and the highest free hand
-    over the phase's steps."""
+    (0 event, 1 no event before t_max, 2 integrator failure), the highest free hand
+    over the phase's steps, and the lowest and highest total energy at its steps (J; the
+    verification's energy drift along the stride)."""
 
     t: jax.Array
     y: jax.Array
     which: jax.Array
     status: jax.Array
     clearance: jax.Array
+    energy_lo: jax.Array
+    energy_hi: jax.Array
 
 
 EVENT_F_FLOOR = 100.0  # x event_tol: an event value this small counts as a root (rounding)
@@ -255,9 +262,19 @@ class NewtonFromStepStart(optx.Newton):
         return done | located, result
 
 
+# The event conditions reach the root finder as one vector (a value per event, 0 where
+# masked) of the scalar time: a (k, 1) Jacobian, least squares.  lineax's automatic
+# choice for it is QR, whose `ormqr` custom call jax.export refuses to store ("no
+# compatibility guarantees"); the normal equations (1 x 1, Cholesky: potrf, stable) give
+# the same Newton step, so the stride map can be a stored program (`infra.stored`).
+EVENT_LINEAR_SOLVER = lx.Normal(lx.Cholesky())
+
+
 def _root_finder(integ: Integrator):
     if integ.event_root == "newton":
-        return NewtonFromStepStart(rtol=integ.event_tol, atol=integ.event_tol)
+        return NewtonFromStepStart(
+            rtol=integ.event_tol, atol=integ.event_tol, linear_solver=EVENT_LINEAR_SOLVER
+        )
     return event_root_finder(integ)
 
 
@@ -267,11 +284,12 @@ def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Int
     conds, dirs = (FLIGHT_EVENTS, FLIGHT_DIRECTIONS) if free else (PINNED_EVENTS, PINNED_DIRECTIONS)
     event = diffrax.Event(conds, root_finder=_root_finder(integ), direction=dirs)
 
-    def height(t, y, args):
-        return free_hand_height(args[1].kin, y, free, args[1].massive)
+    def height_energy(t, y, args):
+        h = free_hand_height(args[1].kin, y, free, args[1].massive)
+        return jnp.stack([h, args[0].energy(y, free)])
 
     saveat = diffrax.SaveAt(
-        subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(steps=True, fn=height)]
+        subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(steps=True, fn=height_energy)]
     )
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(field(free, integ.mass_solve)),
@@ -289,14 +307,16 @@ def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Int
         throw=False,
     )
     t_end, y_end = sol.ts[0][-1], sol.ys[0][-1]
-    hs = sol.ys[1]
+    hs, es = sol.ys[1][:, 0], jnp.append(sol.ys[1][:, 1], model.energy(y_end, free))
     clearance = jnp.max(jnp.where(jnp.isfinite(hs), hs, -jnp.inf))
+    fin = jnp.isfinite(es)  # steps not taken are saved as inf
+    e_lo, e_hi = jnp.min(jnp.where(fin, es, jnp.inf)), jnp.max(jnp.where(fin, es, -jnp.inf))
     mask = jnp.stack(sol.event_mask)
     occurred = sol.result == diffrax.RESULTS.event_occurred
     which = jnp.where(occurred & jnp.any(mask), jnp.argmax(mask), -1)
     ok = occurred | (sol.result == diffrax.RESULTS.successful)
     status = jnp.where(occurred, 0, jnp.where(ok, 1, 2))
-    return Phase(t_end, y_end, which, status, clearance)
+    return Phase(t_end, y_end, which, status, clearance, e_lo, e_hi)
 
 
 # --- the catch -----------------------------------------------------------------------

@@ -149,6 +149,7 @@ def _warm_verification(model: Chain, gait: Gait, guesses, release_deg) -> None:
     programs then compile when the verification first runs them; it is reported as a
     RuntimeWarning (the verification itself reports its own errors)."""
     from ..analysis.stride import simulate_strides
+    from ..analysis.verify import verify_gait
     from ..solver.solve import make_params
 
     if len(guesses) == 0:
@@ -160,6 +161,10 @@ def _warm_verification(model: Chain, gait: Gait, guesses, release_deg) -> None:
         simulate_strides(
             model, gait, np.asarray(p0), WARM_T_RELEASE, WARM_T_SECTION, strides=VERIFY_STRIDES
         )
+        n = model.n
+        p0 = np.asarray(p0, float)
+        if on_stride_map(gait):
+            verify_gait(model, gait, p0[:n], p0[n] if gait.ricochet else None, strides=1)
     except Exception as e:  # noqa: BLE001  (a warm-up only: any failure just costs time)
         warnings.warn(
             f"jaxbrach.searcher: warming up the verification's programs failed "
@@ -169,9 +174,20 @@ def _warm_verification(model: Chain, gait: Gait, guesses, release_deg) -> None:
         )
 
 
+def on_stride_map(gait: Gait) -> bool:
+    """Whether the search's roots are verified on the JAX stride map: where it follows the
+    gait's rule (`analysis.verify.unfollowed`) and the release parameter is an angle (a
+    search released by rate keeps no release state per root); else on the sampled
+    reconstruction."""
+    from ..analysis.verify import unfollowed
+
+    return unfollowed(gait) is None and (not gait.ricochet or gait.release_on == "angle")
+
+
 def _entry(model: Chain, gait: Gait, batch: BatchResult, i: int, release_deg, count: int):
-    """A search result: polished member i of `batch`, verified over one simulated stride
-    and classified.  Of a mirror pair (where the mirror is a root of the same problem:
+    """A search result: polished member i of `batch`, verified over VERIFY_STRIDES strides
+    of the JAX stride map (`analysis.verify.verify_gait`) and classified on one sampled
+    stride.  Of a mirror pair (where the mirror is a root of the same problem:
     `classify.has_mirror`) the forward-travelling member is reported (stride length > 0)."""
     from ..analysis.stride import simulate_strides
 
@@ -182,9 +198,12 @@ def _entry(model: Chain, gait: Gait, batch: BatchResult, i: int, release_deg, co
     if rec.stride_length < 0 and has_mirror(gait):  # the same times, mirrored motion
         p = mirror(model, p)
         rec = simulate_strides(model, gait, p, t_r, t_s, strides=VERIFY_STRIDES)
-    from ..analysis.verify import violations
+    from ..analysis.verify import verify_gait, violations
 
-    m = rec.metrics()
+    if on_stride_map(gait):
+        m = verify_gait(model, gait, p[:n], p[n] if gait.ricochet else None, VERIFY_STRIDES)
+    else:  # see on_stride_map: the reconstruction verifies
+        m = rec.metrics()
     failed = violations({**m, "residual": float(batch.residual[i])})
     return {
         "rates": [float(x) for x in p[:n]],

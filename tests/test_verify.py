@@ -1,0 +1,113 @@
+"""The verification engine (MODELS.md "What a found gait must satisfy"): the checks
+measured on the JAX stride map, the catch located, not assumed by symmetry."""
+
+import math
+
+import numpy as np
+import pytest
+
+import jaxbrach as jb
+from jaxbrach.analysis.stride_map import stride_map
+from jaxbrach.analysis.verify import verify_gait, violations
+from jaxbrach.gait.shooting import initial_state
+
+TWO_LINK = [1.5505189108055, 11.733043896405]  # MODELS.md, continuous contact
+RIGID = [9.0, -8.94693865402]  # MODELS.md, continuous contact, rate 1 fixed
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    jb.enable_compilation_cache()
+    model = jb.two_link()
+    sol = jb.solve(model, "continuous", TWO_LINK)
+    assert bool(sol.converged)
+    return model, sol
+
+
+def test_published_gait_verifies_with_its_catch_located(two_link):
+    model, sol = two_link
+    m = verify_gait(model, "continuous", np.asarray(sol.params), None, strides=3)
+    assert violations({**m, "residual": float(sol.residual_max)}) == []
+    assert m["stride_failure"] is None and len(m["state_errors"]) == 3
+    assert m["periodicity_error"] <= 1e-8 and m["catch_speed"] <= 1e-8
+    assert m["energy_drift"] <= 1e-9 and m["max_hand_height"] <= 1e-9
+    # located, the catch is where the symmetry puts it: at the section (continuous)
+    for k, t in enumerate(m["catch_times"]):
+        assert t == pytest.approx(float(sol.half.t_section), abs=1e-9), k
+    assert m["stride_length"] == pytest.approx(float(sol.stride_length), abs=1e-9)
+    assert m["stride_period"] == pytest.approx(float(sol.period), abs=1e-9)
+
+
+def test_the_report_verifies_on_the_stride_map(two_link):
+    model, sol = two_link
+    rep = jb.report(sol, strides=2)
+    m = verify_gait(model, "continuous", np.asarray(sol.params), None, strides=2)
+    for key in ("energy_drift", "catch_speed", "periodicity_error", "max_hand_height"):
+        assert rep[key] == m[key], key
+    assert rep["periodicity_errors"] == m["state_errors"] and rep["verified"]
+    assert rep["catch_times"] == m["catch_times"] and rep["stride_failure"] is None
+
+
+def test_more_energy_catches_with_speed_and_fails(two_link):
+    """Rates 0.1 % up: the hand reaches the ceiling moving (a plastic catch).  The actual
+    energy drift counts what the catch took; the integration alone still conserves it."""
+    model, sol = two_link
+    rates = np.asarray(sol.params) * (1 + 1e-3)
+    m = verify_gait(model, "continuous", rates, None, strides=1)
+    failed = violations(m)
+    assert m["catch_speed"] > 1e-3 and any(v.startswith("catch speed") for v in failed)
+    r = stride_map(model, initial_state(model, rates))
+    e0, lost = float(r.energy_start), float(r.energy_lost)
+    assert lost > 1e-6 * abs(e0)
+    assert m["energy_drift"] >= lost / abs(e0) > 1e-9  # reported as a drift, too
+    assert float(r.energy_drift) <= 1e-9 * abs(e0)  # E + lost along the stride
+    end = abs(float(r.energy) + lost - e0)
+    assert float(r.energy_drift) >= end  # the end state is one of the steps measured
+
+
+def test_less_energy_misses_and_says_so(two_link):
+    model, sol = two_link
+    rates = np.asarray(sol.params) * (1 - 1e-3)
+    m = verify_gait(model, "continuous", rates, None, strides=1)
+    assert m["stride_failure"] == "stride 1 missed the handhold"
+    assert violations(m)[0] == "stride 1 missed the handhold"
+    assert not np.isfinite(m["catch_speed"])  # no catch: NaN, which fails too
+
+
+def test_massless_arm_gait_verifies():
+    """Rigid body: the new arm is placed by the published rule (the shoulder at rest); its
+    radial speed is the catch speed, and there are no hands to rise."""
+    model = jb.get_model("rigid-body")
+    sol = jb.solve(model, "continuous", RIGID, fix_rates=(0,))
+    m = verify_gait(model, "continuous", np.asarray(sol.params), None, strides=2)
+    assert violations(m) == [] and m["max_hand_height"] == 0.0
+    assert m["catch_speed"] <= 1e-8 and m["periodicity_error"] <= 1e-8
+
+
+def test_strides_must_be_positive(two_link):
+    model, sol = two_link
+    with pytest.raises(ValueError, match="at least one stride"):
+        verify_gait(model, "continuous", np.asarray(sol.params), None, strides=0)
+
+
+def test_release_side_follows_the_shooting_rule():
+    """The shooting problem releases where theta_1 rises through +theta_rel, whichever way
+    the gait starts; `release_side` = +1 simulates that, 0 the stride's own direction (a
+    backward start releases at -theta_rel: the mirror image of the forward stride)."""
+    from jaxbrach.analysis.stride_map import StrideSettings
+
+    model = jb.point_mass_model()
+    rel = math.radians(45.0)
+
+    def run(rate, side):
+        s = StrideSettings(release_side=side)
+        r = stride_map(model, np.asarray([0.0, rate]), ricochet=True, release=rel, settings=s)
+        assert int(r.status) == 0 and bool(r.caught)
+        return float(r.stride_length), float(r.catch_time)
+
+    forward = run(7.0, 0.0)
+    assert run(7.0, 1.0) == forward  # forward: the same rule
+    back = run(-7.0, 0.0)
+    assert back[0] == pytest.approx(-forward[0], abs=1e-12) and back[1] == forward[1]
+    fixed = run(-7.0, 1.0)  # back through the vertical first, then released at +45 deg
+    assert abs(fixed[0] - back[0]) > 0.1 and abs(fixed[1] - back[1]) > 0.05
