@@ -105,6 +105,7 @@ nav:
       - Follow a family: guides/continue.md
       - Carry a gait to a richer model: guides/homotopy.md
       - Is a gait stable?: guides/stability.md
+      - Which arms brachiate like a gibbon?: guides/parameter-study.md
       - A big search on a GPU or a cluster: guides/big-search.md
       - Read and write solution files: guides/files.md
   - Notebooks:

@@ -115,6 +115,9 @@ _EXPORTS = {
     "StrideRecord": "analysis.stride",
     "simulate_strides": "analysis.stride",
     "verify_gait": "analysis.verify",
+    "parameter_study": "analysis.study",
+    "ParameterStudy": "analysis.study_result",
+    "plot_study": "viz.study",
     "solution_report": "analysis.report",
     "gait_descriptors": "analysis.descriptors",
     "gibbon_likeness": "analysis.gibbon",
@@ -185,6 +188,8 @@ if TYPE_CHECKING:
     from .analysis.sensitivity import sensitivity as sensitivity
     from .analysis.stride import StrideRecord as StrideRecord
     from .analysis.stride import simulate_strides as simulate_strides
+    from .analysis.study import parameter_study as parameter_study
+    from .analysis.study_result import ParameterStudy as ParameterStudy
     from .analysis.verify import verify_gait as verify_gait
     from .continuation.branch import Branch as Branch
     from .continuation.branch import Continuation as Continuation
@@ -260,6 +265,7 @@ if TYPE_CHECKING:
     from .viz.poses import Segment as Segment
     from .viz.poses import pose_at as pose_at
     from .viz.poses import segments as segments
+    from .viz.study import plot_study as plot_study
 
 # The same names, literally, for type checkers (`sorted(_EXPORTS)`, tested).
 __all__ = [
@@ -278,6 +284,7 @@ __all__ = [
     "MODELS",
     "Newton",
     "NewtonResult",
+    "ParameterStudy",
     "RESULTS",
     "RESULT_NAMES",
     "SEARCH_CODES",
@@ -321,6 +328,7 @@ __all__ = [
     "massless",
     "mid_swing_kinetic_energy",
     "newton_solve",
+    "parameter_study",
     "plot",
     "plot_atlas",
     "plot_branch",
@@ -329,6 +337,7 @@ __all__ = [
     "plot_hand_distance",
     "plot_search_map",
     "plot_snapshots",
+    "plot_study",
     "plot_summary",
     "point_mass",
     "point_mass_model",
@@ -345,7 +354,6 @@ __all__ = [
     "sensitivity",
     "shooting_residual",
     "simulate_strides",
-    "verify_gait",
     "snapshot_times",
     "solution_report",
     "solve",
@@ -354,6 +362,7 @@ __all__ = [
     "torso_link",
     "two_link",
     "upper_arm_link",
+    "verify_gait",
 ]
 
 

@@ -296,8 +296,8 @@ def test_grid_members_stop_on_their_own(monkeypatch):
             y=ys, hold=holds + np.where(ok, 1.0, 0.0), energy=z, energy_start=z, energy_lost=z,
             energy_jump=z, catch_speed=z, catch_time=z + 1, catch_height=z,
             stride_length=np.where(ok, 1.0, 0.0), stride_time=z + 1, periodicity_error=z,
-            clearance=z, energy_drift=z, caught=ok, missed=np.zeros(b, bool), fell=fell, status=status,
-            phases=np.full(b, 2),
+            clearance=z, energy_drift=z, caught=ok, missed=np.zeros(b, bool), fell=fell,
+            status=status, phases=np.full(b, 2),
         )  # fmt: skip
 
     monkeypatch.setattr(simulation, "stride_map_batch", fake_batch)
