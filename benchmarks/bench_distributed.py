@@ -18,10 +18,19 @@ count and the distinct gaits (rates to 1e-10) of the two runs are compared.  JAX
 persistent compilation cache is off in every process (JAXBRACH_CACHE_DIR=off), so both
 configurations trace and compile everything, as a first run does.
 
+`--simulate`: the same for `jaxbrach simulate GAIT --grid energy=-1e-3:1e-3:K --grid
+rate=2:0:0.002:K --strides 2 --json` (the two-link gait of MODELS.md, a K x K grid, K = 6 by
+default: `--simulate-grid K`): 1 process (one compiled batch of the next power of two >= K^2
+points) against 2 (each process its half, in a batch of its own); the maps must be equal
+(every point's outcome and numbers).  The CPU seconds of every process of a run (user +
+system, summed) are reported too: each process traces and compiles the stride program
+itself, so 2 processes spend that twice, and on a machine whose cores are busy with other
+work the wall times say little.
+
 Nothing else should run on the machine meanwhile (the timings are of whole cores).
 
 Usage: python benchmarks/bench_distributed.py [--sizes 20000,100000] [--repeats 1]
-       [--json OUT]
+       [--simulate [--simulate-grid 6]] [--json OUT]
 """
 
 from __future__ import annotations
@@ -30,9 +39,11 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -42,6 +53,8 @@ SIZES = (20000, 100000)
 ENERGY = (1.0, 40.0)  # mid-swing kinetic energy range of the grid (J), as bench_search.py
 TARGETS = {20000: 1.4, 100000: 1.6}  # speed-up 2 processes / 1 process, whole command
 SAME_RATES_ATOL = 1e-10
+TWO_LINK = [1.5505189108055, 11.733043896405]  # MODELS.md, continuous, 1st crossing
+SIM_STRIDES = 2
 
 
 def search_args(n: int) -> list[str]:
@@ -158,6 +171,88 @@ def print_table(rows: list[dict]) -> None:
     print()
 
 
+def simulate_args(gait: str, k: int) -> list[str]:
+    out = ["simulate", gait, "--grid", f"energy=-1e-3:1e-3:{k}", "--grid", f"rate=2:0:0.002:{k}"]
+    return out + ["--strides", str(SIM_STRIDES), "--no-progress", "--json"]
+
+
+def _cpu_children() -> float:
+    """CPU seconds (user + system) of the finished child processes and theirs."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _simulate_run(cmd: list[str]) -> dict:
+    t0, cpu0 = time.perf_counter(), _cpu_children()
+    p = subprocess.run(cmd, capture_output=True, text=True, env=bench_env())
+    wall, cpu = time.perf_counter() - t0, _cpu_children() - cpu0
+    if p.returncode not in (0, 1) or not p.stdout.strip():
+        return {"wall_s": wall, "rc": p.returncode, "error": p.stderr[-2000:]}
+    doc = json.loads(p.stdout)
+    return {
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "rc": p.returncode,
+        "processes": doc.get("processes", 1),
+        "outcomes": doc["outcomes"],
+        "map": doc["map"],
+        "stderr_lines": [ln for ln in p.stderr.splitlines() if ln.strip()],
+    }
+
+
+def bench_simulate(k: int, repeats: int) -> dict:
+    """`simulate --grid` (k x k two-link points) on 1 and on 2 fresh processes."""
+    with tempfile.TemporaryDirectory() as tmp:
+        gait = str(Path(tmp) / "two-link.json")
+        doc = {"model": "two-link", "gait": "continuous", "rates": TWO_LINK}
+        Path(gait).write_text(json.dumps(doc))
+        argv = simulate_args(gait, k)
+        one_cmd = [sys.executable, "-m", "jaxbrach", *argv]
+        two_cmd = [sys.executable, str(HERE / "launch_local.py"), "-n", "2", "--", *argv]
+        runs: dict[str, list[dict]] = {"one": [], "two": []}
+        for _ in range(repeats):
+            print(f"[1 process] simulate grid {k}x{k} ...", file=sys.stderr)
+            runs["one"].append(_simulate_run(one_cmd))
+            print(f"[2 processes] simulate grid {k}x{k} ...", file=sys.stderr)
+            runs["two"].append(_simulate_run(two_cmd))
+    row: dict = {"grid": f"{k}x{k}", "points": k * k, "strides": SIM_STRIDES, "runs": runs}
+    bad = [r for rs in runs.values() for r in rs if "error" in r]
+    if bad:
+        row["error"] = bad[0]["error"]
+        return row
+    for key, rs in runs.items():
+        row[f"{key}_wall_s"] = statistics.median(r["wall_s"] for r in rs)
+        row[f"{key}_cpu_s"] = statistics.median(r["cpu_s"] for r in rs)
+    row["speedup"] = row["one_wall_s"] / row["two_wall_s"]
+    ref = runs["one"][0]["map"]
+    row["same_map"] = all(r["map"] == ref for r in runs["one"][1:] + runs["two"])
+    row["outcomes"] = runs["one"][0]["outcomes"]
+    for rs in runs.values():
+        for r in rs:
+            del r["map"]  # (the JSON keeps the timings and outcomes)
+    return row
+
+
+def print_simulate_table(row: dict) -> None:
+    print(f"two-link simulate --grid, {row['strides']} strides, whole command, fresh processes")
+    head = (
+        f"{'grid':>7} {'1 proc (s)':>11} {'2 procs (s)':>12} {'speed-up':>9} "
+        f"{'CPU 1/2 (s)':>12} {'same map':>9}"
+    )
+    print(head)
+    print("-" * len(head))
+    if "error" in row:
+        print(f"{row['grid']:>7} error: {row['error'].strip().splitlines()[-1][:80]}")
+    else:
+        same = "yes" if row["same_map"] else "NO"
+        cpu = f"{row['one_cpu_s']:.0f}/{row['two_cpu_s']:.0f}"
+        print(
+            f"{row['grid']:>7} {row['one_wall_s']:>11.1f} {row['two_wall_s']:>12.1f} "
+            f"{row['speedup']:>8.2f}x {cpu:>12} {same:>9}"
+        )
+    print()
+
+
 def machine_info() -> dict:
     import jax
 
@@ -179,12 +274,43 @@ def parse_args(argv=None) -> argparse.Namespace:
         help="grid sizes N, comma-separated (default %(default)s)",
     )
     p.add_argument("--repeats", type=int, default=1, help="runs per configuration (default 1)")
-    p.add_argument("--json", default=str(DEFAULT_JSON), help="output JSON (default: %(default)s)")
+    p.add_argument(
+        "--simulate",
+        action="store_true",
+        help="time `simulate --grid` (1 vs 2 processes) instead of the search",
+    )
+    p.add_argument(
+        "--simulate-grid", type=int, default=6, metavar="K", help="K x K points (default 6)"
+    )
+    p.add_argument("--json", help="output JSON (default: bench_distributed[_simulate].json)")
     return p.parse_args(argv)
+
+
+def main_simulate(args) -> int:
+    if args.simulate_grid < 1 or args.repeats < 1:
+        raise SystemExit("bench_distributed: give --simulate-grid K >= 1 and --repeats >= 1")
+    t0 = time.perf_counter()
+    row = bench_simulate(args.simulate_grid, args.repeats)
+    print()
+    print_simulate_table(row)
+    rep = {
+        "benchmark": "bench_distributed --simulate",
+        "machine": machine_info(),
+        "launcher": "benchmarks/launch_local.py -n 2",
+        "rows": [row],
+        "total_s": time.perf_counter() - t0,
+    }
+    out = args.json or str(HERE / "bench_distributed_simulate.json")
+    Path(out).write_text(json.dumps(rep, indent=2) + "\n")
+    print(f"wrote {out}")
+    return 1 if "error" in row or not row["same_map"] else 0
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.simulate:
+        return main_simulate(args)
+    args.json = args.json or str(DEFAULT_JSON)
     sizes = [int(x) for x in args.sizes.split(",") if x.strip()]
     if not sizes or min(sizes) < 2 or args.repeats < 1:
         raise SystemExit("bench_distributed: give --sizes N,... (each >= 2) and --repeats >= 1")

@@ -264,3 +264,140 @@ def test_bad_cluster_arguments(args, message, capsys):
     assert main([*SEARCH, *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
+
+
+# --- continue FILE... and simulate --grid across processes ------------------------------
+RIGID = [9.0, -8.94693865402]  # the rigid-body's continuous gait (test_continuation.py)
+STARTS = (RIGID, [10.0, -9.9], [9.5, -9.4])  # corrected at their rate 1: 3 families
+CONTINUE = ["--param", "rate:1", "--to", "9.7", "--strides", "1", "--max-points", "6"]
+SIM_GRID = ["--grid", "energy=-1e-3:1e-3:2", "--grid", "rate=2:0:0.002:2", "--strides", "1"]
+
+
+def _gait(path: Path, rates=RIGID) -> Path:
+    path.write_text(json.dumps({"model": "rigid-body", "gait": "continuous", "rates": rates}))
+    return path
+
+
+@pytest.fixture(scope="module")
+def batched_jobs(tmp_path_factory):
+    """`continue` over 3 solution files (a folder: rigid-body gaits of 3 families) and
+    `simulate --grid` 2 x 2, each on 2 local processes, all started at once:
+    {"continue" | "simulate": (processes, output folder)}, and the inputs."""
+    root = tmp_path_factory.mktemp("batched")
+    fams = root / "fams"
+    fams.mkdir()
+    for k, rates in enumerate(STARTS):
+        _gait(fams / f"solution-{k + 1}.json", rates)
+    gait = _gait(root / "rigid.json")
+    out_c, out_s = root / "continue", root / "simulate"
+    argv = {
+        "continue": ["continue", fams, *CONTINUE, "--save-points", "--save", out_c / "final.json"],
+        "simulate": ["simulate", gait, *SIM_GRID],
+    }
+    jobs = {}
+    for name, out in (("continue", out_c), ("simulate", out_s)):
+        port = _free_port()
+        args = [*argv[name], "--json", "--no-progress", "--out", out]
+        jobs[name] = ([_jaxbrach(*args, *_cluster_args(port, 2, i)) for i in range(2)], out)
+    yield jobs, fams, gait
+    for procs, _ in jobs.values():
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+
+
+def _finish(procs) -> list[tuple[str, str]]:
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [o[1][-2000:] for o in outs]
+    return outs
+
+
+def _same_numbers(a, b, path="") -> None:
+    """Equal JSON values, floats to 1e-12 (relative or absolute)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), path
+        for k in a:
+            _same_numbers(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same_numbers(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) and not isinstance(b, bool):
+        assert b == pytest.approx(a, rel=1e-12, abs=1e-12), path
+    else:
+        assert a == b, path
+
+
+def test_continue_files_on_two_processes_match_one_process(batched_jobs, tmp_path, capsys):
+    """`continue FOLDER ... --distributed` (3 families over 2 processes): process 0's JSON
+    (every family, in file order) and files (--save, --save-points, atlas.png) are those
+    of one process; process 1 prints one line on stderr and nothing on stdout."""
+    from jaxbrach.cli import main
+
+    jobs, fams, _ = batched_jobs
+    one = tmp_path / "one"
+    argv = ["continue", str(fams), *CONTINUE, "--save-points", "--save", str(one / "final.json")]
+    assert main([*argv, "--json", "--no-progress", "--out", str(one)]) == 0
+    ref = json.loads(capsys.readouterr().out)
+    procs, two = jobs["continue"]
+    (out0, err0), (out1, err1) = _finish(procs)
+    got = json.loads(out0)
+    assert got["processes"] == 2 and len(got["families"]) == 3
+    assert [f["n_points"] for f in ref["families"]] == [f["n_points"] for f in got["families"]]
+    assert all(f["ended"] == "reached" for f in got["families"])
+    _same_numbers(ref["families"], got["families"])
+    names = sorted(Path(f).name for f in ref["files"])
+    assert sorted(Path(f).name for f in got["files"]) == names and "atlas.png" in names
+    for name in names:
+        if name.endswith(".json"):
+            _same_numbers(
+                json.loads((one / name).read_text()), json.loads((two / name).read_text())
+            )
+    lines = _lines(err1)
+    assert out1 == "" and len(lines) == 1, err1
+    assert lines[0].startswith("jaxbrach: process 1 of 2: continued 1 of 3 families"), lines
+
+
+def test_simulate_grid_on_two_processes_matches_one_process(batched_jobs, tmp_path, capsys):
+    """`simulate FILE --grid ... --distributed` (2 x 2 points, each process a batch of 2,
+    one process one of 4): process 0's JSON (every point's outcome and numbers) is one
+    process's, and it writes the stability map; process 1 prints one line on stderr."""
+    from jaxbrach.cli import main
+
+    jobs, _, gait = batched_jobs
+    assert main(["simulate", str(gait), *SIM_GRID, "--json", "--no-progress"]) == 0
+    ref = json.loads(capsys.readouterr().out)
+    procs, two = jobs["simulate"]
+    (out0, err0), (out1, err1) = _finish(procs)
+    got = json.loads(out0)
+    assert got["processes"] == 2 and got["figure"] == str(two / "stability-map.png")
+    assert (two / "stability-map.png").stat().st_size > 10_000
+    assert [e["outcome"] for e in got["map"]] == [e["outcome"] for e in ref["map"]]
+    for key in ("map", "outcomes", "grid", "result", "rates"):
+        _same_numbers(ref[key], got[key])
+    lines = _lines(err1)
+    assert out1 == "" and len(lines) == 1, err1
+    assert lines[0].startswith("jaxbrach: process 1 of 2: simulated 2 of 4 grid points")
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["continue", "{gait}", "--param", "rate:1", "--to", "9.7", "--distributed"],
+         "--distributed splits several solution files"),
+        (["simulate", "{gait}", "--distributed"], "--distributed splits the points of a --grid"),
+        (["simulate", "{gait}", "--process-id", "1"], "--process-id needs --distributed"),
+        (["continue", "{gait}", "{gait}", "--param", "rate:1", "--coordinator", "h:1"],
+         "--coordinator needs --distributed"),
+    ],
+)  # fmt: skip
+def test_batched_commands_refuse_bad_distributed_use(argv, message, tmp_path, capsys):
+    """One file to continue, or one simulation, is no distributed job: exit 2, one line
+    (before any cluster is joined)."""
+    from jaxbrach.cli import main
+
+    gait = str(_gait(tmp_path / "rigid.json"))
+    assert main([a.replace("{gait}", gait) for a in argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err

@@ -82,33 +82,45 @@ def _fixed(items, n) -> tuple[int, ...]:
     return tuple(out)
 
 
-def _one(path, args, label):
+def _one(path, args, label, on_point=None, show_progress=None):
+    """Continue the gait in `path` (`on_point(branch)` also after every point; the progress
+    line unless --no-progress or `show_progress` False)."""
     from ..continuation.run import continue_gait
 
     model, gait, point = _load(path)
+    show = not args.no_progress if show_progress is None else show_progress
+    bar = _progress_bar(show, label)
+    if on_point is not None:
+        bar = _both(bar, on_point)
     try:
         return continue_gait(
             model, gait, point, args.param, args.to,
-            fix_rates=_fixed(args.fix_rate, model.n), settings=_settings(args),
-            on_point=_progress_bar(not args.no_progress, label),
+            fix_rates=_fixed(args.fix_rate, model.n), settings=_settings(args), on_point=bar,
         )  # fmt: skip
     except ValueError as e:
         raise BadInput(f"{path}: {e}") from None
     except RuntimeError as e:  # the start is no solution here: a result, not bad input
         return _Failed(model, gait, args.param, str(e))
     finally:
-        if not args.no_progress:
+        if show:
             sys.stderr.write("\n")
 
 
-def _batched(files, args) -> list:
+def _both(first, then):
+    if first is None:
+        return then
+    return lambda br: (first(br), then(br))
+
+
+def _batched(files, args, announce: bool = True) -> list:
     """Every family through one vmapped corrector per step (`continuation.batch`)."""
     from ..continuation.batch import continue_many
 
     if args.fix_rate:
         raise BadInput("--fix-rate is not available with --batched")
     members = [_load(f) for f in files]
-    _progress(f"continuing {len(members)} families at once (one batched corrector)")
+    if announce:
+        _progress(f"continuing {len(members)} families at once (one batched corrector)")
     out = continue_many(members, args.param, args.to, settings=_settings(args))
     fams = []
     for (model, gait, _), fam in zip(members, out, strict=True):
@@ -152,41 +164,64 @@ def _reports(fam, strides: int):
     return family_dict(fam, final_rep, end_rep)
 
 
-def _write_outputs(fams, docs, args) -> list[str]:
+def family_files(fam, doc: dict, args) -> dict:
+    """What `--save` and `--save-points` write of one family, as solution documents (JSON,
+    so that another process can hand them to process 0): {"failed": True} for a family that
+    could not start; "final" (--save) and "points" (--out DIR --save-points) when asked."""
+    if isinstance(fam, _Failed):
+        return {"failed": True}
     from ..continuation.report import model_at
-    from ..files.solution import save_solution
+    from ..files.solution import solution_document
 
-    files = []
-    fams, docs = (
-        [f for f in fams if not isinstance(f, _Failed)],
-        [d for f, d in zip(fams, docs, strict=True) if not isinstance(f, _Failed)],
-    )
-    if not fams:
-        return files
-    if args.save and docs[0]["final"] is not None:
-        files.append(save_solution(args.save, model_at(fams[0], fams[0].branch.final),
-                                   fams[0].gait, docs[0]["final"]))  # fmt: skip
+    out: dict = {"failed": False}
+    if args.save and doc["final"] is not None:
+        out["final"] = solution_document(model_at(fam, fam.branch.final), fam.gait, doc["final"])
+    if args.out and args.save_points:
+        out["points"] = [
+            solution_document(
+                model_at(fam, p), fam.gait, {**d, "converged": True, "crossing": fam.gait.crossing}
+            )
+            for p, d in zip(fam.branch.points, doc["branch"], strict=True)
+        ]
+    return out
+
+
+def _write_outputs(fams, docs, args) -> list[str]:
+    files = [family_files(f, d, args) for f, d in zip(fams, docs, strict=True)]
+    return write_families(files, docs, args)
+
+
+def write_families(files: list[dict], docs: list[dict], args) -> list[str]:
+    """Write what `--save`, `--out` (`--save-points`, the figure) ask for of the families
+    (`family_files` each, and their documents); the paths written."""
+    from ..files.atomic import write_json_atomic
+
+    kept = [(f, d) for f, d in zip(files, docs, strict=True) if not f["failed"]]
+    written: list[str] = []
+    if not kept:
+        return written
+    if args.save and kept[0][1]["final"] is not None:
+        written.append(write_json_atomic(args.save, kept[0][0]["final"]))
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         if args.save_points:
-            for k, (fam, doc) in enumerate(zip(fams, docs, strict=True)):
-                for i, (p, d) in enumerate(zip(fam.branch.points, doc["branch"], strict=True)):
-                    rep = {**d, "converged": True, "crossing": fam.gait.crossing}
+            for k, (f, _) in enumerate(kept):
+                for i, point in enumerate(f["points"]):
                     name = (
                         f"family-{k + 1}-point-{i + 1}.json"
-                        if len(fams) > 1
+                        if len(kept) > 1
                         else f"point-{i + 1}.json"
                     )
-                    files.append(save_solution(out / name, model_at(fam, p), fam.gait, rep))
+                    written.append(write_json_atomic(out / name, point))
         if not args.no_figures:
             from ..viz.branch import plot_atlas, plot_branch
 
-            if len(fams) == 1:
-                files.append(plot_branch(docs[0], out / "branch.png"))
+            if len(kept) == 1:
+                written.append(plot_branch(kept[0][1], out / "branch.png"))
             else:
-                files.append(plot_atlas(docs, out / "atlas.png"))
-    return files
+                written.append(plot_atlas([d for _, d in kept], out / "atlas.png"))
+    return written
 
 
 def _rates(rates, digits: int = 8) -> str:
@@ -260,9 +295,15 @@ def _interrupted(args, fams: list, exc: KeyboardInterrupt, n_files: int, t0) -> 
 
 def cmd_continue(args) -> int:
     from ..searcher.progress import terminate_as_interrupt
+    from .cluster import check_cluster_args
 
+    check_cluster_args(args)
     t0 = time.perf_counter()
     files = _inputs(args.files)
+    if args.distributed:  # joins the cluster before any JAX computation
+        from .cluster_jobs import cmd_continue_distributed
+
+        return cmd_continue_distributed(args, files, t0)
     fams: list = []
     with terminate_as_interrupt():
         try:
@@ -334,4 +375,7 @@ def add_parser(sub) -> None:
     )
     sp.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     sp.add_argument("--no-figures", action="store_true", help="no figures")
+    from .cluster import add_cluster_args
+
+    add_cluster_args(sp)
     sp.set_defaults(func=cmd_continue)

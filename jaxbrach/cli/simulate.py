@@ -132,26 +132,46 @@ def _grid_chunks(model, gait, rates, release, points, strides, batch, bar, sims:
 
 
 def _grid_doc(head, axes, sims) -> dict:
+    return grid_doc(head, axes, [s.summary() for s in sims], [s.ok for s in sims])
+
+
+def grid_doc(head, axes, entries: list[dict], oks: list[bool]) -> dict:
+    """`simulate --grid`'s JSON object of the grid points' `map` entries
+    (`Simulation.summary`) and whether each ran (`Simulation.ok`)."""
     from ..analysis.simulation import OUTCOMES
 
-    entries = [s.summary() for s in sims]
     counts = {k: sum(e["outcome"] == k for e in entries) for k in OUTCOMES}
     return {
         **head,
         "grid": {"axes": [a.to_dict() for a in axes], "shape": [len(a.values) for a in axes]},
         "map": entries,
         "outcomes": {k: v for k, v in counts.items() if v},
-        "result": "simulated" if any(s.ok for s in sims) else "integration failed",
+        "result": "simulated" if any(oks) else "integration failed",
     }
 
 
-def _run_grid(args, head, model, gait, rates, release, base, axes) -> int:
+def grid_output(args, out: dict, points) -> int:
+    """Write --out's stability map, print the grid's JSON or table; the exit status."""
+    if args.out is not None:
+        from ..viz.stability_map import plot_stability_map
+
+        out["figure"] = plot_stability_map(out, os.path.join(args.out, "stability-map.png"))
+    _emit(out, args.json, _grid_summary(out, [p.label() for p in points]))
+    return EXIT_OK if out["result"] == "simulated" else EXIT_FAILED
+
+
+def grid_points(model, base, axes) -> list:
+    """The grid's perturbations, in order."""
     from ..analysis.perturb import grid_perturbations
 
     try:
-        points = grid_perturbations(axes, model.n, base)
+        return grid_perturbations(axes, model.n, base)
     except ValueError as e:
         raise BadInput(str(e)) from None
+
+
+def _run_grid(args, head, model, gait, rates, release, base, axes) -> int:
+    points = grid_points(model, base, axes)
     bar = _progress_bar(not args.no_progress)
     sims: list = []
     try:
@@ -169,13 +189,7 @@ def _run_grid(args, head, model, gait, rates, release, base, axes) -> int:
         return emit_interrupted(out, args.json, text, line, progress_open=bar is not None)
     if bar is not None:
         sys.stderr.write("\n")  # end the progress line
-    out = _grid_doc(head, axes, sims)
-    if args.out is not None:
-        from ..viz.stability_map import plot_stability_map
-
-        out["figure"] = plot_stability_map(out, os.path.join(args.out, "stability-map.png"))
-    _emit(out, args.json, _grid_summary(out, [p.label() for p in points]))
-    return EXIT_OK if any(s.ok for s in sims) else EXIT_FAILED
+    return grid_output(args, _grid_doc(head, axes, sims), points)
 
 
 def _stride_bar(enabled: bool):
@@ -202,14 +216,23 @@ def _strides_doc(model, head, sim) -> dict:
     }
 
 
-def cmd_simulate(args) -> int:
-    from ..searcher.progress import terminate_as_interrupt
+def check_args(args) -> None:
+    """The checks of `args` that need no JAX (made before a cluster is joined)."""
+    from .cluster import check_cluster_args
 
+    check_cluster_args(args)
     if args.strides < 1:
         raise BadInput(f"--strides must be >= 1, got {args.strides}")
-    model, gait, rates, release, release_deg = _load(args)
-    base, axes = _perturbations(args, model.n)
-    head = {
+    if args.distributed and not args.grid:
+        raise BadInput(
+            "--distributed splits the points of a --grid across the processes: give --grid "
+            "(one simulation runs on one process)"
+        )
+
+
+def head_doc(args, model, gait, rates, release_deg, base) -> dict:
+    """The keys of `simulate`'s JSON object that say what was simulated."""
+    return {
         "model": model.name,
         "gait": gait.kind,
         "release_deg": release_deg,
@@ -218,6 +241,19 @@ def cmd_simulate(args) -> int:
         "strides_requested": args.strides,
         "perturbation": base.to_dict() if base.specs else None,
     }
+
+
+def cmd_simulate(args) -> int:
+    from ..searcher.progress import terminate_as_interrupt
+
+    check_args(args)
+    if args.distributed:  # joins the cluster before any JAX computation
+        from .cluster_jobs import cmd_simulate_distributed
+
+        return cmd_simulate_distributed(args)
+    model, gait, rates, release, release_deg = _load(args)
+    base, axes = _perturbations(args, model.n)
+    head = head_doc(args, model, gait, rates, release_deg, base)
     with terminate_as_interrupt():
         if axes:
             return _run_grid(args, head, model, gait, rates, release, base, axes)
@@ -316,4 +352,7 @@ def add_parser(sub) -> None:
     )
     sp.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     sp.add_argument("--json", action="store_true", help="print one JSON object")
+    from .cluster import add_cluster_args
+
+    add_cluster_args(sp)
     sp.set_defaults(func=cmd_simulate)

@@ -87,6 +87,11 @@ def save_solution(path, chain: Chain, gait: Gait, report: dict) -> str:
     Returns:
         The path written.
     """
+    return write_json_atomic(path, solution_document(chain, gait, report))
+
+
+def solution_document(chain: Chain, gait: Gait, report: dict) -> dict:
+    """The JSON document `save_solution` writes (non-finite numbers as null)."""
     doc = {
         "format": FORMAT,
         "model": chain.name,
@@ -96,7 +101,7 @@ def save_solution(path, chain: Chain, gait: Gait, report: dict) -> str:
         "crossing": gait.crossing,
         **{k: v for k, v in report.items() if k not in ("model", "gait", "crossing")},
     }
-    return write_json_atomic(path, _clean(doc))
+    return _clean(doc)
 
 
 def read_json_file(path, what: str = "solution"):

@@ -1,4 +1,6 @@
-"""A jax.distributed cluster's processes: joining, liveness, failures, results to process 0.
+"""A jax.distributed cluster's processes: joining, liveness, failures, results to process 0
+(for `search --distributed`: `searcher.distributed`; for `continue` and `simulate --grid`:
+`searcher.gather`).
 
 JAX's multi-controller runtime (`jax.distributed`) has process 0 host a coordination
 service that every process connects to; its key-value store is what the processes here
@@ -59,6 +61,13 @@ class PeerLost(RuntimeError):
     """A process died, stopped answering or failed mid-run (one line)."""
 
 
+def share(n: int, process_id: int, num_processes: int) -> np.ndarray:
+    """The rows of n items (guesses, files, grid points) that process `process_id` of
+    `num_processes` runs: process_id, process_id + num_processes, ... (interleaved, so that
+    the shares cost alike: neighbouring items of a grid cost alike, far ones do not)."""
+    return np.arange(process_id, n, num_processes)
+
+
 def join(spec: ClusterSpec) -> Cluster:
     """Join the cluster (`jax.distributed.initialize`, through `cluster_join.initialize`):
     before any JAX computation in this process.  ClusterError (one line) when process 0's
@@ -103,6 +112,7 @@ class Cluster:
         from jax._src import distributed
 
         self.spec = spec
+        self.job = "search"  # what the processes run, in messages ("continuation", ...)
         self.process_id, self.num_processes = spec.process_id, spec.num_processes
         self.client = distributed.global_state.client
         self._next_check = 0.0
@@ -140,7 +150,7 @@ class Cluster:
                 print(f"jaxbrach: heartbeat stopped ({str(e).split(':')[0]})", file=sys.stderr)
                 return
             if abort is not None and not self._stop.is_set():
-                self._stop_now(f"process 0 stopped the search: {abort}")
+                self._stop_now(f"process 0 stopped the {self.job}: {abort}")
             if self._stop.wait(HEARTBEAT_S):
                 return
 
@@ -161,7 +171,7 @@ class Cluster:
 
     # ------------------------------------------------------------- agreement
     def agree(self, definition: str) -> None:
-        """Check that every process runs the same search (`definition`: a digest of it).
+        """Check that every process runs the same job (`definition`: a digest of it).
         The others compare with process 0's (waiting for it at most the timeout);
         process 0 compares theirs as they appear (`check`)."""
         self._definition = definition
@@ -179,11 +189,11 @@ class Cluster:
                     raise
                 if time.monotonic() > deadline:
                     raise PeerLost(
-                        f"process 0 did not start its search within {self.spec.timeout_s:.0f} s"
+                        f"process 0 did not start its {self.job} within {self.spec.timeout_s:.0f} s"
                     ) from None
         if main != definition:
             raise ClusterError(
-                f"process {self.process_id} was given another search than process 0 "
+                f"process {self.process_id} was given another {self.job} than process 0 "
                 "(different arguments or inputs): give every process the same command"
             )
 
@@ -206,7 +216,7 @@ class Cluster:
             theirs = status.get(self._key("definition", w))
             if theirs is not None and self._definition and theirs != self._definition:
                 raise ClusterError(
-                    f"process {w} was given another search than process 0 (different "
+                    f"process {w} was given another {self.job} than process 0 (different "
                     "arguments or inputs): give every process the same command"
                 )
             if self._key("done", w) in status:

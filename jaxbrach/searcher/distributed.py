@@ -34,7 +34,7 @@ import numpy as np
 from ..gait.shooting import Gait
 from ..model.chain import Chain
 from .batch import BatchResult, SearchSettings, batch_newton
-from .cluster import Cluster, PeerLost
+from .cluster import Cluster, PeerLost, share
 from .progress import FIELDS
 from .run import SearchResult, _warm_verification, finish_search
 
@@ -58,11 +58,6 @@ class ShareReport:
             f"{self.elapsed_s:.1f} s on {self.devices} device(s) x {self.workers} "
             "worker(s); results sent to process 0"
         )
-
-
-def share(n: int, process_id: int, num_processes: int) -> np.ndarray:
-    """The rows of n guesses that process `process_id` of `num_processes` searches."""
-    return np.arange(process_id, n, num_processes)
 
 
 def search_digest(model: Chain, gait: Gait, guesses, release_deg, settings) -> str:
