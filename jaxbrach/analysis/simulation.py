@@ -212,10 +212,12 @@ def simulate_gait(
     if perturbation is not None:
         y0 = perturbation.start(model, rates)
     y = ref if y0 is None else np.asarray(y0, float)
-    start, hold, out, ok = y, 0.0, [], True
+    start, hold, out, ok, e0 = y, 0.0, [], True, None
     for k in range(strides):
         r = stride_map(model, y, hold, settings=settings, integ=integ, **kw)
         r = jax.tree_util.tree_map(np.asarray, r)
+        if e0 is None:  # the start's energy, computed in the compiled stride
+            e0 = float(r.energy_start)
         rec = _record(model, r, None, y, ref)
         out.append(rec)
         if on_stride is not None:
@@ -226,7 +228,8 @@ def simulate_gait(
         if rec["fell"]:
             break
         y, hold = r.y, float(r.hold)
-    e0 = float(model.energy(np.asarray(start)))
+    if e0 is None:  # no stride asked for
+        e0 = float(model.energy(np.asarray(start)))
     return Simulation(out, classify(out, ok, e0), ok, ref, start, perturbation, e0)
 
 

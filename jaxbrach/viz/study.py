@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .poses import _new_figure, _save
+from .stability_map import _edges
 
 OUTCOME_COLOURS = ("#1b9e77", "#e6901a", "#c8c8c8")
 """Fill colours of the outcomes, in the order of `analysis.study_result.OUTCOMES`."""
@@ -36,15 +37,6 @@ def axis_label(name: str) -> str:
     if field == "com" and name.startswith("torso"):
         unit = "m below the shoulder"
     return f"{name} ({unit})" if unit else name
-
-
-def _edges(values) -> np.ndarray:
-    v = np.asarray(values, float)
-    if v.size == 1:
-        h = 0.5 * max(abs(v[0]), 1e-12)
-        return np.array([v[0] - h, v[0] + h])
-    mid = 0.5 * (v[1:] + v[:-1])
-    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
 
 
 def _panel(ax, study, outcome, reason, dots, hatch_of: dict, title: str) -> None:
