@@ -115,6 +115,9 @@ _EXPORTS = {
     "StrideRecord": "analysis.stride",
     "simulate_strides": "analysis.stride",
     "verify_gait": "analysis.verify",
+    "WholeStride": "gait.whole_stride",
+    "solve_whole_stride": "solver.whole_stride",
+    "search_asymmetric": "analysis.whole_stride_search",
     "parameter_study": "analysis.study",
     "ParameterStudy": "analysis.study_result",
     "plot_study": "viz.study",
@@ -191,6 +194,7 @@ if TYPE_CHECKING:
     from .analysis.study import parameter_study as parameter_study
     from .analysis.study_result import ParameterStudy as ParameterStudy
     from .analysis.verify import verify_gait as verify_gait
+    from .analysis.whole_stride_search import search_asymmetric as search_asymmetric
     from .continuation.branch import Branch as Branch
     from .continuation.branch import Continuation as Continuation
     from .continuation.homotopy import Homotopy as Homotopy
@@ -204,6 +208,7 @@ if TYPE_CHECKING:
     from .gait.shooting import residual as residual
     from .gait.shooting import shooting_residual as shooting_residual
     from .gait.symmetry import condition_labels as condition_labels
+    from .gait.whole_stride import WholeStride as WholeStride
     from .hybrid.phases import Integrator as Integrator
     from .hybrid.phases import precise as precise
     from .hybrid.results import RESULT_NAMES as RESULT_NAMES
@@ -248,6 +253,7 @@ if TYPE_CHECKING:
     from .solver.solve import jacobian as jacobian
     from .solver.solve import solve as solve
     from .solver.solve import solve_problem as solve_problem
+    from .solver.whole_stride import solve_whole_stride as solve_whole_stride
     from .viz import plot as plot
     from .viz.animation import animate as animate
     from .viz.animation import frame_times as frame_times
@@ -297,6 +303,7 @@ __all__ = [
     "Solution",
     "StrideRecord",
     "Structure",
+    "WholeStride",
     "animate",
     "arm_link",
     "batch_newton",
@@ -349,6 +356,7 @@ __all__ = [
     "rigid_body",
     "save_solution",
     "search",
+    "search_asymmetric",
     "segment",
     "segments",
     "sensitivity",
@@ -358,6 +366,7 @@ __all__ = [
     "solution_report",
     "solve",
     "solve_problem",
+    "solve_whole_stride",
     "three_link",
     "torso_link",
     "two_link",
