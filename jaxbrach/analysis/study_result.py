@@ -22,8 +22,8 @@ OUTCOMES = ("gibbon-like", "gait, not gibbon-like", "no gait found")
 class ParameterStudy:
     """The gaits found over a 2-D grid of two named parameters and their gibbon judgement.
 
-    Arrays are indexed [seed, row, column] (row: the second axis' value, column: the
-    first's); the per-point summary ones [row, column].
+    Arrays are indexed `[seed, row, column]` (row: the second axis' value, column: the
+    first's); the per-point summary ones `[row, column]`.
 
     Attributes:
         model: the model's name.
@@ -39,7 +39,7 @@ class ParameterStudy:
         stride_length: (S, ny, nx) stride length (m; NaN where not found).
         gibbon_like: (S, ny, nx) judged gibbon-like (`judge_stride`).
         score: (S, ny, nx) the gibbon score (0 where not found).
-        because: nested lists [seed][row][column] of the failed criteria (None: not found).
+        because: nested lists `[seed][row][column]` of the failed criteria (None: not found).
         reason: (S, ny, nx) the failed criterion with the largest deviation ("" where
             gibbon-like or not found).
         violations: nested lists of the MODELS.md verification checks the gait fails on
