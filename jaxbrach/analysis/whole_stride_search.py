@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 
 import diffrax
 import equinox as eqx
@@ -169,9 +168,10 @@ def _flows(model, ys, durations, integ):
     return jax.vmap(lambda y, T: flow(model, False, y, T, integ)[0])(jnp.asarray(ys), durations)
 
 
-def _solve_chunks(problem, z0s, lm, integ, chunk: int, workers: int, progress=None):
+def _solve_chunks(problem, z0s, lm, integ, chunk: int, progress=None):
     """`solve_whole_stride_batch` over fixed-size chunks (the last padded: one program),
-    `workers` chunks at once (JAX runs them in parallel threads).  Returns (z,
+    one after another (two chunks in parallel threads hung in XLA's `BlockUntilReady`
+    with every XLA thread idle: not understood, so no threads).  Returns (z,
     residual_max, code) arrays."""
     z0s = np.asarray(z0s, float)
     n = len(z0s)
@@ -188,12 +188,7 @@ def _solve_chunks(problem, z0s, lm, integ, chunk: int, workers: int, progress=No
             progress(done[0], n)
         return tuple(a[: len(block)] for a in out)
 
-    if workers <= 1:
-        parts = [run(s) for s in starts]
-    else:
-        parts = [run(starts[0])]  # compiled on this thread first
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            parts += list(pool.map(run, starts[1:]))
+    parts = [run(s) for s in starts]
     return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
 
 
@@ -352,11 +347,11 @@ def verify(problem: WholeStride, zs, summaries: list[dict]) -> list[dict]:
     return out
 
 
-def _polish(problem, zs, chunk, workers):
+def _polish(problem, zs, chunk):
     """The batch's roots at the default tolerances (Dopri8 at 1e-13, residual <= 1e-10)."""
     if len(zs) == 0:
         return np.zeros((0, problem.n_unknowns)), np.zeros(0), np.zeros(0, int)
-    return _solve_chunks(problem, zs, LevenbergMarquardt(), Integrator(), chunk, workers)
+    return _solve_chunks(problem, zs, LevenbergMarquardt(), Integrator(), chunk)
 
 
 def _classify(problem: WholeStride, reps) -> list[dict]:
@@ -384,7 +379,6 @@ def search_asymmetric(
     seeded: float = 0.5,
     spread=(0.01, 0.3),
     chunk: int = 50,
-    workers: int = 1,
     progress: Callable | None = None,
 ) -> dict:
     """Search a model for collisionless gaits without assuming symmetry: seeded random
@@ -403,8 +397,6 @@ def search_asymmetric(
         seeded: the fraction of the guesses made around the seeds (with seeds given).
         spread: the seeded guesses' range of relative perturbation sizes.
         chunk: guesses per compiled batch.
-        workers: batches run at once (threads; more than one hung in XLA here, in
-            `BlockUntilReady`, with every XLA thread idle: not yet understood, so 1).
         progress: called as batches finish (done, total).
 
     Returns:
@@ -423,9 +415,9 @@ def search_asymmetric(
     if n_seeded:
         z0s = np.concatenate([seeded_guesses(problem, seeds, n_seeded, seed, spread), z0s])
     source = np.array(["seeded"] * n_seeded + ["random"] * (n - n_seeded))
-    zb, _, codes = _solve_chunks(problem, z0s, BATCH_LM, BATCH_INTEGRATOR, chunk, workers, progress)
+    zb, _, codes = _solve_chunks(problem, z0s, BATCH_LM, BATCH_INTEGRATOR, chunk, progress)
     ok = codes == 0
-    zp, rp, cp = _polish(problem, zb[ok], chunk, workers)
+    zp, rp, cp = _polish(problem, zb[ok], chunk)
     good = (cp == 0) & (rp <= 1e-10)
     zp = zp[good]
     sums = [summary(problem, z) for z in zp]
