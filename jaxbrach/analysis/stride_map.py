@@ -27,7 +27,7 @@ Catch events.
   hand's vertical velocity downwards: a peak within delta of the ceiling is a catch at the
   peak; a higher one rose through the ceiling and peaked within one integrator step (CROSS
   sees only the signs at the step's ends): it is caught where it crossed y = 0, stepped
-  back like a CROSS (event times: `stages.NewtonFromStepStart`); a lower one is passed by
+  back like a CROSS (event times: `event_root.NewtonFromStepStart`); a lower one is passed by
   (the phase restarts there with PEAK off until the next TROUGH, vy upwards, turns it back
   on: a zero of vy at the restart must not fire again).
   (Gating the peak condition by the height instead does not work: diffrax sees only the

@@ -1,15 +1,12 @@
-"""Whole-stride shooting that does not assume symmetry (issue 13 item 6): are collisionless
-gaits of the massive-hand chains (two-, three-, five-link) necessarily symmetric?
+"""Whole-stride shooting that does not assume symmetry: are collisionless gaits of the
+massive-hand chains necessarily symmetric?  (`gait/shooting.py` starts in Fix(M), all
+angles 0, and shoots half a stride; here nothing is assumed but the phases.)
 
-The symmetric formulation (`gait/shooting.py`) starts in Fix(M) (all angles 0) and shoots
-half a stride.  Here nothing about the stride is assumed but its phases.
-
-**Section and unknowns.**  The stride is cut at the section Sigma = {theta_1 = 0}: the
-support arm hanging straight down during the pinned swing.  The unknowns are the rest of
-the pinned state there, x0 = (0, theta_2..theta_n, dtheta_1..dtheta_n) (2n - 1 numbers),
-and the phase durations (every integration is over a fixed time: no event inside the
-residual, so it is smooth and `jax.jacfwd` differentiates it exactly; each phase is one
-diffrax solve over tau in [0, 1] of T f(y), so a duration is an ordinary argument):
+**Section and unknowns.**  The stride is cut at Sigma = {theta_1 = 0} (the support arm
+straight down during the pinned swing).  The unknowns are the rest of the pinned state
+there, x0 = (0, theta_2..theta_n, dtheta_1..dtheta_n) (2n - 1 numbers), and the phase
+durations (fixed-time integrations, no events: the residual is smooth and `jax.jacfwd`
+exact; a phase is one diffrax solve over tau in [0, 1] of T f(y)):
 
 - continuous contact: z = (theta_2..n, dtheta_1..n, T_c, T_b), 2n + 1 unknowns;
 - ricochet:           z = (theta_2..n, dtheta_1..n, T_p, T_f, T_b), 2n + 2 unknowns;
@@ -59,20 +56,15 @@ directions keep the symmetry: the symmetric formulation's, n + 1 (continuous) or
 (ricochet) of them, whose kernel is trivial at an isolated symmetric gait (continuous) and
 the family tangent for the free-release ricochet (J has rank 2n + 1 there; the damped
 least-squares step converges onto the family).  Odd directions break the symmetry: n of
-them (theta_2..n and a time difference), met by the independent equations the even block
-leaves, n + 1 of them (2n + 2 in all), so by the count the odd block is overdetermined by
-one too and a kernel there -- a symmetry-breaking bifurcation, where asymmetric gaits
-would branch off -- is codimension two: generically absent, even along one-parameter
-families of models (the benchmark measures the odd block's smallest singular value).  A
-held theta_rel adds a row that varies along the family tangent: full column rank.  Newton
-on these systems is Gauss-Newton with Levenberg-Marquardt damping (`solver.whole_stride`):
-zero-residual least squares, quadratically convergent at a root of full column rank.
+them (theta_2..n, a time difference) against n + 1 independent equations, so a kernel
+there (a symmetry-breaking bifurcation) is codimension two: generically absent, even along
+one-parameter families of models (the benchmark measures the odd block's smallest
+singular value).  A held theta_rel adds a row varying along the family tangent.  The
+solver (`solver.whole_stride`) is damped Gauss-Newton: quadratic at a full-rank root.
 
-A root is *symmetric* when z_M = z, i.e. its section state lies in Fix(M) (all angles 0)
-and the stride's times are palindromic (T_b = T_c, or T_b = T_p): `symmetry_error`.  A
-stride whose pinned arc crosses Sigma more than once has several representatives z, one
-per crossing, and only one of them is in Fix(M): the search judges a root's orbit at every
-crossing (`whole_stride_search.orbit_symmetry`).
+A root is *symmetric* when z_M = z (section state in Fix(M), palindromic times:
+`symmetry_error`); a stride crossing Sigma several times has one representative z per
+crossing, so the search judges the orbit at each (`whole_stride_search.orbit_symmetry`).
 """
 
 from __future__ import annotations

@@ -20,13 +20,13 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import lineax as lx
-import optimistix as optx
 
 from ..model import compliance as _compliance
 from ..model.chain import Chain
 from ..model.swap import swap_pairs, wrap
-from .phases import Integrator, event_root_finder, field
+from .event_root import NewtonFromStepStart as NewtonFromStepStart
+from .event_root import _root_finder
+from .phases import Integrator, field
 
 
 class Kin(eqx.Module):
@@ -225,57 +225,6 @@ class Phase(eqx.Module):
     clearance: jax.Array
     energy_lo: jax.Array
     energy_hi: jax.Array
-
-
-EVENT_F_FLOOR = 100.0  # x event_tol: an event value this small counts as a root (rounding)
-
-
-class NewtonFromStepStart(optx.Newton):
-    """Newton for event times, started at the start of the step where the event's sign
-    changed (diffrax starts it at the step's end).  A hand that rises through the ceiling
-    and peaks within one step has its height condition positive and falling at the step's
-    end: Newton from there runs off the bracket and fails (a perturbed two-link gait at
-    +1e-3 energy did); from the step's start the condition is negative and rising, and on
-    a concave rise Newton converges monotonically to the upward crossing.  For the other
-    (transversal) events either end converges to the same root.  Upstream: diffrax starts
-    the event root find at the step's end (a PR to start it at the step's start,
-    patrick-kidger/diffrax#644, was closed unmerged).  Scoped: only the stride map's
-    phases (`run_phase`) use it; the shooting half stride keeps diffrax's own root find.
-
-    It also stops once the time step is below tolerance with the event value within
-    EVENT_F_FLOOR x atol of zero: a hand velocity of ~10 m/s is known to ~1e-14 m/s only,
-    so Newton's plain test |f| <= atol = 1e-14 can fail at the root itself (a trough of a
-    perturbed two-link swing did, after four missed strides)."""
-
-    def step(self, fn, y, args, options, state, tags):
-        lower, first = options.get("lower"), getattr(state, "step", None)  # optimistix 0.1
-        if lower is not None and first is not None:
-            y = jnp.where(first == 0, lower, y)
-        return super().step(fn, y, args, options, state, tags)
-
-    def terminate(self, fn, y, args, options, state, tags):
-        done, result = super().terminate(fn, y, args, options, state, tags)
-        diffsize, f = getattr(state, "diffsize", None), getattr(state, "f", None)
-        if diffsize is None or f is None:
-            return done, result
-        located = (diffsize < 1.0) & (self.norm(f) <= EVENT_F_FLOOR * self.atol)
-        return done | located, result
-
-
-# The event conditions reach the root finder as one vector (a value per event, 0 where
-# masked) of the scalar time: a (k, 1) Jacobian, least squares.  lineax's automatic
-# choice for it is QR, whose `ormqr` custom call jax.export refuses to store ("no
-# compatibility guarantees"); the normal equations (1 x 1, Cholesky: potrf, stable) give
-# the same Newton step, so the stride map can be a stored program (`infra.stored`).
-EVENT_LINEAR_SOLVER = lx.Normal(lx.Cholesky())
-
-
-def _root_finder(integ: Integrator):
-    if integ.event_root == "newton":
-        return NewtonFromStepStart(
-            rtol=integ.event_tol, atol=integ.event_tol, linear_solver=EVENT_LINEAR_SOLVER
-        )
-    return event_root_finder(integ)
 
 
 def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Integrator):
