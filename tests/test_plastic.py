@@ -7,6 +7,7 @@ stride program and one batched program).  The zero-speed catches of the publishe
 
 import json
 import math
+import zlib
 
 import equinox as eqx
 import jax
@@ -93,7 +94,8 @@ CASES = [
 @pytest.mark.parametrize("name, free", CASES)
 def test_plastic_catch_never_adds_energy_and_stops_the_hand(name, free):
     model = jb.get_model(name)
-    ys, holds = _random_states(model, free, BATCH, seed=hash((name, free)) % 2**32)
+    seed = zlib.crc32(f"{name} {free}".encode())  # not hash(): salted anew in every process
+    ys, holds = _random_states(model, free, BATCH, seed=seed)
     r = _impulses(model, ys, free, holds)
     scale = np.maximum(1.0, np.abs(r["e0"]))
     assert np.all(r["lost"] >= 0) and np.all(r["e1"] <= r["e0"] + 1e-13 * scale)
