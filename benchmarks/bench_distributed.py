@@ -124,19 +124,30 @@ def same_results(a: dict, b: dict) -> dict:
     }
 
 
+def _first_error(row: dict, runs: dict) -> bool:
+    """Record the first failed run's error in `row`; whether there was one."""
+    bad = [r for rs in runs.values() for r in rs if "error" in r]
+    if bad:
+        row["error"] = bad[0]["error"]
+    return bool(bad)
+
+
+def _medians(row: dict, runs: dict, fields: dict) -> None:
+    """row[f"{key}_{name}"] = the median of each run's `fields[name]`, per key of `runs`."""
+    for key, rs in runs.items():
+        for name, field in fields.items():
+            row[f"{key}_{name}"] = statistics.median(r[field] for r in rs)
+
+
 def bench_size(n: int, repeats: int) -> dict:
     runs: dict[str, list[dict]] = {"one": [], "two": []}
     for _ in range(repeats):  # interleaved: drifts of the machine hit both alike
         runs["one"].append(run_one(n))
         runs["two"].append(run_two(n))
     row: dict = {"n": n, "repeats": repeats, "runs": runs}
-    bad = [r for rs in runs.values() for r in rs if "error" in r]
-    if bad:
-        row["error"] = bad[0]["error"]
+    if _first_error(row, runs):
         return row
-    for key, rs in runs.items():
-        row[f"{key}_wall_s"] = statistics.median(r["wall_s"] for r in rs)
-        row[f"{key}_search_s"] = statistics.median(r["elapsed_s"] for r in rs)
+    _medians(row, runs, {"wall_s": "wall_s", "search_s": "elapsed_s"})
     row["speedup"] = row["one_wall_s"] / row["two_wall_s"]
     row["search_speedup"] = row["one_search_s"] / row["two_search_s"]
     row["target"] = TARGETS.get(n)
@@ -216,13 +227,9 @@ def bench_simulate(k: int, repeats: int) -> dict:
             print(f"[2 processes] simulate grid {k}x{k} ...", file=sys.stderr)
             runs["two"].append(_simulate_run(two_cmd))
     row: dict = {"grid": f"{k}x{k}", "points": k * k, "strides": SIM_STRIDES, "runs": runs}
-    bad = [r for rs in runs.values() for r in rs if "error" in r]
-    if bad:
-        row["error"] = bad[0]["error"]
+    if _first_error(row, runs):
         return row
-    for key, rs in runs.items():
-        row[f"{key}_wall_s"] = statistics.median(r["wall_s"] for r in rs)
-        row[f"{key}_cpu_s"] = statistics.median(r["cpu_s"] for r in rs)
+    _medians(row, runs, {"wall_s": "wall_s", "cpu_s": "cpu_s"})
     row["speedup"] = row["one_wall_s"] / row["two_wall_s"]
     ref = runs["one"][0]["map"]
     row["same_map"] = all(r["map"] == ref for r in runs["one"][1:] + runs["two"])
