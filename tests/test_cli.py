@@ -30,6 +30,41 @@ def test_params_json(name, capsys):
     assert doc["total_mass"] == pytest.approx(sum(lk["mass"] for lk in doc["links"]), rel=1e-14)
 
 
+@pytest.mark.parametrize(
+    "name, sets",
+    [(n, None) for n in EXPECTED_LINKS] + [("two-link", {"arm.mass": 1.3, "g": 9.0})],
+)
+def test_params_table_is_the_models_to_the_bit(name, sets):
+    """`jaxbrach params` computes its table without jax (`model.table`): the `Chain`'s
+    numbers exactly, for every embedded model and with parameters replaced."""
+    from jaxbrach import get_model
+    from jaxbrach.model.table import link_table
+
+    m = get_model(name, sets)
+    links = [
+        {"name": nm, "length": float(m.lengths[i]), "mass": float(m.masses[i]),
+         "com": float(m.coms[i]), "inertia": float(m.inertias[i])}
+        for i, nm in enumerate(m.link_names)
+    ]  # fmt: skip
+    want = {"model": m.name, "total_mass": float(m.total_mass), "links": links}
+    if float(m.shoulder_mass):
+        want["shoulder_mass"] = float(m.shoulder_mass)
+    want["parameters"] = m.parameters()
+    assert json.dumps(link_table(name, sets)) == json.dumps(want)
+
+
+def test_params_does_not_import_jax():
+    code = (
+        "import sys, io, contextlib\n"
+        "from jaxbrach.cli.main import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    rc = main(['params', 'five-link', '--set', 'torso.mass=3'])\n"
+        "print(rc, 'jax' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.split() == ["0", "False"], out.stderr[-2000:]
+
+
 def test_params_table_readable(capsys):
     rc, out, _ = run(["params", "three-link"], capsys)
     assert rc == 0 and "torso" in out and "{" not in out

@@ -85,9 +85,10 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help()
             return EXIT_BAD_INPUT
         check_output_paths(args)
-        from ..infra.cache import enable_compilation_cache
+        if getattr(args, "uses_jax", True):  # `params` is a lookup: no jax imported
+            from ..infra.cache import enable_compilation_cache
 
-        enable_compilation_cache()
+            enable_compilation_cache()
         return args.func(args)
     except BadInput as e:
         print(f"jaxbrach: error: {e}", file=sys.stderr)

@@ -4,30 +4,22 @@ from __future__ import annotations
 
 from .common import (
     EXIT_OK,
+    BadInput,
     _emit,
-    _model,
+    _parse_sets,
     add_set_arg,
 )
 
 
 def cmd_params(args) -> int:
-    model = _model(args.model, args.set)
-    links = []
-    for i, name in enumerate(model.link_names):
-        links.append(
-            {
-                "name": name,
-                "length": float(model.lengths[i]),
-                "mass": float(model.masses[i]),
-                "com": float(model.coms[i]),
-                "inertia": float(model.inertias[i]),
-            }
-        )
-    obj = {"model": model.name, "total_mass": float(model.total_mass), "links": links}
-    if float(model.shoulder_mass):
-        obj["shoulder_mass"] = float(model.shoulder_mass)
-    obj["parameters"] = model.parameters()
-    lines = [f"{model.name}: total mass {obj['total_mass']:.15g} kg"]
+    from ..model.table import link_table  # no jax: a lookup should not wait for it
+
+    try:
+        obj = link_table(args.model, _parse_sets(args.set))
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+    links = obj["links"]
+    lines = [f"{obj['model']}: total mass {obj['total_mass']:.15g} kg"]
     lines.append(
         f"  {'link':<20} {'length (m)':>11} {'mass (kg)':>19} {'com (m)':>19} "
         f"{'inertia (kg m^2)':>22}"
@@ -61,4 +53,4 @@ def add_parser(sub) -> None:
     sp.add_argument("model", metavar="MODEL", help="one of: " + ", ".join(MODELS))
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     add_set_arg(sp)
-    sp.set_defaults(func=cmd_params)
+    sp.set_defaults(func=cmd_params, uses_jax=False)

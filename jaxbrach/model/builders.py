@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import contextvars
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-from .chain import Chain
 from .segments import (
     Link,
     cylinder_of_mass,
@@ -14,6 +15,36 @@ from .segments import (
     point_mass,
     segment,
 )
+
+if TYPE_CHECKING:
+    from .chain import Chain
+
+_RECORD: contextvars.ContextVar[bool] = contextvars.ContextVar("jaxbrach_record", default=False)
+
+
+def _build(name: str, arm, **kwargs) -> Chain:
+    """`Chain.build`, or while `build_arguments` records, its arguments (no jax needed)."""
+    if _RECORD.get():
+        return (name, arm, kwargs)  # type: ignore[return-value]
+    from .chain import Chain
+
+    return Chain.build(name, arm, **kwargs)
+
+
+def build_arguments(name: str) -> tuple[str, list, dict]:
+    """(name, arm links, keyword arguments) that the embedded model `name`'s builder passes
+    to `Chain.build`, without building it (`model.table`: `jaxbrach params` without jax).
+
+    Raises:
+        ValueError: an unknown name (listing the known ones).
+    """
+    if name not in MODELS:
+        raise ValueError(f"unknown model {name!r}; known models: {', '.join(MODELS)}")
+    token = _RECORD.set(True)
+    try:
+        return MODELS[name]()  # type: ignore[return-value]
+    finally:
+        _RECORD.reset(token)
 
 
 def arm_link() -> Link:
@@ -62,7 +93,7 @@ def two_link() -> Chain:
     Returns:
         The "two-link" `Chain` (state: support arm, swing arm).
     """
-    return Chain.build(
+    return _build(
         "two-link",
         [arm_link()],
         shoulder_mass=torso_link().mass,
@@ -77,7 +108,7 @@ def three_link() -> Chain:
     Returns:
         The "three-link" `Chain` (state: support arm, swing arm, torso).
     """
-    return Chain.build("three-link", [arm_link()], torso=torso_link(), part_names=("arm",))
+    return _build("three-link", [arm_link()], torso=torso_link(), part_names=("arm",))
 
 
 def five_link(compliance: float = 1.0) -> Chain:
@@ -92,7 +123,7 @@ def five_link(compliance: float = 1.0) -> Chain:
         The "five-link" `Chain` (state: support forearm, support upper arm, swing upper
         arm, swing forearm, torso).
     """
-    return Chain.build(
+    return _build(
         "five-link",
         [upper_arm_link(), forearm_link()],
         torso=torso_link(),
@@ -118,7 +149,7 @@ def rigid_body(
         The "rigid-body" `Chain` (state: arm, body; the swing arm is placed for free).
     """
     body = cylinder_of_mass("body", length, radius, mass)
-    return Chain.build("rigid-body", [massless("arm", arm_length)], torso=body, torso_part="body")
+    return _build("rigid-body", [massless("arm", arm_length)], torso=body, torso_part="body")
 
 
 def point_mass_model(arm_length: float | None = None, mass: float | None = None) -> Chain:
@@ -135,7 +166,7 @@ def point_mass_model(arm_length: float | None = None, mass: float | None = None)
         arm_length = arm_link().length
     if mass is None:
         mass = 2 * arm_link().mass + torso_link().mass
-    return Chain.build(
+    return _build(
         "point-mass", [massless("arm", arm_length)], shoulder_mass=mass, shoulder_param="mass.mass"
     )
 
@@ -172,7 +203,7 @@ def custom_chain(
                      torso=torso_link(), joint_names=["elbow", "wrist", "hand"])
         ```
     """
-    return Chain.build(name, arm, torso=torso, shoulder_mass=shoulder_mass, joint_names=joint_names)
+    return _build(name, arm, torso=torso, shoulder_mass=shoulder_mass, joint_names=joint_names)
 
 
 MODELS: dict[str, Callable[[], Chain]] = {

@@ -32,6 +32,7 @@ from . import derived as _derived
 from .compliance import COMPLIANCE_DIRECT_MIN as COMPLIANCE_DIRECT_MIN  # re-exported
 from .linalg import _spd
 from .linalg import solve_spd as solve_spd  # re-exported (tests import it from here)
+from .parameters import G as G  # re-exported (m/s^2)
 from .parameters import (
     Structure,
     check_names,
@@ -41,8 +42,6 @@ from .parameters import (
     validate,
 )
 from .segments import Link
-
-G = 9.81
 
 
 class Chain(eqx.Module):
@@ -149,19 +148,12 @@ class Chain(eqx.Module):
         if missing:
             raise ValueError(f"{name}: missing parameter(s) {', '.join(missing)}")
         validate(structure, values)
-        labels = structure.arm_labels
-        has_swing = structure.has_swing_arm
-        link_names = tuple(
-            [f"support {lab}" for lab in labels[::-1]]
-            + ([f"swing {lab}" for lab in labels] if has_swing else [])
-            + ([structure.torso_label] if structure.torso_part is not None else [])
-        )
         return cls(
             name=name,
-            link_names=link_names,
+            link_names=structure.link_names(),
             joint_names=tuple(joint_names),
-            n_arm=len(labels),
-            has_swing_arm=has_swing,
+            n_arm=len(structure.arm_labels),
+            has_swing_arm=structure.has_swing_arm,
             has_torso=structure.torso_part is not None,
             flight_dof=structure.flight_dof(),
             structure=structure,

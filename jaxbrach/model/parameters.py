@@ -18,19 +18,20 @@ flat parameter pytree `{NAME: 0-d array}` with names `PART.FIELD` (CLI.md):
 
 Which links exist and which are degrees of freedom is decided by the structure, never by
 parameter values, so any parameter can be traced (`jax.jacfwd` with respect to it works).
-Values are checked at the API edge (`validate`) when they are concrete.
+Values are checked at the API edge (`validate`) when they are concrete.  This module
+does not import jax (`jaxbrach params` builds a model's table without it: `model.table`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 FIELDS = ("length", "mass", "com", "inertia")
+G = 9.81  # m/s^2, the default of every model
 COM_TOL = 1e-12  # an arm part's COM may sit this far (m) outside the part (rounding)
 
 
@@ -82,6 +83,15 @@ class Structure:
         out.append("g")
         return tuple(out)
 
+    def link_names(self) -> tuple[str, ...]:
+        """The state links' display names: support arm from the hand, swing arm, torso."""
+        labels = self.arm_labels
+        return tuple(
+            [f"support {lab}" for lab in labels[::-1]]
+            + ([f"swing {lab}" for lab in labels] if self.has_swing_arm else [])
+            + ([self.torso_label] if self.torso_part is not None else [])
+        )
+
     def flight_dof(self) -> tuple[bool, ...]:
         """Per state link, whether it is a degree of freedom in free flight: a support link
         moves mass in flight (base at the shoulder) only if it or a link between it and the
@@ -104,14 +114,14 @@ def part_values(structure: Structure, params: dict, a: int):
     """(length, mass, com, inertia) of arm part a as arrays (zeros where massless)."""
     p = structure.arm_parts[a]
     if structure.massless[a]:
-        z = jnp.zeros(())
+        z = np.zeros(())
         return params[f"{p}.length"], z, z, z
     return tuple(params[f"{p}.{f}"] for f in FIELDS)
 
 
 def shoulder_mass(structure: Structure, params: dict):
     if structure.shoulder_param is None:
-        return jnp.zeros(())
+        return np.zeros(())
     return params[structure.shoulder_param]
 
 
@@ -129,17 +139,26 @@ def arm_links(structure: Structure, params: dict):
     return links
 
 
-def state_arrays(structure: Structure, params: dict):
-    """Per state link (support arm from the hand, swing arm, torso): lengths, masses, coms,
-    inertias, plus the shoulder point mass that the dynamics sees."""
+def state_links(structure: Structure, params: dict):
+    """Per state link (support arm from the hand, swing arm, torso): (length, mass, com,
+    inertia), and the shoulder point mass that the dynamics sees (arrays or floats, as
+    `params`' values are)."""
     arm = arm_links(structure, params)
     links = arm[::-1] + (arm if structure.has_swing_arm else [])
     if structure.torso_part is not None:
         t = structure.torso_part
         links = links + [tuple(params[f"{t}.{f}"] for f in FIELDS)]
+    ms = np.zeros(()) if structure.shoulder_in_arms else shoulder_mass(structure, params)
+    return links, ms
+
+
+def state_arrays(structure: Structure, params: dict):
+    """`state_links` as arrays: lengths, masses, coms, inertias, shoulder mass."""
+    import jax.numpy as jnp
+
+    links, ms = state_links(structure, params)
     cols = [jnp.stack([jnp.asarray(link[i], float) for link in links]) for i in range(4)]
-    ms = jnp.zeros(()) if structure.shoulder_in_arms else shoulder_mass(structure, params)
-    return (*cols, ms)
+    return (*cols, jnp.asarray(ms, float))
 
 
 def compliance_reference(structure: Structure, params: dict):
@@ -171,8 +190,10 @@ def validate(structure: Structure, params: dict) -> None:
         ValueError: naming the parameter and its valid range.
     """
 
+    jax = sys.modules.get("jax")  # not imported: no value can be traced
+
     def val(name):
-        if name not in params or isinstance(params[name], jax.core.Tracer):
+        if name not in params or (jax is not None and isinstance(params[name], jax.core.Tracer)):
             return None  # missing (reported elsewhere) or traced (jit/grad/vmap): not checked
         return float(np.asarray(params[name]))
 
@@ -214,7 +235,7 @@ def in_range(structure: Structure, params: dict, name: str):
     if field == "com":
         length = params[f"{part}.length"]
         if part == structure.torso_part:
-            return jnp.abs(v) <= length
+            return abs(v) <= length
         return (v >= 0) & (v <= length)
     return v > 0  # g, lengths, masses, inertias
 
@@ -247,10 +268,10 @@ def check_moves_mass(structure: Structure, shoulder_mass: float) -> None:
 
 def structure_from_links(
     arm,
-    torso,
-    shoulder_mass: float,
-    joint_names,
-    g: float,
+    torso=None,
+    shoulder_mass: float = 0.0,
+    joint_names=None,
+    g: float = G,
     *,
     part_names=None,
     torso_part=None,
