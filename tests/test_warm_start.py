@@ -1,8 +1,12 @@
-"""Stored solve programs (`jit(store=...)`, jaxbrach/infra/stored.py): bit-identical to the
-traced program, not retraced by a later process, and a stored program that does not fit
-falls back to tracing with a warning."""
+"""Stored programs (`jit(store=...)`, jaxbrach/infra/stored.py): bit-identical to the
+traced program, not retraced by a later process, rebuilt where damaged, loaded in the
+background by `preload`; and the two jaxlib bugs its workarounds are for, reproduced."""
 
 from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
 
 import equinox as eqx
 import jax
@@ -14,11 +18,12 @@ from jaxbrach.infra import exported as _exported
 from jaxbrach.infra import stored as _stored
 
 
-def _fresh_process(monkeypatch):
-    """Forget the programs loaded and compiled by this process (as a new process would)."""
-    monkeypatch.setattr(_exported, "_LOADED", {})
-    monkeypatch.setattr(_exported, "_UNEXPORTABLE", set())
+def _fresh_process(monkeypatch, folder=None):
+    """Forget the programs this process compiled (as a new process would); store programs
+    in `folder` (None: the store is off)."""
     monkeypatch.setattr(_stored, "_COMPILED", {})
+    monkeypatch.setattr(_stored, "_UNSTORABLE", set())
+    monkeypatch.setattr(_exported, "programs_dir", lambda: folder)
 
 
 def _solve():
@@ -30,52 +35,203 @@ def _fields(sol):
     return [np.asarray(x) for x in jax.tree.leaves(eqx.filter(sol, eqx.is_array))]
 
 
+def _assert_same(want, got):
+    for a, b in zip(want, got, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_stored_solve_is_bit_identical_and_not_retraced(tmp_path, monkeypatch):
-    folder = tmp_path / "exported"
-    monkeypatch.setattr(_exported, "_cache_dir", lambda: None)
+    folder = tmp_path / "programs"
+    _fresh_process(monkeypatch, None)
     traced = _fields(_solve())  # the plain jitted program
-    _fresh_process(monkeypatch)
-    monkeypatch.setattr(_exported, "_cache_dir", lambda: folder)
-    first = _fields(_solve())  # traced, stored
-    assert len(list(folder.glob("solve-*-flat.bin"))) == 1
-    _fresh_process(monkeypatch)
+    _fresh_process(monkeypatch, folder)
+    first = _fields(_solve())  # traced, compiled, stored
+    assert len(list(folder.glob("solve-*.bin"))) == 1
+    _fresh_process(monkeypatch, folder)
     calls = []
     monkeypatch.setattr(_exported, "_flatten_out", lambda out: calls.append(1) or (_ for _ in ()))
     loaded = _solve()  # from the file: `fn` not traced again (it would call _flatten_out)
     assert not calls
     assert loaded.model is not None and loaded.converged  # the skeleton put back
-    for a, b, c in zip(traced, first, _fields(loaded), strict=True):
-        np.testing.assert_array_equal(a, b)
-        np.testing.assert_array_equal(a, c)
+    _assert_same(traced, first)
+    _assert_same(traced, _fields(loaded))
 
 
-def test_stored_program_that_does_not_fit_falls_back(tmp_path, monkeypatch):
-    folder = tmp_path / "exported"
-    monkeypatch.setattr(_exported, "_cache_dir", lambda: folder)
-    _fresh_process(monkeypatch)
+def test_damaged_stored_program_is_compiled_again(tmp_path, monkeypatch):
+    folder = tmp_path / "programs"
+    _fresh_process(monkeypatch, folder)
     want = _fields(_solve())
-
-    class Misfit:
-        def lower(self, *args):
-            raise TypeError("stored for other shapes")
-
-    _fresh_process(monkeypatch)
-    monkeypatch.setattr(_exported, "exported_program", lambda *a, **k: Misfit())
-    with pytest.warns(RuntimeWarning, match="stored program 'solve' does not fit"):
-        got = _fields(_solve())
-    for a, b in zip(want, got, strict=True):
-        np.testing.assert_array_equal(a, b)
-
-
-def test_damaged_stored_solve_is_traced_again(tmp_path, monkeypatch):
-    folder = tmp_path / "exported"
-    monkeypatch.setattr(_exported, "_cache_dir", lambda: folder)
-    _fresh_process(monkeypatch)
-    want = _fields(_solve())
-    (path,) = folder.glob("solve-*-flat.bin")
+    (path,) = folder.glob("solve-*.bin")
     path.write_bytes(b"not a program")
-    _fresh_process(monkeypatch)
+    _fresh_process(monkeypatch, folder)
     with pytest.warns(RuntimeWarning, match="cannot load the stored program"):
         got = _fields(_solve())
-    for a, b in zip(want, got, strict=True):
-        np.testing.assert_array_equal(a, b)
+    _assert_same(want, got)
+    _fresh_process(monkeypatch, folder)  # and stored again, whole
+    _assert_same(want, _fields(_solve()))
+
+
+def test_program_that_cannot_be_stored_runs_traced(tmp_path, monkeypatch):
+    from jax.experimental import serialize_executable
+
+    def refuse(compiled):
+        raise ValueError("Compilation does not support serialization")
+
+    _fresh_process(monkeypatch, None)
+    want = _fields(_solve())
+    _fresh_process(monkeypatch, tmp_path / "programs")
+    monkeypatch.setattr(serialize_executable, "serialize", refuse)
+    with pytest.warns(RuntimeWarning, match="cannot store the program 'solve'"):
+        got = _fields(_solve())
+    _assert_same(want, got)
+    assert not list((tmp_path / "programs").glob("*.bin"))
+
+
+def test_preload_loads_in_the_background_and_a_call_waits_for_it(tmp_path, monkeypatch):
+    import threading
+
+    from jaxbrach.solver.solve import solve_problem
+
+    folder = tmp_path / "programs"
+    _fresh_process(monkeypatch, folder)
+    problem_args = _solve_args(monkeypatch)  # what `solve` passes to its program (stored)
+    want = _fields(_solve())
+    _fresh_process(monkeypatch, folder)
+    loads = []
+    load = _stored._load
+    monkeypatch.setattr(
+        _stored, "_load", lambda path: loads.append(threading.current_thread().name) or load(path)
+    )
+    _stored.preload(solve_problem, *problem_args)
+    _stored._JOBS.join()
+    assert loads == ["jaxbrach-preload"]  # loaded on the background thread
+    got = _fields(_solve())  # finds it there: not loaded twice
+    assert loads == ["jaxbrach-preload"]
+    _assert_same(want, got)
+
+
+def _solve_args(monkeypatch):
+    """The arguments `jaxbrach.solve` passes to its stored program (recorded from a call)."""
+    seen = []
+    program = _stored._program
+
+    def record(name, jitted, args):
+        seen.append(args)
+        return program(name, jitted, args)
+
+    monkeypatch.setattr(_stored, "_program", record)
+    _solve()
+    monkeypatch.setattr(_stored, "_program", program)
+    return seen[0]
+
+
+def test_preloads_are_the_programs_the_report_runs(tmp_path, monkeypatch):
+    """`preload_report` and `preload_family_dimension` load exactly the programs that
+    `solution_report` and `family_dimension` then run (the same keys: nothing loaded twice,
+    nothing preloaded in vain)."""
+    from jaxbrach.analysis.family import family_dimension, preload_family_dimension
+    from jaxbrach.analysis.report import preload_report, solution_report
+
+    _fresh_process(monkeypatch, tmp_path / "programs")
+    sol = _solve()
+    model, gait = sol.model, sol.gait
+    solved = set(_stored._COMPILED)
+    preload_report(model, gait)
+    preload_family_dimension(model, gait)
+    _stored._JOBS.join()  # every preload done
+    preloaded = set(_stored._COMPILED) - solved
+    solution_report(model, gait, sol)
+    family_dimension(model, gait, sol.params)
+    assert set(_stored._COMPILED) - solved == preloaded
+    assert len(preloaded) == 5  # stride map, segment, kinematics, energy, family Jacobian
+
+
+def _run(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=120
+    )
+
+
+_PRELUDE = """
+    import tempfile
+    import jax, jax.numpy as jnp, numpy as np
+    jax.config.update("jax_enable_x64", True)
+    jax.config.update("jax_compilation_cache_dir", tempfile.mkdtemp())
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+    from jax.experimental import serialize_executable as se
+    from jaxbrach.infra import stored
+
+    def f(x):
+        for i in range(8):
+            x = jnp.sin(x * (i + 1)) + jnp.concatenate([x[1:], x[:1]])
+        return jnp.sum(x)
+
+    spec = jax.ShapeDtypeStruct((16,), jnp.float64)
+
+    def run(blob):
+        c = se.deserialize_and_load(*blob, execution_devices=jax.devices()[:1])
+        try:
+            return float(c(np.ones(16)))
+        except Exception as e:
+            return type(e).__name__ + ": " + str(e)
+"""
+
+
+def test_cache_answered_compiles_are_not_stored():
+    """jaxlib 0.10.2 serialises an executable that the persistent compilation cache
+    answered without its kernels (the first print); `_fresh_compile` compiles anew, also
+    where its own salted key was cached before (the retry; the second and third)."""
+    out = _run(
+        _PRELUDE
+        + """
+    fresh = run(se.serialize(jax.jit(f).lower(spec).compile()))
+    jax.clear_caches()
+    print(run(se.serialize(jax.jit(f).lower(spec).compile())) == fresh)
+    for _ in range(2):
+        jax.clear_caches()
+        print(run(se.serialize(stored._fresh_compile(jax.jit(f).lower(spec), "abcdef12"))) == fresh)
+    """
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["False", "True", "True"], out.stdout
+
+
+def test_lapack_workaround_is_needed_and_scoped(tmp_path):
+    """A process that only loads a stored program with a LAPACK call segfaults without
+    `_initialize_lapack` (jax-ml/jax#28908), and runs it with it; the workaround runs
+    only where a stored program is loaded."""
+    code = f"""
+    import pickle, sys
+    import jax, jax.numpy as jnp, numpy as np
+    jax.config.update("jax_enable_x64", True)
+    from jaxbrach.infra import stored, exported
+    path = {str(tmp_path / "solve.bin")!r}
+    if sys.argv[1] == "store":
+        fn = lambda a, b: jnp.linalg.solve(a, b)
+        prog, data = stored._build(fn, (jnp.eye(3), jnp.ones(3)), "0123456789")
+        open(path, "wb").write(data)
+    else:
+        calls = []
+        from jax._src.lax import linalg
+        real = linalg.initialize_lapack
+        linalg.initialize_lapack = lambda: calls.append(1) or real()
+        if sys.argv[1] == "bare":
+            stored._initialize_lapack = lambda: None
+        from pathlib import Path
+        prog = stored._load(Path(path))
+        print(len(calls), prog(2 * np.eye(3), np.ones(3)).tolist())
+    """
+
+    def run(mode):
+        return subprocess.run(
+            [sys.executable, "-c", textwrap.dedent(code), mode],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+
+    assert run("store").returncode == 0
+    ok = run("load")
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    assert ok.stdout.split(maxsplit=1) == ["1", "[0.5, 0.5, 0.5]\n"]
+    assert run("bare").returncode == -11  # SIGSEGV: remove the workaround once this fails

@@ -23,6 +23,14 @@ def point_jacobian(model: Chain, gait: Gait, point, integ: Integrator = Integrat
     return jax.jacfwd(lambda p: residual(model, gait, p, integ)[0])(jnp.asarray(point, float))
 
 
+def preload_family_dimension(model: Chain, gait: Gait, integ: Integrator = Integrator()):
+    """Have `family_dimension`'s program loaded on a background thread (nothing runs)."""
+    from ..infra.stored import preload
+
+    anon = model.anonymous().with_known_compliance()
+    preload(point_jacobian, anon, gait, jnp.zeros(gait.n_params(model)), integ)
+
+
 def family_dimension(
     model: Chain, gait: Gait, point, integ: Integrator = Integrator()
 ) -> tuple[int, list[float]]:

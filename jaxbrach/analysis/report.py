@@ -22,6 +22,19 @@ def sampled_stride(model: Chain, gait: Gait, sol: Solution) -> StrideRecord:
     )
 
 
+def preload_report(model: Chain, gait: Gait) -> None:
+    """Have the programs of `solution_report` loaded on a background thread while the
+    caller solves (`infra.stored.preload`): the verification's stride map (where it
+    follows the gait) and the sampled stride's programs."""
+    from .stride import preload_sampled_stride
+    from .stride_map import StrideSettings, preload_stride_map
+    from .verify import unfollowed
+
+    if unfollowed(gait) is None:
+        preload_stride_map(model, StrideSettings(release_side=1.0))  # `verify_gait`'s
+    preload_sampled_stride(model, gait)
+
+
 def report(sol: Solution, strides: int = 3) -> dict:
     """`solution_report` of a `Solution` from `jaxbrach.solve`, which knows its model and gait.
 

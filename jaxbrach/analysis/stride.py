@@ -59,6 +59,22 @@ def _kinematics(model: Chain, y, free: bool):
     return pts, v_hand, model.shoulder(y, free)[1]
 
 
+def preload_sampled_stride(model: Chain, gait: Gait, integ=VERIFY, samples=VERIFY_SAMPLES):
+    """Have the programs of `simulate_strides` for this model and gait loaded on a
+    background thread (`infra.stored.preload`; nothing runs)."""
+    from ..infra.stored import preload
+
+    model = model.with_known_compliance()  # as `simulate_strides` runs it
+    n, f64 = model.n, jnp.float64
+    pinned, free, t = jnp.zeros(2 * n), jnp.zeros(2 * n + 4), jnp.asarray(0.0, f64)
+    preload(_segment_jit, model, False, pinned, t, t, integ, samples)
+    if gait.ricochet:
+        preload(_release, model, pinned)
+        preload(_segment_jit, model, True, free, t, t, integ, samples)
+    preload(_kinematics, model, free if gait.ricochet else pinned, gait.ricochet)
+    preload(_energy, model, pinned)
+
+
 def hand_swap(model: Chain, y_pinned_or_free, free: bool, hold_x: float):
     """Catch with the swing hand and relabel: returns (new pinned state, new hold x,
     catch speed, catch height).

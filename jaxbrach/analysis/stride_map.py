@@ -416,8 +416,23 @@ def stride_map(
     """The compiled stride map (one program per model structure: every gait of a model,
     every stride, every setting).  `y`: pinned state (2n) on the hold at x = `hold`;
     `ricochet`: the gait releases at sign * theta_1 = `release` (rad)."""
+    return _stride_jit(*_stride_args(model, y, hold, ricochet, release, settings, integ))
+
+
+def preload_stride_map(
+    model: Chain, settings: StrideSettings | None = None, integ: Integrator | None = None
+) -> None:
+    """Have `stride_map`'s program for `model` loaded on a background thread
+    (`infra.stored.preload`): `jaxbrach solve` loads its verification's while it solves."""
+    from ..infra.stored import preload
+
+    y = jnp.zeros(2 * model.n)
+    preload(_stride_jit, *_stride_args(model, y, 0.0, False, 0.0, settings, integ))
+
+
+def _stride_args(model, y, hold, ricochet, release, settings, integ) -> tuple:
     f64 = jnp.float64
-    return _stride_jit(
+    return (
         model.anonymous().with_known_compliance(),  # one elbow form compiled
         jnp.asarray(y, f64),
         jnp.asarray(hold, f64),

@@ -98,7 +98,8 @@ def _add_sensitivity(rep: dict, model, gait, sol, names, fixed, free_release: bo
 
 
 def cmd_solve(args) -> int:
-    from ..analysis.report import solution_report
+    from ..analysis.family import preload_family_dimension
+    from ..analysis.report import preload_report, solution_report
     from ..files.solution import save_solution
     from ..gait.shooting import Gait
     from ..solver.solve import solve
@@ -118,6 +119,8 @@ def cmd_solve(args) -> int:
     for i, v in fixed.items():
         guess[i] = v
     gait = Gait(args.gait, crossing=args.crossing or 1)
+    preload_report(model, gait)  # loaded on another thread while Newton runs
+    preload_family_dimension(model, gait)
     try:
         sol = solve(
             model,

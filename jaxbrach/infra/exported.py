@@ -16,7 +16,8 @@ results (tested, on one device and sharded over two).  Any failure to store or l
 back to tracing, with a `RuntimeWarning` that says why (a program that cannot be exported is
 not tried again in the same process).  Only active when the compilation cache is on (the
 command line, or `jaxbrach.enable_compilation_cache()`); JAXBRACH_EXPORTED=off switches it
-off.
+off.  The keys, the output skeletons and the atomic writes serve `infra.stored` too, which
+keeps *compiled* programs under `<compilation cache>/programs/`.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ import functools
 import hashlib
 import importlib.metadata
 import os
-import pickle
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -42,11 +42,24 @@ _LOADED: dict[str, _Stored] = {}  # key -> program, so that a process loads each
 _UNEXPORTABLE: set[str] = set()  # keys whose export failed: traced as usual, not retried
 
 
-def _cache_dir() -> Path | None:
+def _store_root() -> Path | None:
+    """The compilation cache's folder, or None: the cache is off or JAXBRACH_EXPORTED=off."""
     if os.environ.get("JAXBRACH_EXPORTED", "").lower() in ("off", "0", "false", "none"):
         return None
     path = jax.config.jax_compilation_cache_dir
-    return Path(path) / "exported" if path else None
+    return Path(path) if path else None
+
+
+def _cache_dir() -> Path | None:
+    """Where traced programs are kept (the search's chunk program)."""
+    root = _store_root()
+    return None if root is None else root / "exported"
+
+
+def programs_dir() -> Path | None:
+    """Where compiled programs are kept (`infra.stored`: `jit(store=...)`)."""
+    root = _store_root()
+    return None if root is None else root / "programs"
 
 
 @functools.cache
@@ -88,38 +101,37 @@ def program_key(name: str, args: tuple) -> str:
     return h.hexdigest()[:32]
 
 
+def spread_over_devices(args: tuple) -> bool:
+    """Whether an array of `args` is sharded over several devices."""
+    return any(_spec(x).sharding is not None for x in array_leaves(args))
+
+
 def _warn(message: str) -> None:
     warnings.warn(f"jaxbrach.infra.exported: {message}", RuntimeWarning, stacklevel=3)
 
 
-def _array_leaves(args: tuple) -> list:
+def array_leaves(args: tuple) -> list:
     return jax.tree.leaves(eqx.filter(args, eqx.is_array))
 
 
 class _Stored:
     """A stored program with `fn`'s calling convention: `.lower(*args).compile()` gives a
-    function of the same `args` (their arrays go in, the rest is baked in).  With an output
-    skeleton (`flat_out`), the program returns the output's arrays and the skeleton puts
-    them back into `fn`'s output (an `eqx.Module`, non-array fields and all)."""
+    function of the same `args` (their arrays go in, the rest is baked in)."""
 
-    def __init__(self, jitted, skeleton=None):
+    def __init__(self, jitted):
         self._jitted = jitted
-        self._skeleton = skeleton
 
     def lower(self, *args) -> _StoredLowered:
-        return _StoredLowered(self._jitted.lower(*_array_leaves(args)), self._skeleton)
+        return _StoredLowered(self._jitted.lower(*array_leaves(args)))
 
 
 class _StoredLowered:
-    def __init__(self, lowered, skeleton=None):
+    def __init__(self, lowered):
         self._lowered = lowered
-        self._skeleton = skeleton
 
     def compile(self) -> Callable:
-        compiled, skeleton = self._lowered.compile(), self._skeleton
-        if skeleton is None:
-            return lambda *args: compiled(*_array_leaves(args))
-        return lambda *args: _unflatten_out(skeleton, compiled(*_array_leaves(args)))
+        compiled = self._lowered.compile()
+        return lambda *args: compiled(*array_leaves(args))
 
 
 class _Hole:
@@ -135,18 +147,16 @@ def _flatten_out(out) -> tuple[list, object]:
     return arrays, jax.tree.unflatten(treedef, holes)
 
 
-def _unflatten_out(skeleton, arrays) -> object:
+def unflatten_out(skeleton, arrays) -> object:
     leaves, treedef = jax.tree.flatten(skeleton)
     it = iter(arrays)
     return jax.tree.unflatten(treedef, [next(it) if isinstance(x, _Hole) else x for x in leaves])
 
 
-def _load(path: Path, flat_out: bool):
-    """(exported, skeleton) from a stored file, or None (warned) where it cannot be read."""
+def _load(path: Path):
+    """The exported program in a stored file, or None (warned) where it cannot be read."""
     try:
-        data = path.read_bytes()
-        blob, skeleton = pickle.loads(data) if flat_out else (data, None)
-        return jax.export.deserialize(bytearray(blob)), skeleton
+        return jax.export.deserialize(bytearray(path.read_bytes()))
     except Exception as e:  # noqa: BLE001  (unreadable, damaged or foreign: trace anew)
         _warn(
             f"cannot load the stored program {path} ({type(e).__name__}: {e}); "
@@ -155,7 +165,7 @@ def _load(path: Path, flat_out: bool):
         return None
 
 
-def _store(path: Path, name: str, data: bytes) -> None:
+def store_file(path: Path, name: str, data: bytes) -> None:
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -170,15 +180,28 @@ def _store(path: Path, name: str, data: bytes) -> None:
             tmp.unlink(missing_ok=True)
 
 
-def exported_program(
-    name: str, fn: Callable, args: tuple, flat_out: bool = False
-) -> _Stored | None:
+def flat_function(fn: Callable, args: tuple, flat_out: bool = True):
+    """`fn` at `args` as a function of their array leaves alone: (that function, the
+    leaves' specs, a list that receives the output's skeleton when it is traced).  With
+    `flat_out`, the function returns the output's arrays (`_flatten_out`)."""
+    dynamic, static = eqx.partition(args, eqx.is_array)
+    leaves, treedef = jax.tree.flatten(dynamic)
+    skeleton = []
+
+    def flat(*xs):
+        out = fn(*eqx.combine(jax.tree.unflatten(treedef, xs), static))
+        if not flat_out:
+            return out
+        arrays, skel = _flatten_out(out)
+        skeleton.append(skel)
+        return arrays
+
+    return flat, [_spec(x) for x in leaves], skeleton
+
+
+def exported_program(name: str, fn: Callable, args: tuple) -> _Stored | None:
     """`fn` traced at `args` from the on-disk store, storing it first if it is not there
     yet; use it as a jitted `fn`: `.lower(*args).compile()(*args)`.
-
-    `flat_out`: `fn`'s output may hold custom pytree nodes (an `eqx.Module`) and non-array
-    leaves, which `jax.export` cannot serialise: the program returns the output's arrays and
-    their skeleton is stored (pickled) beside it.
 
     Returns None when the compilation cache is off or the program cannot be stored (then
     use the jitted `fn` as usual).
@@ -186,30 +209,18 @@ def exported_program(
     folder = _cache_dir()
     if folder is None:
         return None
-    key = program_key(name, args) + ("-flat" if flat_out else "")
+    key = program_key(name, args)
     if key in _LOADED:
         return _LOADED[key]
     if key in _UNEXPORTABLE:
         return None
-    dynamic, static = eqx.partition(args, eqx.is_array)
-    leaves, treedef = jax.tree.flatten(dynamic)
     path = folder / f"{name}-{key}.bin"
-    loaded = _load(path, flat_out) if path.exists() else None
-    if loaded is None:
-        skeleton = []
-
-        def flat(*xs):
-            out = fn(*eqx.combine(jax.tree.unflatten(treedef, xs), static))
-            if not flat_out:
-                return out
-            arrays, skel = _flatten_out(out)
-            skeleton.append(skel)
-            return arrays
-
+    exported = _load(path) if path.exists() else None
+    if exported is None:
+        flat, specs, _ = flat_function(fn, args, flat_out=False)
         try:
-            exported = jax.export.export(jax.jit(flat))(*[_spec(x) for x in leaves])
-            blob = exported.serialize()
-            data = pickle.dumps((bytes(blob), skeleton[0])) if flat_out else blob
+            exported = jax.export.export(jax.jit(flat))(*specs)
+            data = exported.serialize()
         except Exception as e:  # noqa: BLE001  (jax.export refuses many things: trace)
             _UNEXPORTABLE.add(key)
             _warn(
@@ -217,8 +228,6 @@ def exported_program(
                 "traced as usual in every process"
             )
             return None
-        _store(path, name, data)
-        loaded = exported, skeleton[0] if flat_out else None
-    exported, skel = loaded
-    _LOADED[key] = _Stored(jax.jit(exported.call, compiler_options=XLA_OPTIONS), skel)
+        store_file(path, name, data)
+    _LOADED[key] = _Stored(jax.jit(exported.call, compiler_options=XLA_OPTIONS))
     return _LOADED[key]

@@ -1,27 +1,54 @@
-"""Top-level calls of a `jit(store=NAME)` function through its stored program.
+"""Top-level calls of a `jit(store=NAME)` function through its stored, compiled program.
 
-`jaxbrach solve` is one short process: tracing and lowering its programs (the Newton solve,
-the family Jacobian, the verification's stride segments) took most of a warm start (~6 of
-8 s) while the compilation cache answered XLA's compile.  A function decorated
-`@jit(store="name")` is, when called at top level with the compilation cache on, loaded
-from the traced programs that `exported.exported_program` keeps on disk (stored on the
-first call), compiled (the compilation cache answers) and kept compiled for the rest of the
-process, one program per key (`exported.program_key`: argument structure, static values,
-array shapes and dtypes, the source).  Results are bit-identical to the traced program's
-(tests/test_warm_start.py).  A stored program that does not fit its arguments falls back to
-tracing, with a `RuntimeWarning` that says why; with the cache off (or JAXBRACH_EXPORTED=off)
-the function is the plain `jit`.
+`jaxbrach solve` is one short process.  Tracing and lowering its programs (the Newton
+solve, the family Jacobian, the verification's stride map and stride segments) took ~6 of
+its 8 s with a warm compilation cache; loading them as traced programs (`jax.export`) and
+letting the compilation cache answer XLA still cost ~0.2-0.5 s of lowering and cache-key
+hashing per program.  So a function decorated `@jit(store="name")`, called at top level
+with the compilation cache on, runs a *compiled executable* kept on disk under
+`<compilation cache>/programs/` (`jax.experimental.serialize_executable`): the first call
+traces, compiles and stores it; a later process deserialises it (no tracing, no lowering)
+and keeps it for the rest of the process, one program per key (`exported.program_key`:
+argument structure, static values, array shapes and dtypes, the source, the versions;
+and `_placement`: the device kind, the host CPU's instruction set, the device and the
+process layout).
+Results are bit-identical to the traced program's (tests/test_warm_start.py).
+
+`preload` loads programs on a background thread, so that a command can have its later
+programs ready while it runs its first (XLA deserialises with Python's lock released:
+on two cores the loads overlap the solve).  A call of a program being loaded waits for
+that load instead of starting its own.
+
+A stored program that cannot be read is compiled anew, with a `RuntimeWarning` that says
+why; one that cannot be stored (its arguments are spread over several devices, or XLA
+cannot serialise it) runs as the plain jitted function.  With the cache off (or
+JAXBRACH_EXPORTED=off) the function is the plain `jit`.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import hashlib
 import inspect
+import pickle
+import platform
+import queue
+import threading
 import warnings
 from collections.abc import Callable
+from pathlib import Path
+
+import jax
 
 from . import exported as _exported
 
 _COMPILED: dict[str, Callable] = {}  # key -> compiled program of this process
+_UNSTORABLE: set[str] = set()  # keys whose program cannot be stored: traced as usual
+_LOCKS: dict[str, threading.Lock] = {}  # key -> held while that program is being loaded
+_GUARD = threading.Lock()  # guards _LOCKS and the preload worker
+_JOBS: queue.Queue = queue.Queue()  # (name, jitted, args) for the preload worker (.join())
+_WORKER: list[threading.Thread] = []
 
 
 def _positional(fun: Callable, args: tuple, kwargs: dict) -> tuple:
@@ -35,29 +62,193 @@ def _positional(fun: Callable, args: tuple, kwargs: dict) -> tuple:
 
 def call_stored(name: str, jitted, args: tuple, kwargs: dict):
     """`jitted(*args, **kwargs)` at top level, through the stored program `name`."""
-    fun = jitted.__wrapped__
-    args = _positional(fun, args, kwargs)
-    folder = _exported._cache_dir()
+    args = _positional(jitted.__wrapped__, args, kwargs)
+    return _program(name, jitted, args)(*args)
+
+
+def _program(name: str, jitted, args: tuple) -> Callable:
+    """The compiled program of `jitted` at `args`: this process's, the stored one, or new."""
+    folder = _exported.programs_dir()
     if folder is None:
-        return jitted._options(*args)
-    key = f"{folder}:{_exported.program_key(name, args)}"
+        return jitted._options
+    key = f"{folder}:{_exported.program_key(name, args)}{_placement()}"
     compiled = _COMPILED.get(key)
-    if compiled is None:
-        compiled = _COMPILED[key] = _compile(name, jitted, args)
-    return compiled(*args)
+    if compiled is not None:
+        return compiled
+    with _GUARD:
+        lock = _LOCKS.setdefault(key, threading.Lock())
+    with lock:  # a program being loaded on another thread (`preload`) is waited for
+        compiled = _COMPILED.get(key)
+        if compiled is None:
+            compiled = _COMPILED[key] = _load_or_build(folder, name, jitted, args, key)
+    return compiled
 
 
-def _compile(name: str, jitted, args: tuple) -> Callable:
-    stored = _exported.exported_program(name, jitted.__wrapped__, args, flat_out=True)
-    if stored is None:  # cannot be exported (warned): traced as usual
+def _placement() -> str:
+    """Where a compiled program is valid, as a key suffix: the device kind, the host CPU's
+    instruction set (a cache folder shared between machines), the device, and the process
+    layout (an executable names its device: one built in a single process does not load in
+    process 1 of a `jax.distributed` run, KeyError: 0).  Traced programs (`exported`) are
+    portable and keyed without it."""
+    device = default_device()
+    count = jax.process_count()
+    layout = f"{_host_fingerprint(device)}:{device.id}:{jax.process_index()}/{count}"
+    return "-" + hashlib.sha256(layout.encode()).hexdigest()[:12]
+
+
+def default_device():
+    """The device an uncommitted program runs on (this process's first, in a multi-process
+    run)."""
+    device = jax.config.jax_default_device
+    if isinstance(device, str):  # a platform name
+        return jax.local_devices(backend=device)[0]
+    return device or jax.local_devices()[0]
+
+
+@functools.cache
+def _host_fingerprint(device) -> str:
+    text = f"{device.platform}:{device.device_kind}:{device.client.platform_version}"
+    if device.platform == "cpu":
+        with contextlib.suppress(OSError):  # not Linux: the processor name only
+            lines = Path("/proc/cpuinfo").read_text().splitlines()
+            text += next((ln for ln in lines if ln.startswith("flags")), "")
+        text += platform.processor()
+    return text
+
+
+def preload(jitted, *args, **kwargs) -> None:
+    """Load (or build) the stored program that `jitted(*args, **kwargs)` would run, on a
+    background thread; nothing runs.  The arrays of `args` only give shapes and dtypes.
+    A failure costs only the time: it is warned about and the program is loaded again
+    where it is first called."""
+    name = jitted._store
+    if name is None or _exported.programs_dir() is None:
+        return
+    _JOBS.put((name, jitted, _positional(jitted.__wrapped__, args, kwargs)))
+    with _GUARD:
+        if not _WORKER:
+            _WORKER.append(threading.Thread(target=_work, name="jaxbrach-preload", daemon=True))
+            _WORKER[0].start()
+
+
+def _work() -> None:
+    while True:
+        name, jitted, args = _JOBS.get()
+        try:
+            _program(name, jitted, args)
+        except Exception as err:  # noqa: BLE001  (a preload only: the caller loads it again)
+            warnings.warn(
+                f"jaxbrach: loading the program {name!r} in the background failed "
+                f"({type(err).__name__}: {err}); it is loaded when first needed",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        finally:
+            _JOBS.task_done()
+
+
+def _load_or_build(folder: Path, name: str, jitted, args: tuple, key: str) -> Callable:
+    path = folder / f"{name}-{key.rsplit(':', 1)[-1]}.bin"
+    if path.exists():
+        loaded = _load(path)
+        if loaded is not None:
+            return loaded
+    if key in _UNSTORABLE or _exported.spread_over_devices(args):
         return jitted._options
     try:
-        return stored.lower(*args).compile()
-    except Exception as err:  # noqa: BLE001  (a stored program that does not fit)
+        compiled, data = _build(jitted.__wrapped__, args, key.rsplit(":", 1)[-1])
+    except Exception as err:  # noqa: BLE001  (XLA refuses to serialise some programs)
+        _UNSTORABLE.add(key)
         warnings.warn(
-            f"jaxbrach: the stored program {name!r} does not fit these arguments "
-            f"({type(err).__name__}: {err}); tracing it instead",
+            f"jaxbrach: cannot store the program {name!r} ({type(err).__name__}: {err}); "
+            "it is traced as usual in every process",
             RuntimeWarning,
-            stacklevel=4,
+            stacklevel=5,
         )
         return jitted._options
+    _exported.store_file(path, name, data)
+    return compiled
+
+
+def _build(fn: Callable, args: tuple, key: str) -> tuple[Callable, bytes]:
+    """Trace and compile `fn` at `args` (array leaves in, output arrays out): the program
+    as `fn`'s callable and its serialised executable with the output's skeleton."""
+    from jax.experimental import serialize_executable
+
+    flat, specs, skeleton = _exported.flat_function(fn, args)
+    compiled = _fresh_compile(jax.jit(flat).lower(*specs), key)
+    blob, in_tree, out_tree = serialize_executable.serialize(compiled)
+    return _calling(compiled, skeleton[0]), pickle.dumps((blob, in_tree, out_tree, skeleton[0]))
+
+
+_CACHE_HIT = "/jax/compilation_cache/cache_hits"  # jax.monitoring's event for a cache hit
+_SALT = "xla_cpu_collective_call_warn_stuck_seconds"  # a CPU collectives' timeout: no code
+_HITS = threading.local()  # cache hits seen by this thread's compiles
+
+
+def _fresh_compile(lowered, key: str):
+    """`lowered.compile(XLA_OPTIONS)`, compiled by XLA, not loaded from the compilation
+    cache.  Workaround: jaxlib 0.10.2's XLA:CPU serialises an executable that *came from*
+    the persistent cache without its kernels, and that stored program fails where it is
+    run ("Function ... not found"; tests/test_warm_start.py reproduces it; no upstream
+    report found).  The compile options carry a salt (a timeout of CPU collectives, which
+    our programs have none of: the code is the same, bit for bit) that gives the program
+    its own cache key, and a compile the cache still answers (jax.monitoring's cache-hit
+    event, in this thread) is redone with another salt."""
+    import random
+
+    from .jit import XLA_OPTIONS
+
+    for salt in (int(key[:6], 16), random.randrange(1 << 24)):
+        before = getattr(_HITS, "n", 0)
+        compiled = lowered.compile({**XLA_OPTIONS, _SALT: 10**8 + salt})
+        if getattr(_HITS, "n", 0) == before:
+            return compiled
+    raise RuntimeError("the compilation cache answered a salted compile twice")
+
+
+def _count_hit(event: str, **_) -> None:
+    if event == _CACHE_HIT:
+        _HITS.n = getattr(_HITS, "n", 0) + 1
+
+
+jax.monitoring.register_event_listener(_count_hit)
+
+
+def _load(path: Path) -> Callable | None:
+    """The stored program at `path`, or None (warned) where it cannot be loaded."""
+    from jax.experimental import serialize_executable
+
+    try:
+        blob, in_tree, out_tree, skeleton = pickle.loads(path.read_bytes())
+        _initialize_lapack()
+        compiled = serialize_executable.deserialize_and_load(
+            blob, in_tree, out_tree, execution_devices=[default_device()]
+        )
+    except Exception as err:  # noqa: BLE001  (unreadable, damaged or foreign: build anew)
+        warnings.warn(
+            f"jaxbrach: cannot load the stored program {path} ({type(err).__name__}: "
+            f"{err}); compiling it anew and storing it again",
+            RuntimeWarning,
+            stacklevel=5,
+        )
+        return None
+    return _calling(compiled, skeleton)
+
+
+def _calling(compiled, skeleton) -> Callable:
+    """The compiled flat program with `fn`'s calling convention and output."""
+    return lambda *args: _exported.unflatten_out(skeleton, compiled(*_exported.array_leaves(args)))
+
+
+def _initialize_lapack() -> None:
+    """Workaround for jax-ml/jax#28908 (open for jax 0.10): an executable deserialised by
+    `serialize_executable.deserialize_and_load` calls LAPACK through function pointers that
+    jaxlib fills in only when some program with a linear-algebra op is *lowered* in the
+    process, so a process that only loads stored programs segfaults at its first
+    `lax.linalg` call (tests/test_warm_start.py reproduces it).  `jax.export` does the same
+    initialisation before its calls; we do it before each load, on CPU only."""
+    if default_device().platform == "cpu":
+        from jax._src.lax import linalg  # initialize_lapack: not re-exported by jax 0.10
+
+        linalg.initialize_lapack()
