@@ -1,3 +1,7 @@
+import functools
+import os
+from pathlib import Path
+
 import jax
 import pytest
 
@@ -18,3 +22,42 @@ def reproduced():
         row, (model, gait, report) = reproduce_one(pub)
         out[(pub.model, pub.gait)] = (pub, row, model, gait, report)
     return out
+
+
+def pytest_configure(config):
+    """With JAXBRACH_EXECUTED_NOTEBOOKS=DIR (`.ci/run` sets it), every notebook that nbmake
+    runs without error is also written, outputs included, to DIR/notebooks/ (the
+    repository's layout: the docs build reads DIR as a source folder); the docs build that
+    follows renders those instead of executing each notebook a second time
+    (docs/hooks/notebooks.py; about 4.5 of CI's minutes on two cores)."""
+    folder = os.environ.get("JAXBRACH_EXECUTED_NOTEBOOKS")
+    if folder:
+        _keep_executed_notebooks(Path(folder))
+
+
+def _keep_executed_notebooks(folder: Path) -> None:
+    """Wrap nbmake's `NotebookRun.execute` (never replaced: it runs as it is, and its result
+    is returned unchanged) to write each notebook it ran without error under `folder`."""
+    try:
+        from nbmake import nb_run
+    except ImportError:  # no nbmake: no notebooks are run, nothing to keep
+        return
+    import nbformat
+
+    run = nb_run.NotebookRun.execute
+    if getattr(run, "_keeps_to", None) is not None:
+        return
+
+    @functools.wraps(run)
+    def execute(self):
+        res = run(self)
+        if res.error is None:
+            (folder / "notebooks").mkdir(parents=True, exist_ok=True)
+            name = Path(self.filename).name
+            tmp = folder / "notebooks" / f".{name}.{os.getpid()}"
+            nbformat.write(res.nb, str(tmp))
+            tmp.replace(folder / "notebooks" / name)  # never a half-written notebook
+        return res
+
+    execute._keeps_to = folder
+    nb_run.NotebookRun.execute = execute
