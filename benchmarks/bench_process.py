@@ -1,6 +1,12 @@
 """Whole-process start-up timings for bench_solve.py (issue 14 item 6): `jaxbrach solve`
 with a cold and a warm compilation cache, `jaxbrach --help` and `jaxbrach params MODEL`,
-each in fresh processes, the four alternating round by round, reported as medians."""
+each in fresh processes, alternating round by round with the scipy script's process, reported
+as medians.
+
+The processes run without PYTHONDONTWRITEBYTECODE (set in some sandboxes and containers):
+Python then imports from compiled bytecode as it does in a user's installation, not
+compiling every module of jaxbrach (and of an editable install) from source each time,
+which cost 0.4-0.7 s a process on the 2-core machine (22 December)."""
 
 from __future__ import annotations
 
@@ -16,21 +22,33 @@ LABELS = {
     "solve_warm": "jaxbrach solve, warm cache",
     "help": "jaxbrach --help",
     "params": "jaxbrach params MODEL",
+    "scipy": "scipy script (the same solve)",
 }
 
 
-def startup_rounds(exe: list[str], solve_args: list[str], model: str, rounds: int, run: Callable):
-    """`rounds` rounds of the four processes (alternating); `run(cmd, env)` times one.
+def startup_rounds(
+    exe: list[str],
+    solve_args: list[str],
+    model: str,
+    rounds: int,
+    run: Callable,
+    scipy_cmd: list[str] | None = None,
+):
+    """`rounds` rounds of the processes (alternating); `run(cmd, env)` times one.
 
     Cold: a fresh empty cache directory each round.  Warm: one directory filled by a first
-    (untimed) solve.  Returns {"runs": {label: [run...]}, "median_s": {label: s}}.
+    (untimed) solve.  `scipy_cmd`, if given, is timed in every round too.  Returns
+    {"runs": {label: [run...]}, "median_s": {label: s}}.
     """
     runs: dict[str, list[dict]] = {k: [] for k in LABELS}
+    base = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     with tempfile.TemporaryDirectory(prefix="bench_startup_") as tmp:
-        warm_env = dict(os.environ, JAXBRACH_CACHE_DIR=str(Path(tmp) / "warm"))
+        warm_env = dict(base, JAXBRACH_CACHE_DIR=str(Path(tmp) / "warm"))
         run(exe + solve_args, warm_env)  # fills the warm cache (untimed)
         for r in range(rounds):
-            cold_env = dict(os.environ, JAXBRACH_CACHE_DIR=str(Path(tmp) / f"cold{r}"))
+            if scipy_cmd is not None:
+                runs["scipy"].append(run(scipy_cmd, base))
+            cold_env = dict(base, JAXBRACH_CACHE_DIR=str(Path(tmp) / f"cold{r}"))
             runs["solve_cold"].append(run(exe + solve_args, cold_env))
             runs["solve_warm"].append(run(exe + solve_args, warm_env))
             runs["help"].append(run(exe + ["--help"], warm_env))
@@ -51,3 +69,6 @@ def print_startup_table(startup: dict) -> None:
         tgt = f"<= {target:g}" if target else "-"
         met = ("yes" if s <= target else "NO") if target else ""
         print(f"  {label:<28}{s:>9.2f}{tgt:>9}  {met}")
+    med = startup["median_s"]
+    if "scipy" in med and "solve_warm" in med:
+        print(f"  warm solve / scipy script: {med['solve_warm'] / med['scipy']:.2f}")

@@ -79,7 +79,7 @@ HERE = Path(__file__).resolve().parent
 DEFAULT_JSON = HERE / "bench_solve.json"
 TARGET_WARM_SPEEDUP = 10.0  # five-link: scipy solve / jax warm solve
 TARGET_CLI_RATIO = 2.0  # warm-cache CLI process / scipy process
-PROCESS_ROUNDS = 3  # fresh processes per start-up timing (bench_process.py)
+PROCESS_ROUNDS = 5  # fresh processes per start-up timing (bench_process.py)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -229,7 +229,14 @@ def bench_processes(case: Case, chain: NumpyChain) -> dict:
         cold = timed_run(cmd, env)
         warm = timed_run(cmd, env)
         out.update(cli_cold=cold, cli_warm=warm)
-        out["startup"] = startup_rounds(exe, cmd[1:], case.model, PROCESS_ROUNDS, timed_run)
+        out["startup"] = startup_rounds(
+            exe,
+            cmd[1:],
+            case.model,
+            PROCESS_ROUNDS,
+            timed_run,
+            scipy_cmd + ["--model-json", str(params_file)],
+        )
         out["cache_files"] = (
             sum(1 for p in cache.rglob("*") if p.is_file()) if cache.exists() else 0
         )

@@ -129,6 +129,10 @@ def solution_report(model: Chain | str, gait: Gait | str, sol: Solution, strides
         "max_hand_height",
     )
     if converged:
+        # the sampled stride first: its small programs are loaded on this thread while
+        # `jaxbrach solve`'s background thread is still loading the stride map's
+        # (`preload_report`); the results do not depend on the order
+        stride = sampled_stride(model, gait, sol)
         m = verification(model, gait, sol, strides)
         out.update({k: m[k] for k in keys})
         out["strides_simulated"] = strides
@@ -138,7 +142,7 @@ def solution_report(model: Chain | str, gait: Gait | str, sol: Solution, strides
         out["verified_on"] = m["verified_on"]
         from .gibbon import judge_stride  # descriptors, gibbon_like, because, gibbon_score
 
-        out.update(judge_stride(model, gait, sampled_stride(model, gait, sol)))
+        out.update(judge_stride(model, gait, stride))
         _verify_and_warn(out)
     else:
         out.update({k: None for k in keys})

@@ -132,14 +132,13 @@ def cmd_solve(args) -> int:
         )
     except ValueError as e:
         raise BadInput(str(e)) from None
-    rep = solution_report(model, gait, sol, strides=args.strides)
-    rep["family_dimension"], rep["family_singular_values"] = None, None
-    if rep["converged"]:
-        from ..analysis.family import family_dimension
+    family = (None, None)
+    if bool(sol.converged):  # before the report: its program loads on this thread while
+        from ..analysis.family import family_dimension  # the stride map's loads on the other
 
-        rep["family_dimension"], rep["family_singular_values"] = family_dimension(
-            model, gait, sol.params
-        )
+        family = family_dimension(model, gait, sol.params)
+    rep = solution_report(model, gait, sol, strides=args.strides)
+    rep["family_dimension"], rep["family_singular_values"] = family
     if names is not None:
         _add_sensitivity(rep, model, gait, sol, names, fixed, args.free_release)
     if args.save:
