@@ -3,6 +3,7 @@ repository's (docs/hooks/notebooks.py; needs the docs tools: skipped without mkd
 
 import importlib.util
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -41,6 +42,8 @@ def test_executed_copy_is_used_only_with_the_same_cells(tmp_path, monkeypatch):
     out = [{"output_type": "stream", "name": "stdout", "text": "1\n"}]
     _notebook(copy, ["x = 1", ["print", "(x)"]], out)  # same source, split in lines
     assert hook.executed_copy(repo) == copy
+    os.utime(copy, (1e9, 1e9))  # run before the notebook (or the package) last changed
+    assert hook.executed_copy(repo) is None
     _notebook(copy, ["x = 2", "print(x)"], out)  # a stale copy
     assert hook.executed_copy(repo) is None
     copy.write_text("{not json")

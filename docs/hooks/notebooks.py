@@ -9,7 +9,8 @@ unless it is set already.
 Where the test run has just executed a notebook (JAXBRACH_EXECUTED_NOTEBOOKS=DIR, set by
 `.ci/run`: tests/conftest.py keeps each notebook nbmake ran without error), the page is
 rendered from that executed copy instead of executing it again, provided its cells are the
-repository notebook's, source for source (a stale or foreign copy is executed anew).
+repository notebook's, source for source, and it is newer than the notebook and every
+module of the package (a stale or foreign copy: the notebook is executed anew).
 """
 
 from __future__ import annotations
@@ -36,9 +37,15 @@ def _sources(path: Path) -> list[tuple[str, str]]:
     return [(c["cell_type"], t) for c, t in zip(cells, text, strict=True)]
 
 
+def _newest_source(path: Path) -> float:
+    """The latest modification time of the notebook at `path` and of the package's modules."""
+    package = path.resolve().parent.parent / "jaxbrach"
+    return max([path.stat().st_mtime] + [f.stat().st_mtime for f in package.rglob("*.py")])
+
+
 def executed_copy(path: Path) -> Path | None:
     """The test run's executed copy of the notebook at `path`, if there is one with the
-    same cells."""
+    same cells, run after the notebook and the package last changed."""
     folder = os.environ.get("JAXBRACH_EXECUTED_NOTEBOOKS")
     if not folder:
         return None
@@ -50,6 +57,9 @@ def executed_copy(path: Path) -> Path | None:
         return None
     if copy.is_file() and not same:
         log.info("%s: its executed copy %s has other cells; executing it", path.name, copy)
+    if same and copy.stat().st_mtime < _newest_source(path):
+        log.info("%s: its executed copy %s is older than the code; executing it", path.name, copy)
+        return None
     return copy if same else None
 
 
