@@ -2,9 +2,9 @@
 
 `jaxbrach params` is a lookup; importing jax alone costs about half a second, so the table
 is computed here from the builders' links (`builders.build_arguments`) with the same
-parameter arithmetic the model uses (`parameters.state_links`), in Python floats.  The
-numbers are the `Chain`'s to the last bit (tests/test_cli_params.py compares every
-embedded model).
+parameter arithmetic the model uses (`parameters.state_links`), in NumPy float64.  The
+numbers are the `Chain`'s to the last bit (tests/test_cli.py,
+`test_params_table_is_the_models_to_the_bit`, compares every embedded model).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .builders import build_arguments
-from .parameters import check_names, state_links, structure_from_links, validate
+from .parameters import FIELDS, check_names, state_links, structure_from_links, validate
 
 
 def link_table(name: str, values: dict | None = None) -> dict:
@@ -36,7 +36,7 @@ def link_table(name: str, values: dict | None = None) -> dict:
     params = {k: np.float64(params[k]) for k in structure.names()}  # float64 arithmetic
     links, ms = state_links(structure, params)
     rows = [
-        {"name": label, **{f: float(x) for f, x in zip(("length", "mass", "com", "inertia"), lk)}}
+        {"name": label, **{f: float(x) for f, x in zip(FIELDS, lk)}}
         for label, lk in zip(structure.link_names(), links)
     ]
     masses = np.array([row["mass"] for row in rows])
