@@ -111,3 +111,58 @@ def test_release_side_follows_the_shooting_rule():
     assert back[0] == pytest.approx(-forward[0], abs=1e-12) and back[1] == forward[1]
     fixed = run(-7.0, 1.0)  # back through the vertical first, then released at +45 deg
     assert abs(fixed[0] - back[0]) > 0.1 and abs(fixed[1] - back[1]) > 0.05
+
+
+def _runs(errors, missed_at=None):
+    """Synthetic strides (`Simulation.strides`): every catch clean, the given periodicity
+    errors, stride `missed_at` (1-based) and those with error None misses."""
+    from jaxbrach.analysis.simulation import Simulation
+
+    def one(k, e):
+        miss = k == missed_at or e is None
+        return {
+            "energy": 10.0, "energy_lost": 0.0, "energy_drift": 1e-12, "status": "successful",
+            "catch_speed": math.nan if miss else 1e-12, "catch_height": 0.0,
+            "catch_time": 0.6, "stride_length": 0.8, "stride_time": 1.2, "clearance": 0.0,
+            "periodicity_error": math.inf if miss else e, "missed": miss, "fell": False,
+        }  # fmt: skip
+
+    strides = [one(k, e) for k, e in enumerate(errors, start=1)]
+    return Simulation(strides, "periodic", True, np.zeros(4), energy0=10.0)
+
+
+def test_a_late_failure_after_amplified_round_off_is_the_gaits_instability():
+    """Stride k starts where stride k-1 ended: an unstable gait amplifies the round-off
+    until a stride misses.  After a clean stride 1 and a 1000-fold growth that is a
+    divergence (the gait verifies over the strides before it); without the growth, or at
+    stride 2, the miss is the gait's."""
+    from jaxbrach.analysis.verify import _measure
+
+    m = _measure(_runs([1e-11, 1e-8, None], missed_at=3), 3)
+    assert violations(m) == [] and m["stride_failure"] is None
+    assert m["verified_strides"] == 2 and m["periodicity_error"] == 1e-8
+    assert m["divergence"]["stride"] == 3
+    assert m["divergence"]["what"] == "stride 3 missed the handhold"
+    assert m["divergence"]["growth_per_stride"] == pytest.approx(1e3)
+    four = _measure(_runs([1e-11, 1e-9, 1e-7, None], missed_at=4), 4)
+    assert four["divergence"]["growth_per_stride"] == pytest.approx(100.0)  # per stride
+    for errors, at in (([1e-11, 5e-11, None], 3), ([1e-11, None, None], 2)):
+        m = _measure(_runs(errors, missed_at=at), 3)
+        assert m["divergence"] is None and m["verified_strides"] == at - 1
+        assert violations(m)[0] == f"stride {at} missed the handhold"
+    m = _measure(_runs([1e-11, 1e-8, 1e-7]), 3)  # every stride clean
+    assert m["divergence"] is None and m["verified_strides"] == 3 and violations(m) == []
+
+
+def test_the_unstable_continuous_three_link_gait_verifies_until_it_diverges():
+    """The continuous three-link gait found by continuation (issue 12) is strongly
+    unstable: its round-off grows a few hundred times per stride, so stride 3 misses the
+    handhold.  Strides 1 and 2 pass every check; the miss is reported as a divergence."""
+    model = jb.three_link()
+    sol = jb.solve(model, "continuous", [14.463565, -26.091521, -36.981015])
+    assert bool(sol.converged) and float(sol.residual_max) <= 1e-10
+    m = verify_gait(model, "continuous", np.asarray(sol.params), None, strides=3)
+    assert violations({**m, "residual": float(sol.residual_max)}) == []
+    assert m["verified_strides"] == 2 and m["divergence"]["stride"] == 3
+    assert 50 < m["divergence"]["growth_per_stride"] < 5000
+    assert m["state_errors"][0] <= 1e-10 and m["catch_speed"] <= 1e-8

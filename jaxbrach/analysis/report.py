@@ -139,6 +139,8 @@ def solution_report(model: Chain | str, gait: Gait | str, sol: Solution, strides
         out["periodicity_errors"] = m["state_errors"]
         out["catch_times"] = m["catch_times"]
         out["stride_failure"] = m["stride_failure"]
+        out["verified_strides"] = m["verified_strides"]
+        out["divergence"] = m["divergence"]
         out["verified_on"] = m["verified_on"]
         from .gibbon import judge_stride  # descriptors, gibbon_like, because, gibbon_score
 

@@ -87,7 +87,8 @@ def verification(model, gait, sol, strides: int = 3) -> dict:
     t_r, t_s = float(sol.half.t_release), float(sol.half.t_section)
     rec = simulate_strides(model, gait, p, t_r, t_s, strides)
     extra = {"state_errors": rec.state_errors, "catch_times": [rec.t_catch] * strides}
-    return {**rec.metrics(), **extra, "stride_failure": None, "verified_on": why}
+    extra.update(stride_failure=None, verified_strides=None, divergence=None)
+    return {**rec.metrics(), **extra, "verified_on": why}
 
 
 def release_angle(gait, sol) -> tuple[float | None, float]:
@@ -134,7 +135,11 @@ def verify_gait(
         `periodicity_error` (largest distance of a stride's end state from the start,
         angles mod 2 pi), `state_errors` and `catch_times` (per stride) and
         `stride_failure` (None, or what went wrong in which stride: a miss, a fall, an
-        integration failure; `violations` reports it).
+        integration failure; `violations` reports it), `verified_strides` (how many
+        strides from the first pass every check) and `divergence` (None, or where an
+        unstable gait's round-off, amplified stride after stride, made a later stride
+        fail: {"stride", "what", "growth_per_stride"}; the measurements are then those of
+        the strides before it: `_measure`).
     """
     from .simulation import simulate_gait
     from .stride_map import StrideSettings
@@ -146,45 +151,85 @@ def verify_gait(
     return _measure(sim, strides)
 
 
+AMPLIFIED = 100.0
+"""A stride k >= 3 that fails after a clean stride 1 is the gait's instability, not a
+flaw of the gait, where the deviation it started from, stride k-1's periodicity error, has
+grown at least this many times stride 1's (`_measure`)."""
+
+
 def _measure(sim, strides: int) -> dict:
-    """`verify_gait`'s measurements of a `Simulation` of the gait itself."""
+    """`verify_gait`'s measurements of a `Simulation` of the gait itself.
+
+    Stride k starts where stride k-1 ended, off the orbit by the round-off of the strides
+    before it; an unstable gait amplifies that deviation stride after stride until a stride
+    misses its catch.  So where stride 1 passes every check and a later stride k fails
+    after the deviation has grown `AMPLIFIED`-fold, the measurements are those of strides
+    1..k-1, `verified_strides` is k-1 and `divergence` says what stride k did and how fast
+    the deviation grew; any other failure is the gait's (`stride_failure`, measurements of
+    every stride)."""
     runs = sim.strides
     e0 = float(sim.energy0)
     scale = max(abs(e0), 1e-300)
     # stride k starts where stride k-1 ended; along it E is within energy_drift of its
     # start energy less what its catch took: |E - E0| <= |E_start - E0| + drift + lost
     starts = [e0] + [float(s["energy"]) for s in runs[:-1]]
-    drift = max(
-        abs(e - e0) + float(s["energy_drift"]) + float(s["energy_lost"])
+    drifts = [
+        (abs(e - e0) + float(s["energy_drift"]) + float(s["energy_lost"])) / scale
         for e, s in zip(starts, runs, strict=True)
-    )
-    failure = _stride_failure(runs, strides)
-    errors = [float(s["periodicity_error"]) for s in runs]
+    ]
+    per = [_one_stride(s, k, d) for k, (s, d) in enumerate(zip(runs, drifts, strict=True))]
+    errors = [m["periodicity_error"] for m in per]
+    good = next((k for k, m in enumerate(per) if violations(m)), len(per))
+    divergence, kept = None, len(per)
+    if 2 <= good < len(per) and errors[good - 1] >= AMPLIFIED * max(errors[0], 1e-300):
+        growth = (errors[good - 1] / max(errors[0], 1e-300)) ** (1.0 / (good - 1))
+        divergence = {
+            "stride": good + 1,
+            "what": violations(per[good])[0],
+            "growth_per_stride": growth,
+        }
+        kept = good
+    used = per[:kept]
     first = runs[0]
     return {
         "stride_period": float(first["stride_time"]),
         "stride_length": float(first["stride_length"]),
         "energy": e0,
-        "energy_drift": drift / scale,
-        "catch_speed": max(float(s["catch_speed"]) for s in runs),
-        "catch_height": max(abs(float(s["catch_height"])) for s in runs),
-        "max_hand_height": max(float(s["clearance"]) for s in runs),
-        "periodicity_error": max(errors),
+        "energy_drift": max(m["energy_drift"] for m in used),
+        "catch_speed": max(m["catch_speed"] for m in used),
+        "catch_height": max(m["catch_height"] for m in used),
+        "max_hand_height": max(m["max_hand_height"] for m in used),
+        "periodicity_error": max(errors[:kept]),
         "state_errors": errors,
         "catch_times": [float(s["catch_time"]) for s in runs],
-        "stride_failure": failure,
+        "stride_failure": None if divergence else _stride_failure(runs, strides),
+        "verified_strides": good,
+        "divergence": divergence,
     }
 
 
-def _stride_failure(runs: list, strides: int) -> str | None:
-    """What went wrong with the strides of a gait (None: every stride caught)."""
-    for k, s in enumerate(runs):
+def _one_stride(s: dict, k: int, drift: float) -> dict:
+    """The checked measurements of stride k (0-based) alone."""
+    return {
+        "stride_failure": _stride_failure([s], 1, first=k + 1),
+        "energy_drift": drift,
+        "catch_speed": float(s["catch_speed"]),
+        "catch_height": abs(float(s["catch_height"])),
+        "max_hand_height": float(s["clearance"]),
+        "periodicity_error": float(s["periodicity_error"]),
+    }
+
+
+def _stride_failure(runs: list, strides: int, first: int = 1) -> str | None:
+    """What went wrong with the strides of a gait (None: every stride caught); `first`:
+    the number of the first stride of `runs`."""
+    for k, s in enumerate(runs, start=first):
         if s["status"] != "successful":
-            return f"stride {k + 1}: {s['status'].replace('_', ' ')}"
+            return f"stride {k}: {s['status'].replace('_', ' ')}"
         if s["fell"]:
-            return f"stride {k + 1} fell (no handhold within reach)"
+            return f"stride {k} fell (no handhold within reach)"
         if s["missed"]:
-            return f"stride {k + 1} missed the handhold"
+            return f"stride {k} missed the handhold"
     if len(runs) < strides:
         return f"only {len(runs)} of {strides} strides ran"
     return None

@@ -33,18 +33,33 @@ def _summary(rep: dict) -> str:
             f"  stride:       {rep['stride_length']:.12g} m in {rep['stride_period']:.12g} s",
             f"  energy:       {rep['energy']:.12g} J (relative drift {rep['energy_drift']:.1e})",
             f"  catch speed:  {rep['catch_speed']:.1e} m/s; periodicity error over "
-            f"{rep['strides_simulated']} strides {rep['periodicity_error']:.1e}",
+            f"{_checked_strides(rep)} strides {rep['periodicity_error']:.1e}",
             f"  family:       {rep['family_dimension']}-dimensional (0: an isolated gait)",
-            "  verified:     "
-            + (
-                "yes (MODELS.md's checks)"
-                if rep["verified"]
-                else "NO: " + "; ".join(rep["violations"])
-            ),
+            "  verified:     " + _verified_line(rep),
         ]
     if rep.get("sensitivity"):
         lines += _sensitivity_table(rep["sensitivity"], len(rep["rates"]), rep["gait"])
     return "\n".join(lines)
+
+
+def _checked_strides(rep: dict) -> int:
+    """The strides the verification measured (those before a divergence)."""
+    return rep["verified_strides"] if rep.get("divergence") else rep["strides_simulated"]
+
+
+def _verified_line(rep: dict) -> str:
+    """The summary's verdict: yes, yes until an unstable gait's round-off diverged, or NO."""
+    if not rep["verified"]:
+        return "NO: " + "; ".join(rep["violations"])
+    div = rep.get("divergence")
+    if not div:
+        return "yes (MODELS.md's checks)"
+    return (
+        f"yes (MODELS.md's checks, over {rep['verified_strides']} strides); then stride "
+        f"{div['stride']} failed ({div['what']}) as the round-off grew "
+        f"x{div['growth_per_stride']:.3g} per stride: an unstable gait "
+        "(`jaxbrach stability` gives its multipliers)"
+    )
 
 
 def _sensitivity_table(sens: dict, n: int, gait: str) -> list[str]:
