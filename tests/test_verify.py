@@ -124,7 +124,8 @@ def _runs(errors, missed_at=None):
             "energy": 10.0, "energy_lost": 0.0, "energy_drift": 1e-12, "status": "successful",
             "catch_speed": math.nan if miss else 1e-12, "catch_height": 0.0,
             "catch_time": 0.6, "stride_length": 0.8, "stride_time": 1.2, "clearance": 0.0,
-            "periodicity_error": math.inf if miss else e, "missed": miss, "fell": False,
+            "periodicity_error": math.inf if miss else e, "missed": miss, "caught": not miss,
+            "fell": False,
         }  # fmt: skip
 
     strides = [one(k, e) for k, e in enumerate(errors, start=1)]
@@ -152,6 +153,22 @@ def test_a_late_failure_after_amplified_round_off_is_the_gaits_instability():
         assert violations(m)[0] == f"stride {at} missed the handhold"
     m = _measure(_runs([1e-11, 1e-8, 1e-7]), 3)  # every stride clean
     assert m["divergence"] is None and m["verified_strides"] == 3 and violations(m) == []
+
+
+def test_a_swing_back_before_the_catch_is_no_miss():
+    """The stride map flags `missed` when the support link swings back through the vertical
+    before a catch (a later swing may still catch): a stride that then catches, cleanly and
+    periodically, is no failure; one that never catches is."""
+    from jaxbrach.analysis.verify import _measure
+
+    sim = _runs([1e-11, 1e-11])
+    sim.strides[0]["missed"] = True  # swung back, then caught (caught stays True)
+    assert sim.strides[0]["caught"]
+    m = _measure(sim, 2)
+    assert violations(m) == [] and m["verified_strides"] == 2
+    sim.strides[0]["caught"] = False
+    sim.strides[0]["catch_speed"] = math.nan
+    assert violations(_measure(sim, 2))[0] == "stride 1 missed the handhold"
 
 
 def test_the_unstable_continuous_three_link_gait_verifies_until_it_diverges():

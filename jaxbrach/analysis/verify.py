@@ -222,13 +222,16 @@ def _one_stride(s: dict, k: int, drift: float) -> dict:
 
 def _stride_failure(runs: list, strides: int, first: int = 1) -> str | None:
     """What went wrong with the strides of a gait (None: every stride caught); `first`:
-    the number of the first stride of `runs`."""
+    the number of the first stride of `runs`.  A stride whose support link swung back
+    through the vertical before the catch (the stride map's `missed`) and then caught is
+    no failure: a five-link forearm can turn back while the body travels on (its
+    periodicity and catch are checked as any other's)."""
     for k, s in enumerate(runs, start=first):
         if s["status"] != "successful":
             return f"stride {k}: {s['status'].replace('_', ' ')}"
         if s["fell"]:
             return f"stride {k} fell (no handhold within reach)"
-        if s["missed"]:
+        if s["missed"] and not s["caught"]:
             return f"stride {k} missed the handhold"
     if len(runs) < strides:
         return f"only {len(runs)} of {strides} strides ran"
