@@ -305,7 +305,9 @@ def test_branch_point_detection_and_the_other_direction():
     determinant between two points is a branch point, of the tangent's parameter
     component a fold.  (Checked on a synthetic Jacobian: no family met so far has a real
     branch point; the one a first search reported at torso.com ~ 0.04 was the corrector
-    jumping sheets at a non-smooth point, which the distance guard now refuses.)"""
+    jumping sheets at a non-smooth point, which the distance guard now refuses, and one at
+    elbow.compliance ~ 0.047 a sign change across a singular point that no corrector trial
+    could locate, now refused too.)"""
     from jaxbrach.continuation.branch import Point, _changes
     from jaxbrach.continuation.corrector import Metric, tangent
     from jaxbrach.continuation.special import other_direction
@@ -330,6 +332,58 @@ def test_branch_point_detection_and_the_other_direction():
     flipped = tau.copy()
     flipped[-1] *= -1
     assert _changes(pt(tau, 1.0), pt(flipped, 1.0)) == ["fold"]
+
+
+def _walker_across_a_det_sign_change(trials_converge: bool):
+    """A Walker at p (det +1) handed a corrector step q (det -1): a sign change of the
+    bordered determinant.  The fake follower's trials between them converge (det linear in
+    the arclength: a located branch point) or all fail (nothing between the points)."""
+    from jaxbrach.continuation.branch import Continuation, Point, Walker
+    from jaxbrach.continuation.corrector import Metric, Step
+    from jaxbrach.hybrid.results import RESULTS
+
+    tau = np.array([0.0, 1.0])
+
+    def step(sigma, det, ok=True):
+        f = jnp.asarray
+        return Step(f([0.0, sigma]), f([0.0]), f(0.0), f(2), RESULTS.successful if ok
+                    else RESULTS.newton_failed, f(tau), f(1.0), f(det), f(np.eye(1, 2)),
+                    f(0.0), f(0.0), f(0.0), f(0.0))  # fmt: skip
+
+    class Fake:
+        metric = Metric.make(np.ones(2))
+
+        def arclength_args(self, p, sigma):
+            return np.array([0.0, sigma]), None, None, None
+
+        def call(self, x_pred, *_):
+            sigma = float(x_pred[1])
+            return step(sigma, 1.0 - 2.0 * sigma / 0.1, ok=trials_converge)
+
+    first = Point(np.zeros(2), np.zeros(1), 0.0, 0, 0.0, tau, 1.0, np.eye(1, 2),
+                  0.0, 0.0, 0.0, 0.0)  # fmt: skip
+    settings = Continuation(ds=0.1, ds_min=0.01)
+    w = Walker(Fake(), first, settings, None, (-np.inf, np.inf), False)
+    w._pred = np.array([0.0, 0.1])
+    return w, step(0.1, -1.0)
+
+
+def test_a_det_sign_change_that_cannot_be_located_is_refused_not_reported():
+    """A sign change of det [J_z; tau] is a branch point only where the corrector converges
+    between the two points (the zero located); where no trial does, the step crossed a
+    singular point (a non-smooth end of the family, or a jump to another sheet: the
+    continuous five-link compliance branch from the continuous three-link gait has one at
+    c = 0.04697, where sigma_min(J_z) falls as sqrt(c* - c)): the step is halved, and
+    below ds_min the branch ends there, saying so."""
+    w, q = _walker_across_a_det_sign_change(trials_converge=True)
+    assert w.accept(q) and len(w.st.bps) == 1 and w.st.bps[0].located
+    assert abs(w.st.bps[0].at.det) < 1e-6 and w.st.bps[0].at.param == pytest.approx(0.05)
+    w, q = _walker_across_a_det_sign_change(trials_converge=False)
+    assert not w.accept(q) and w.st.bps == [] and len(w.st.points) == 1
+    assert w.st.ds == pytest.approx(0.05) and not w.done
+    for _ in range(3):  # ds 0.025, 0.0125, then 0.00625 < ds_min
+        w.accept(q)
+    assert w.done and w.ended == "ds_min" and "no corrector trial converges" in w.message
 
 
 def test_distance_guard_keeps_the_branch_at_a_non_smooth_point():

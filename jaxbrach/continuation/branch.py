@@ -10,7 +10,10 @@ the same program for every step of a branch (and for every branch of one problem
   `max_turn_deg` (the angle guard that keeps a path from jumping branches), stop at
   `ds_min`; grow it by `grow` after a correction that took at most `fast_steps` steps;
 - folds: tau's parameter component changes sign; branch points: det [J_z; (w tau)^T] changes
-  sign; both located by regula falsi (Illinois) on the arclength from the last point;
+  sign; both located by regula falsi (Illinois) on the arclength from the last point; a det
+  sign change that no corrector trial between the two points can locate is no branch point
+  but a singular point the step crossed (a non-smooth end, or a landing on another sheet):
+  the step is refused and halved, and below ds_min the branch ends there;
 - the target: the branch crossing `to` is solved there exactly (natural parameter);
 - ricochet: a branch whose flight time shrinks to zero has reached a continuous-contact gait
   (`ended = "zero_flight"`).
@@ -123,6 +126,7 @@ class Special:
     at: Point
     after: int  # index of the branch point before it
     direction: np.ndarray | None = None
+    located: bool = True  # a corrector trial between the two points converged
 
 
 @dataclasses.dataclass
@@ -287,16 +291,15 @@ class Walker:
         )
         if jump or not _ok(s, self.cos_min):
             name = result_name(s.result)
-            st.fails.append(name if name != "successful" else ("jump" if jump else "turn"))
-            st.ds /= 2.0
-            if st.ds < settings.ds_min:
-                self._end(*_stuck(st.fails, settings))
-            return False
+            return self._refuse(name if name != "successful" else ("jump" if jump else "turn"))
         p, q = st.points[-1], _to_point(s, st.ds)
+        found = [locate(self.follower, p, q, k, settings, len(st.points) - 1)
+                 for k in _changes(p, q)]  # fmt: skip
+        if any(sp.kind == "branch_point" and not sp.located for sp in found):
+            return self._refuse("singular")  # the step crossed a singular point: see _stuck
         st.fails.clear()
-        for kind in _changes(p, q):
-            sp = locate(self.follower, p, q, kind, settings, len(st.points) - 1)
-            (st.folds if kind == "fold" else st.bps).append(sp)
+        for sp in found:
+            (st.folds if sp.kind == "fold" else st.bps).append(sp)
         if _crossed(p.param, q.param, self.to):
             final = _at_target(self.follower, p, q, self.to)
             if final is not None:
@@ -312,6 +315,15 @@ class Walker:
         elif q.steps <= settings.fast_steps:
             st.ds = min(st.ds * settings.grow, settings.ds_max)
         return True
+
+    def _refuse(self, why: str) -> bool:
+        """Reject the step (`why`), retry at ds / 2; below ds_min the branch ends."""
+        st = self.st
+        st.fails.append(why)
+        st.ds /= 2.0
+        if st.ds < self.settings.ds_min:
+            self._end(*_stuck(st.fails, self.settings))
+        return False
 
     def branch(self) -> Branch:
         return _branch(self.follower, self.st, self.ended, self.message, self.final)
@@ -410,6 +422,13 @@ def _zero_flight(points: list[Point], settings: Continuation) -> bool:
 def _stuck(fails: list[str], settings: Continuation) -> tuple[str, str]:
     if "out_of_range" in fails:
         return "left_range", "the corrector left the range of the rates or parameters"
+    if "singular" in fails:
+        return "ds_min", (
+            f"the step fell below ds_min = {settings.ds_min:g}: every step ahead crosses a "
+            "sign change of det [J_z; tau] where no corrector trial converges (J_z turns "
+            "singular at a non-smooth end of the family, or the step lands on another "
+            "sheet): the family ends here"
+        )
     if fails and set(fails) <= {"no_section", "no_release", "jump"}:
         return "ds_min", (
             f"the step fell below ds_min = {settings.ds_min:g}: beyond this point the "

@@ -19,9 +19,10 @@ def locate(
     """Regula falsi (Illinois) on the arclength sigma in (0, q.ds) for the zero of tau's
     parameter component (fold) or of det [J_z; (w tau)^T] (branch point); each trial is a
     corrector call from p.  Returns the best point found (the bracket end nearest zero if
-    a trial fails)."""
+    a trial fails; then `located` is False: no trial between the two points corrected)."""
     lo, hi = (0.0, _quantity(kind, p)), (q.ds, _quantity(kind, q))
     best = p if abs(lo[1]) < abs(hi[1]) else q
+    located = False
     side = 0
     for _ in range(settings.locate_iters):
         sigma = lo[0] - lo[1] * (hi[0] - lo[0]) / (hi[1] - lo[1])
@@ -31,6 +32,7 @@ def locate(
         if result_name(s.result) != "successful" or far:  # failed, or jumped off the branch
             break
         trial = _to_point(s, sigma)
+        located = True
         v = _quantity(kind, trial)
         if abs(v) < abs(_quantity(kind, best)):
             best = trial
@@ -45,7 +47,7 @@ def locate(
         if abs(hi[0] - lo[0]) < 1e-10:
             break
     direction = other_direction(best, follower.metric) if kind == "branch_point" else None
-    return Special(kind, best, after, direction)
+    return Special(kind, best, after, direction, located)
 
 
 def other_direction(pt: Point, metric) -> np.ndarray:
