@@ -183,3 +183,59 @@ def test_the_unstable_continuous_three_link_gait_verifies_until_it_diverges():
     assert m["verified_strides"] == 2 and m["divergence"]["stride"] == 3
     assert 50 < m["divergence"]["growth_per_stride"] < 5000
     assert m["state_errors"][0] <= 1e-10 and m["catch_speed"] <= 1e-8
+
+
+CROSSING_2 = [-0.816173, 11.390544]  # a two-link continuous gait at the 2nd zero of theta_1's rate
+
+
+def test_a_crossing_two_gait_verifies_on_the_stride_map_its_catch_located():
+    """The stride map catches at the hand's first peak at the ceiling, which is a
+    crossing-k gait's catch too: a two-link continuous gait whose section is the second
+    zero of theta_1's rate (found by `search` with crossing 2) verifies there, the catch
+    located at the solved section time."""
+    model, gait = jb.two_link(), jb.Gait("continuous", crossing=2)
+    sol = jb.solve(model, gait, CROSSING_2)
+    assert bool(sol.converged)
+    rep = jb.report(sol, strides=2)
+    assert rep["verified"] and rep["verified_on"] == "stride map"
+    for t in rep["catch_times"]:
+        assert t == pytest.approx(float(sol.half.t_section), abs=1e-8)
+    assert max(rep["periodicity_errors"]) <= 1e-8
+
+
+def test_a_crossing_two_gait_the_stride_map_fails_falls_back_to_the_reconstruction(monkeypatch):
+    """Where the stride map's run of a crossing > 1 gait fails a check (its swing recrosses
+    the vertical after the catch, say), the sampled reconstruction verifies it, and
+    `verified_on` says why, with what the stride map reported."""
+    import jaxbrach.analysis.verify as verify
+
+    model, gait = jb.two_link(), jb.Gait("continuous", crossing=2)
+    sol = jb.solve(model, gait, CROSSING_2)
+    real = verify.verify_gait
+
+    def missing(*args, **kwargs):
+        return {**real(*args, **kwargs), "stride_failure": "stride 1 missed the handhold"}
+
+    monkeypatch.setattr(verify, "verify_gait", missing)
+    m = verify.verification(model, gait, sol, strides=2)
+    assert m["verified_on"].startswith("crossing 2: the stride map follows the first")
+    assert m["verified_on"].endswith("(on the stride map: stride 1 missed the handhold)")
+    assert violations({**m, "residual": float(sol.residual_max)}) == []
+
+
+def test_a_crossing_two_root_that_touches_the_ceiling_earlier_is_said_so():
+    """The mirror of the two-link gait (3.5606, 10.196) solves as a crossing-2 gait too: its
+    hand is at the ceiling at rest at the first zero of theta_1's rate (the crossing-1
+    section, t = 0.442 s) and swings on to a second symmetric section at 1.327 s.  The
+    stride map catches at the first touch, so the verification says so and verifies the
+    crossing-2 reading on the reconstruction."""
+    from jaxbrach.analysis.verify import verification
+
+    model, gait = jb.two_link(), jb.Gait("continuous", crossing=2)
+    sol = jb.solve(model, gait, [-3.56058, -10.196])
+    assert bool(sol.converged) and float(sol.half.t_section) > 1.3
+    m = verification(model, gait, sol, strides=1)
+    assert (
+        "at the ceiling at rest at t = 0.442225 s, before the section at 1.32667"
+        in (m["verified_on"])
+    )

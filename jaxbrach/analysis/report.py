@@ -30,7 +30,7 @@ def preload_report(model: Chain, gait: Gait) -> None:
     from .stride_map import StrideSettings, preload_stride_map
     from .verify import unfollowed
 
-    if unfollowed(gait) is None:
+    if unfollowed(gait) is None or not (gait.ricochet and gait.release_on != "angle"):
         preload_stride_map(model, StrideSettings(release_side=1.0))  # `verify_gait`'s
     preload_sampled_stride(model, gait)
 

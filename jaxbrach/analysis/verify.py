@@ -56,11 +56,12 @@ def violations(metrics: dict) -> list[str]:
 
 
 def unfollowed(gait) -> str | None:
-    """Why the stride map cannot follow a gait's rule (None: it can).  It catches at the
+    """Why the stride map may not follow a gait's rule (None: it does).  It catches at the
     first rest of the shoulder (massless arms) or the first peak of the hand at the
     ceiling and releases at the first crossing of the release angle; a gait whose section
-    or release comes after `crossing` > 1 zeros of theta_1's rate is verified on its
-    sampled reconstruction instead (`verification`)."""
+    or release comes after `crossing` > 1 zeros of theta_1's rate is tried on it
+    (`stride_map_first`) and, where that fails, verified on its sampled reconstruction
+    (`verification`)."""
     if gait.crossing != 1:
         return (
             f"crossing {gait.crossing}: the stride map follows the first crossing only, so "
@@ -71,7 +72,8 @@ def unfollowed(gait) -> str | None:
 
 def verification(model, gait, sol, strides: int = 3) -> dict:
     """`verify_gait`'s measurements of a solved gait (`Solution`), and `verified_on`: "stride
-    map", or where the stride map cannot follow the gait (`unfollowed`), the reason, and the
+    map", or where the stride map may not follow the gait (`unfollowed`: crossing > 1) and
+    its run fails there (`stride_map_first`), the reason and what failed, and the
     measurements of its sampled reconstruction (`analysis.stride.simulate_strides`: the
     catch assumed at the symmetric time)."""
     import numpy as np
@@ -82,13 +84,41 @@ def verification(model, gait, sol, strides: int = 3) -> dict:
         release, side = release_angle(gait, sol)
         m = verify_gait(model, gait, p[: model.n], release, strides, release_side=side)
         return {**m, "verified_on": "stride map"}
+    t_r, t_s = float(sol.half.t_release), float(sol.half.t_section)
+    m = stride_map_first(model, gait, p, strides, float(sol.residual_max), t_s)
+    if m is not None and m["verified_on"] == "stride map":
+        return m
+    if m is not None:
+        why += f" (on the stride map: {m['verified_on']})"
     from .stride import simulate_strides
 
-    t_r, t_s = float(sol.half.t_release), float(sol.half.t_section)
     rec = simulate_strides(model, gait, p, t_r, t_s, strides)
     extra = {"state_errors": rec.state_errors, "catch_times": [rec.t_catch] * strides}
     extra.update(stride_failure=None, verified_strides=None, divergence=None)
     return {**rec.metrics(), **extra, "verified_on": why}
+
+
+def stride_map_first(
+    model, gait, p, strides: int, residual: float, t_section: float
+) -> dict | None:
+    """A `crossing` > 1 gait (params `p`, released at an angle, section at `t_section`) on
+    the stride map: its measurements with `verified_on` "stride map" where they pass every
+    check, else with what failed there; None where the stride map cannot take it
+    (released by rate).  The stride map catches at the hand's first peak at the ceiling,
+    which is a crossing-k continuous gait's catch too unless the hand touched the ceiling
+    at rest at an earlier symmetric section (the root is then a crossing-1 gait swinging
+    on past its catch); it ends a stride early where the swing recrosses the vertical and
+    releases at the first crossing of the release angle; hence the fallback."""
+    if gait.ricochet and gait.release_on != "angle":
+        return None
+    n = model.n
+    m = verify_gait(model, gait, p[:n], float(p[n]) if gait.ricochet else None, strides)
+    t_catch = m["catch_times"][0]
+    if not gait.ricochet and t_catch < t_section - 1e-6:
+        return {**m, "verified_on": f"the hand is at the ceiling at rest at t = {t_catch:.6g} s, "
+                f"before the section at {t_section:.6g} s, and is caught there"}  # fmt: skip
+    failed = violations({**m, "residual": residual})
+    return {**m, "verified_on": "stride map" if not failed else failed[0]}
 
 
 def release_angle(gait, sol) -> tuple[float | None, float]:
