@@ -28,9 +28,9 @@ def preload_report(model: Chain, gait: Gait) -> None:
     follows the gait) and the sampled stride's programs."""
     from .stride import preload_sampled_stride
     from .stride_map import StrideSettings, preload_stride_map
-    from .verify import unfollowed
+    from .verify import on_the_stride_map
 
-    if unfollowed(gait) is None or not (gait.ricochet and gait.release_on != "angle"):
+    if on_the_stride_map(gait):
         preload_stride_map(model, StrideSettings(release_side=1.0))  # `verify_gait`'s
     preload_sampled_stride(model, gait)
 

@@ -98,6 +98,13 @@ def verification(model, gait, sol, strides: int = 3) -> dict:
     return {**rec.metrics(), **extra, "verified_on": why}
 
 
+def on_the_stride_map(gait) -> bool:
+    """Whether the stride map runs a gait's verification: every gait it follows
+    (`unfollowed`), and a crossing > 1 gait released at an angle, tried first
+    (`stride_map_first`); not one released by rate at a crossing > 1."""
+    return unfollowed(gait) is None or not (gait.ricochet and gait.release_on != "angle")
+
+
 def stride_map_first(
     model, gait, p, strides: int, residual: float, t_section: float
 ) -> dict | None:
@@ -109,7 +116,7 @@ def stride_map_first(
     at rest at an earlier symmetric section (the root is then a crossing-1 gait swinging
     on past its catch); it ends a stride early where the swing recrosses the vertical and
     releases at the first crossing of the release angle; hence the fallback."""
-    if gait.ricochet and gait.release_on != "angle":
+    if not on_the_stride_map(gait):
         return None
     n = model.n
     m = verify_gait(model, gait, p[:n], float(p[n]) if gait.ricochet else None, strides)
@@ -211,8 +218,9 @@ def _measure(sim, strides: int) -> dict:
     errors = [m["periodicity_error"] for m in per]
     good = next((k for k, m in enumerate(per) if violations(m)), len(per))
     divergence, kept = None, len(per)
-    if 2 <= good < len(per) and errors[good - 1] >= AMPLIFIED * max(errors[0], 1e-300):
-        growth = (errors[good - 1] / max(errors[0], 1e-300)) ** (1.0 / (good - 1))
+    floor = max(errors[0], 1e-300)  # stride 1's periodicity error (0 would divide)
+    if 2 <= good < len(per) and errors[good - 1] >= AMPLIFIED * floor:
+        growth = (errors[good - 1] / floor) ** (1.0 / (good - 1))
         divergence = {
             "stride": good + 1,
             "what": violations(per[good])[0],
