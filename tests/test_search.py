@@ -61,6 +61,7 @@ def test_search_finds_published_two_link_gait(small_search):
     assert d < 1e-9
     for s in res.solutions:
         assert s["residual"] <= 1e-10 and s["forward"] and s["count"] >= 1
+        assert s["verified_on"] == "stride map"
     # every converged guess is attributed to a reported solution
     assert np.all(res.labels[res.batch.converged] >= 0)
     assert sum(s["count"] for s in res.solutions) == int(np.sum(res.batch.converged))
@@ -610,3 +611,24 @@ def test_fixed_angle_ricochet_keeps_roots_whose_mirror_is_no_root():
     assert bad["max_hand_height"] <= 1e-8  # the ceiling stops the hand: it is caught there
     assert any(v.startswith("catch speed") for v in bad["violations"]), bad["violations"]
     assert bad["descriptors"]["max_hand_height"] > 0.01  # the symmetric motion, sampled
+
+
+def test_a_crossing_two_search_says_where_each_root_verified():
+    """A continuous search at the 2nd zero of theta_1's rate: the two-link gait
+    (-0.816173, 11.390544) verifies on the stride map; the root (-3.56058, -10.196), whose
+    hand is at the ceiling at rest at the crossing-1 section (0.442 s) before its own
+    (1.327 s), on its sampled reconstruction, and its entry says why."""
+    from jaxbrach.searcher.run import search
+
+    guesses = np.array([[-0.816173, 11.390544], [-3.56058, -10.196]])
+    res = search(jb.two_link(), jb.Gait("continuous", crossing=2), guesses)
+    by_rate = {round(s["rates"][1], 3): s for s in res.solutions}
+    assert set(by_rate) == {11.391, -10.196}
+    assert by_rate[11.391]["verified"] and by_rate[11.391]["verified_on"] == "stride map"
+    other = by_rate[-10.196]
+    assert other["verified"], other["violations"]
+    assert other["verified_on"].startswith("crossing 2: the stride map follows the first")
+    assert (
+        "at the ceiling at rest at t = 0.442225 s, before the section at 1.32667 s"
+        in (other["verified_on"])
+    )

@@ -155,6 +155,27 @@ def test_a_late_failure_after_amplified_round_off_is_the_gaits_instability():
     assert m["divergence"] is None and m["verified_strides"] == 3 and violations(m) == []
 
 
+def test_a_second_stride_off_only_by_amplified_round_off_is_the_gaits_instability():
+    """A gait that multiplies deviations ~3e4-fold a stride (the five-link continuous gait
+    at the zero-flight end of a ricochet family) cannot pass the 1e-6 periodicity bar at
+    stride 2 after a 2e-9 stride 1: where stride 2 fails on its periodicity error alone,
+    grown >= 100-fold, the gait verifies over stride 1 and the divergence says so; a stride
+    2 that also misses, or whose error grew less, is the gait's failure."""
+    from jaxbrach.analysis.verify import _measure
+
+    m = _measure(_runs([2e-9, 5e-5, None], missed_at=3), 3)
+    assert violations(m) == [] and m["verified_strides"] == 1
+    assert m["periodicity_error"] == 2e-9
+    assert m["divergence"]["stride"] == 2
+    assert m["divergence"]["what"] == "periodicity error 5e-05 (allowed 1e-06)"
+    assert m["divergence"]["growth_per_stride"] == pytest.approx(2.5e4)
+    weak = _measure(_runs([5e-7, 2e-6, None], missed_at=3), 3)  # grew 4-fold only
+    assert weak["divergence"] is None and weak["verified_strides"] == 1
+    assert violations(weak)[0] == "stride 3 missed the handhold"
+    miss = _measure(_runs([2e-9, None, None], missed_at=2), 3)
+    assert miss["divergence"] is None and violations(miss)[0] == "stride 2 missed the handhold"
+
+
 def test_a_swing_back_before_the_catch_is_no_miss():
     """The stride map flags `missed` when the support link swings back through the vertical
     before a catch (a later swing may still catch): a stride that then catches, cleanly and
@@ -239,3 +260,19 @@ def test_a_crossing_two_root_that_touches_the_ceiling_earlier_is_said_so():
         "at the ceiling at rest at t = 0.442225 s, before the section at 1.32667"
         in (m["verified_on"])
     )
+
+
+def test_a_gait_released_by_rate_is_not_run_on_the_stride_map_by_its_params():
+    """`stride_map_first` reads a ricochet root's last parameter as theta_rel; a root
+    released by rate carries a rate there, so it declines (None), and the reconstruction's
+    `verified_on` says why."""
+    from jaxbrach.analysis.verify import on_reconstruction, stride_map_first
+
+    gait = jb.Gait("ricochet", crossing=2, release_on="rate")
+    assert stride_map_first(jb.two_link(), gait, [1.0, 2.0, 0.5], 1, 0.0, 1.0) is None
+    assert on_reconstruction(gait, None).startswith("crossing 2: the stride map follows")
+    assert on_reconstruction(jb.Gait("ricochet", release_on="rate"), None).startswith(
+        "released by rate"
+    )
+    tried = on_reconstruction(gait, {"verified_on": "a miss"})
+    assert tried.endswith("(on the stride map: a miss)")

@@ -88,14 +88,20 @@ def verification(model, gait, sol, strides: int = 3) -> dict:
     m = stride_map_first(model, gait, p, strides, float(sol.residual_max), t_s)
     if m is not None and m["verified_on"] == "stride map":
         return m
-    if m is not None:
-        why += f" (on the stride map: {m['verified_on']})"
     from .stride import simulate_strides
 
     rec = simulate_strides(model, gait, p, t_r, t_s, strides)
     extra = {"state_errors": rec.state_errors, "catch_times": [rec.t_catch] * strides}
     extra.update(stride_failure=None, verified_strides=None, divergence=None)
-    return {**rec.metrics(), **extra, "verified_on": why}
+    return {**rec.metrics(), **extra, "verified_on": on_reconstruction(gait, m)}
+
+
+def on_reconstruction(gait, tried: dict | None) -> str:
+    """`verified_on` of a gait verified on its sampled reconstruction: why the stride map
+    did not verify it (`unfollowed`, or released by rate), with what `stride_map_first`
+    reported where it was tried (`tried`, else None)."""
+    why = unfollowed(gait) or "released by rate: the sampled reconstruction verifies it"
+    return why if tried is None else f"{why} (on the stride map: {tried['verified_on']})"
 
 
 def on_the_stride_map(gait) -> bool:
@@ -116,7 +122,7 @@ def stride_map_first(
     at rest at an earlier symmetric section (the root is then a crossing-1 gait swinging
     on past its catch); it ends a stride early where the swing recrosses the vertical and
     releases at the first crossing of the release angle; hence the fallback."""
-    if not on_the_stride_map(gait):
+    if gait.ricochet and gait.release_on != "angle":  # p[n] is a rate, not theta_rel
         return None
     n = model.n
     m = verify_gait(model, gait, p[:n], float(p[n]) if gait.ricochet else None, strides)
@@ -191,7 +197,27 @@ def verify_gait(
 AMPLIFIED = 100.0
 """A stride k >= 3 that fails after a clean stride 1 is the gait's instability, not a
 flaw of the gait, where the deviation it started from, stride k-1's periodicity error, has
-grown at least this many times stride 1's (`_measure`)."""
+grown at least this many times stride 1's; so is a stride 2 that fails on its periodicity
+error alone, that error at least this many times stride 1's (`_diverged`)."""
+
+
+def _diverged(per: list[dict], errors: list[float], good: int) -> float | None:
+    """The growth per stride of the deviation where stride good+1 (1-based; the first to
+    fail, after a clean stride 1) failed because the gait amplified stride 1's round-off
+    (`AMPLIFIED`), else None.  A stride 2 that caught at zero speed, conserved energy and
+    kept its hands below the ceiling but ended too far from the start grew by its own error
+    over stride 1's: a gait that multiplies a deviation ~1e4-fold in a stride cannot pass
+    a 1e-6 bar after a 1e-9 stride 1 (an unstable gait; or massive hands' tangential
+    catch, where a deviation d moves the catch by ~sqrt(d): `analysis.floquet`)."""
+    floor = max(errors[0], 1e-300)  # stride 1's periodicity error (0 would divide)
+    if not 1 <= good < len(per):
+        return None
+    if good >= 2:
+        grown = errors[good - 1] / floor
+        return grown ** (1.0 / (good - 1)) if grown >= AMPLIFIED else None
+    only_periodicity = all(v.startswith("periodicity error") for v in violations(per[1]))
+    grown = errors[1] / floor
+    return grown if only_periodicity and math.isfinite(grown) and grown >= AMPLIFIED else None
 
 
 def _measure(sim, strides: int) -> dict:
@@ -200,8 +226,8 @@ def _measure(sim, strides: int) -> dict:
     Stride k starts where stride k-1 ended, off the orbit by the round-off of the strides
     before it; an unstable gait amplifies that deviation stride after stride until a stride
     misses its catch.  So where stride 1 passes every check and a later stride k fails
-    after the deviation has grown `AMPLIFIED`-fold, the measurements are those of strides
-    1..k-1, `verified_strides` is k-1 and `divergence` says what stride k did and how fast
+    after the deviation has grown `AMPLIFIED`-fold (`_diverged`), the measurements are
+    those of strides 1..k-1, `verified_strides` is k-1 and `divergence` says what stride k did and how fast
     the deviation grew; any other failure is the gait's (`stride_failure`, measurements of
     every stride)."""
     runs = sim.strides
@@ -218,9 +244,7 @@ def _measure(sim, strides: int) -> dict:
     errors = [m["periodicity_error"] for m in per]
     good = next((k for k, m in enumerate(per) if violations(m)), len(per))
     divergence, kept = None, len(per)
-    floor = max(errors[0], 1e-300)  # stride 1's periodicity error (0 would divide)
-    if 2 <= good < len(per) and errors[good - 1] >= AMPLIFIED * floor:
-        growth = (errors[good - 1] / floor) ** (1.0 / (good - 1))
+    if (growth := _diverged(per, errors, good)) is not None:
         divergence = {
             "stride": good + 1,
             "what": violations(per[good])[0],

@@ -198,20 +198,22 @@ def _entry(model: Chain, gait: Gait, batch: BatchResult, i: int, release_deg, co
     if rec.stride_length < 0 and has_mirror(gait):  # the same times, mirrored motion
         p = mirror(model, p)
         rec = simulate_strides(model, gait, p, t_r, t_s, strides=VERIFY_STRIDES)
-    from ..analysis.verify import stride_map_first, verify_gait, violations
+    from ..analysis.verify import on_reconstruction, stride_map_first, verify_gait, violations
 
     if on_stride_map(gait):
         m = verify_gait(model, gait, p[:n], p[n] if gait.ricochet else None, VERIFY_STRIDES)
+        m["verified_on"] = "stride map"
     else:  # see on_stride_map: tried there (crossing > 1), else the reconstruction verifies
         m = stride_map_first(model, gait, p, VERIFY_STRIDES, float(batch.residual[i]), t_s)
         if m is None or m["verified_on"] != "stride map":
-            m = rec.metrics()
+            m = {**rec.metrics(), "verified_on": on_reconstruction(gait, m)}
     failed = violations({**m, "residual": float(batch.residual[i])})
     return {
         "rates": [float(x) for x in p[:n]],
         "residual": float(batch.residual[i]),
         "verified": not failed,
         "violations": failed,
+        "verified_on": m["verified_on"],
         "crossing": gait.crossing if not gait.ricochet else None,
         "release_deg": release_deg,
         "stride_length": m["stride_length"],
