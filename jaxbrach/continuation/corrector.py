@@ -19,9 +19,10 @@ from __future__ import annotations
 import equinox as eqx
 import jax.numpy as jnp
 import lineax as lx
+import numpy as np
 from jaxtyping import Array, Float, Int
 
-from ..gait.problem import ShootingProblem
+from ..gait.problem import RELEASE, ShootingProblem
 from ..hybrid.phases import Integrator
 from ..infra.jit import jit
 from ..solver.newton import Linear, Newton, newton_solve
@@ -32,6 +33,24 @@ CORRECTOR = Newton(
 )
 """The corrector: full Newton (a fresh Jacobian each step, which the tangent reuses), a point
 accepted once max |residual| <= 1e-10."""
+
+
+def unit_scales(problem: ShootingProblem, x0: np.ndarray, to: float | None) -> np.ndarray:
+    """Units of the unknowns: the rms of the rates (>= 1/s), 0.5 rad for the release, and
+    for a named parameter its size or the distance to the target."""
+    n_rates = sum(u.startswith("rate:") for u in problem.unknowns)
+    rates = np.asarray([x0[i] for i, u in enumerate(problem.unknowns) if u.startswith("rate:")])
+    r = max(float(np.sqrt(np.mean(rates**2))) if n_rates else 1.0, 1.0)
+    out = []
+    for i, u in enumerate(problem.unknowns):
+        if u.startswith("rate:"):
+            out.append(r)
+        elif u == RELEASE:
+            out.append(0.5)
+        else:
+            span = abs(to - x0[i]) if (to is not None and i == len(x0) - 1) else 0.0
+            out.append(max(abs(float(x0[i])), span, 1e-3))
+    return np.asarray(out)
 
 
 class Metric(eqx.Module):

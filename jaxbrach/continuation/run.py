@@ -16,19 +16,12 @@ from ..gait.inputs import as_gait, as_model
 from ..gait.problem import RELEASE, ShootingProblem, rate_name
 from ..gait.shooting import Gait
 from ..hybrid.phases import Integrator
-from ..infra.jit import jit
 from ..model.chain import Chain
 from ..model.parameters import validate
-from ..solver.newton import Newton, newton_solve
-from ..solver.results import RESULTS
-from ..solver.solve import Solution, solve
+from ..solver.solve import Solution
 from .branch import Branch, Continuation, Follower, Interrupted, Point, follow, start
-from .corrector import Metric
-
-ZERO_FLIGHT_EPS = (0.01, 0.03, 0.1)
-"""Start of a continuous -> ricochet family: released at rate eps * max |rate|, the first of
-these whose point also corrects in the release angle (nearer zero flight the release is
-almost tangent, theta_1 peaking just after it, and the integrator can step over it)."""
+from .corrector import Metric, unit_scales
+from .zero_flight import end_gait, end_rates, first_point, shrinking
 
 
 @dataclasses.dataclass
@@ -151,24 +144,6 @@ def check_target(model: Chain, param: str, to: float | None) -> None:
         validate(model.structure, {**model.parameters(), param: to})
 
 
-def _scales(problem: ShootingProblem, x0: np.ndarray, to: float | None) -> np.ndarray:
-    """Units of the unknowns: the rms of the rates (>= 1/s), 0.5 rad for the release, and
-    for a named parameter its size or the distance to the target."""
-    n_rates = sum(u.startswith("rate:") for u in problem.unknowns)
-    rates = np.asarray([x0[i] for i, u in enumerate(problem.unknowns) if u.startswith("rate:")])
-    r = max(float(np.sqrt(np.mean(rates**2))) if n_rates else 1.0, 1.0)
-    out = []
-    for i, u in enumerate(problem.unknowns):
-        if u.startswith("rate:"):
-            out.append(r)
-        elif u == RELEASE:
-            out.append(0.5)
-        else:
-            span = abs(to - x0[i]) if (to is not None and i == len(x0) - 1) else 0.0
-            out.append(max(abs(float(x0[i])), span, 1e-3))
-    return np.asarray(out)
-
-
 def continue_gait(
     model: Chain,
     gait: Gait,
@@ -247,11 +222,12 @@ def prepare(model, gait, point, param, to, fix_rates=(), settings=Continuation()
     start_gait = None
     if param == RELEASE and not gait.ricochet:
         start_gait, gait = gait, Gait("ricochet", crossing=gait.crossing)
-        follower, first = _zero_flight_first(anon, gait, point, fix_rates, integrator, settings)
+        problem = continuation_problem(anon, gait, RELEASE, fix_rates)
+        follower, first = first_point(problem, anon, gait, point, fix_rates, integrator, settings)
     else:
         problem = continuation_problem(anon, gait, param, fix_rates)
         x0 = np.asarray(problem.pack(jnp.asarray(point, float)))
-        metric = Metric.make(_scales(problem, x0, target), settings.theta)
+        metric = Metric.make(unit_scales(problem, x0, target), settings.theta)
         follower = Follower(problem, jnp.asarray(point, float), metric, integrator)
         first = start(follower, x0, 1.0 if target is None else math.copysign(1.0, target - x0[-1]))
     return Prepared(model, gait, param, to, target, follower, first, start_gait,
@@ -260,15 +236,15 @@ def prepare(model, gait, point, param, to, fix_rates=(), settings=Continuation()
 
 def finish(prep: Prepared, br: Branch) -> Family:
     """The followed branch as a `Family`: the target's name in its message, and at a
-    zero-flight end the continuous gait there."""
+    zero-flight end the continuous gait there (`zero_flight.end_rates`: a ricochet branch
+    whose flight shrank to zero; one whose flight was only shrinking where it ended is
+    said to end so where the rates there do reach zero flight)."""
     if br.ended == "reached":
         br.message = f"reached {prep.param} = {prep.to:.10g}"
     fam = Family(prep.model, prep.gait, prep.param, br, start_gait=prep.start_gait)
-    if _shrinking(br) and br.ended in ("zero_flight", "ds_min"):
+    if shrinking(br) and br.ended in ("zero_flight", "ds_min"):
         here = fam.model_at(br.points[-1])  # the model where the flight vanishes
-        rates = finish_zero_flight(
-            here.anonymous(), prep.gait, br.points[-1], prep.fix_rates, prep.integrator
-        )
+        rates = end_rates(here.anonymous(), prep.gait, br, prep.fix_rates, prep.integrator)
         if rates is not None:
             br.ended, br.message = "zero_flight", "the flight time shrank to zero"
             fam.end_gait_def, fam.end_gait = end_gait(
@@ -294,126 +270,3 @@ def switch_branch(
     if other.ended == "reached":
         other.message = f"reached {fam.param} = {to:.10g}"
     return Family(fam.model, fam.gait, fam.param, other, start_gait=fam.start_gait)
-
-
-def _shrinking(br: Branch) -> bool:
-    """Whether a ricochet branch's flight was shrinking at its end."""
-    if not br.problem.gait.ricochet or len(br.points) < 3:
-        return False
-    fl = [p.flight_time for p in br.points]
-    return fl[-1] < fl[-2] and fl[-1] < 0.5 * max(fl)
-
-
-ZERO_FLIGHT_FACTORS = (0.7, 0.45, 0.25, 0.1, 0.03, 1e-2, 1e-3, 1e-5)
-"""Release-by-rate solves towards a zero-flight end, in units of the last point's release
-rate (epsilon = 0 itself is not used: its flight has no length, so the apex is no event)."""
-
-
-def finish_zero_flight(model: Chain, gait: Gait, p: Point, fix_rates, integ: Integrator):
-    """The rates at the zero-flight end of a ricochet branch whose flight was shrinking:
-    near that end the release angle is a singular parameter (theta_1 peaks there), so the
-    last stretch is solved released by rate, epsilon from the last point's release rate
-    towards 0 (`ZERO_FLIGHT_FACTORS`).  Returns the rates, or None where a solve fails (no
-    zero-flight end)."""
-    by_rate = Gait("ricochet", crossing=gait.crossing, release_on="rate")
-    free = tuple(rate_name(i) for i in range(model.n) if i not in fix_rates)
-    problem = ShootingProblem(model.with_known_compliance(free), by_rate, free)
-    rates = np.asarray(p.point[: model.n])
-    eps0 = abs(p.release_rate)
-    for f in ZERO_FLIGHT_FACTORS:
-        pt = jnp.asarray([*rates, eps0 * f])
-        out = _newton(problem, problem.pack(pt), pt, integ)
-        if out.result != RESULTS.successful:
-            return None
-        rates = np.asarray(out.point[: model.n])
-    return rates
-
-
-def _zero_flight_first(model, gait, point, fix_rates, integ, settings):
-    """(follower, first point) of the ricochet family of a continuous gait, oriented away
-    from zero flight; tries the release rates of ZERO_FLIGHT_EPS in turn.
-
-    Raises:
-        RuntimeError: when none of them starts (the last reason).
-    """
-    problem = continuation_problem(model, gait, RELEASE, fix_rates)
-    err = None
-    for factor in ZERO_FLIGHT_EPS:
-        try:
-            x0, tau0, pt = zero_flight_start(
-                model, gait, point[: model.n], fix_rates, integ, factor
-            )
-            metric = Metric.make(_scales(problem, x0, None), settings.theta)
-            follower = Follower(problem, jnp.asarray(pt), metric, integ)
-            first = start(follower, x0, 1.0)
-        except RuntimeError as e:  # too near the tangent release: try a longer first flight
-            err = e
-            continue
-        return follower, _oriented(first, tau0 / np.asarray(metric.scale), metric)
-    raise RuntimeError(f"no ricochet family starts at this continuous gait ({err})")
-
-
-def _oriented(p: Point, direction: np.ndarray, metric: Metric) -> Point:
-    w = np.asarray(metric.weight)
-    if np.sum(w * p.tau * direction) < 0:
-        return dataclasses.replace(p, tau=-p.tau, det=-p.det)
-    return p
-
-
-def zero_flight_start(
-    model: Chain, gait: Gait, rates, fix_rates, integ: Integrator, factor: float = 0.01
-):
-    """The first point of the ricochet family of a continuous-contact gait (MODELS.md
-    "Continuous contact as the zero-flight end"): released by rate at eps and 2 eps (eps =
-    factor * max |rate|), each solved for the rates; returns (x at eps with theta_rel
-    = theta_1 at that release, the secant direction in unscaled units, the point).
-
-    Raises:
-        RuntimeError: if either release-by-rate solve fails.
-    """
-    by_rate = Gait("ricochet", crossing=gait.crossing, release_on="rate")
-    free = tuple(rate_name(i) for i in range(model.n) if i not in fix_rates)
-    problem = ShootingProblem(model.with_known_compliance(free), by_rate, free)
-    eps = factor * float(np.max(np.abs(rates)))
-    xs = []
-    for e in (eps, 2 * eps):
-        pt = jnp.asarray([*rates, e])
-        out = _newton(problem, problem.pack(pt), pt, integ)
-        if out.result != RESULTS.successful:
-            raise RuntimeError(
-                f"the continuous gait does not start a ricochet family: released at rate "
-                f"{e:.3g} 1/s, {RESULTS[out.result]}"
-            )
-        theta_rel = float(out.half.y_release[0])
-        xs.append(np.asarray([*np.asarray(out.point[: model.n]), theta_rel]))
-        rates = np.asarray(out.point[: model.n])
-    problem_angle = continuation_problem(model, gait, RELEASE, fix_rates)
-    x0 = np.asarray(problem_angle.pack(jnp.asarray(xs[0])))
-    x1 = np.asarray(problem_angle.pack(jnp.asarray(xs[1])))
-    return x0, x1 - x0, xs[0]
-
-
-_newton_jit = jit(newton_solve)
-
-
-def _newton(problem, u0, point, integ):
-    return _newton_jit(problem, u0, point, Newton(method="newton"), integ)
-
-
-def end_gait(
-    model: Chain, gait: Gait, rates, p: Point, fix_rates=()
-) -> tuple[Gait, Solution | None]:
-    """The continuous-contact gait at a ricochet branch's zero-flight end, from the rates
-    there: Newton at the branch's crossing and the next (the one whose section time is
-    nearest the last release time wins)."""
-    best = (None, None, math.inf)
-    for crossing in (gait.crossing, gait.crossing + 1):
-        g = Gait("continuous", crossing=crossing)
-        try:
-            sol = solve(model, g, rates, fix_rates=tuple(fix_rates))
-        except ValueError:  # no square continuous problem (e.g. a family): no end gait
-            return g, None
-        gap = abs(float(sol.half.t_section) - p.t_release)
-        if bool(sol.converged) and gap < best[2]:
-            best = (g, sol, gap)
-    return (best[0] or Gait("continuous", crossing=gait.crossing)), best[1]
