@@ -158,9 +158,10 @@ def test_a_late_failure_after_amplified_round_off_is_the_gaits_instability():
 def test_a_second_stride_off_only_by_amplified_round_off_is_the_gaits_instability():
     """A gait that multiplies deviations ~3e4-fold a stride (the five-link continuous gait
     at the zero-flight end of a ricochet family) cannot pass the 1e-6 periodicity bar at
-    stride 2 after a 2e-9 stride 1: where stride 2 fails on its periodicity error alone,
-    grown >= 100-fold, the gait verifies over stride 1 and the divergence says so; a stride
-    2 that also misses, or whose error grew less, is the gait's failure."""
+    stride 2 after a 2e-9 stride 1: where stride 2 caught but ended off by >= 100x stride
+    1's error, failing no other check by more than that, the gait verifies over stride 1
+    and the divergence says so; a stride 2 that misses, whose error grew less, or whose
+    energy is off by more, is the gait's failure."""
     from jaxbrach.analysis.verify import _measure
 
     m = _measure(_runs([2e-9, 5e-5, None], missed_at=3), 3)
@@ -174,6 +175,13 @@ def test_a_second_stride_off_only_by_amplified_round_off_is_the_gaits_instabilit
     assert violations(weak)[0] == "stride 3 missed the handhold"
     miss = _measure(_runs([2e-9, None, None], missed_at=2), 3)
     assert miss["divergence"] is None and violations(miss)[0] == "stride 2 missed the handhold"
+    # its start off by ~the deviation, stride 2's energy check fails by about as much: still
+    # the amplification; by far more than its deviation, the gait's
+    for drift, amplified in ((1.2e-8, True), (0.5, False)):
+        sim = _runs([2e-9, 5e-5, None], missed_at=3)
+        sim.strides[1]["energy_drift"] = drift  # J, of 10 J: 1.2e-9 or 0.05 relative
+        m = _measure(sim, 3)
+        assert (m["divergence"] is not None) == amplified and (violations(m) == []) == amplified
 
 
 def test_a_swing_back_before_the_catch_is_no_miss():

@@ -197,8 +197,8 @@ def verify_gait(
 AMPLIFIED = 100.0
 """A stride k >= 3 that fails after a clean stride 1 is the gait's instability, not a
 flaw of the gait, where the deviation it started from, stride k-1's periodicity error, has
-grown at least this many times stride 1's; so is a stride 2 that fails on its periodicity
-error alone, that error at least this many times stride 1's (`_diverged`)."""
+grown at least this many times stride 1's; so is a stride 2 that caught but ended off by at
+least this many times stride 1's periodicity error (`_diverged`)."""
 
 
 def _diverged(per: list[dict], errors: list[float], good: int) -> float | None:
@@ -208,16 +208,21 @@ def _diverged(per: list[dict], errors: list[float], good: int) -> float | None:
     kept its hands below the ceiling but ended too far from the start grew by its own error
     over stride 1's: a gait that multiplies a deviation ~1e4-fold in a stride cannot pass
     a 1e-6 bar after a 1e-9 stride 1 (an unstable gait; or massive hands' tangential
-    catch, where a deviation d moves the catch by ~sqrt(d): `analysis.floquet`)."""
+    catch, where a deviation d moves the catch by ~sqrt(d): `analysis.floquet`).  Its
+    other checks may fail by as much as that deviation (its start's energy is off by
+    about as much), no more."""
     floor = max(errors[0], 1e-300)  # stride 1's periodicity error (0 would divide)
     if not 1 <= good < len(per):
         return None
     if good >= 2:
         grown = errors[good - 1] / floor
         return grown ** (1.0 / (good - 1)) if grown >= AMPLIFIED else None
-    only_periodicity = all(v.startswith("periodicity error") for v in violations(per[1]))
-    grown = errors[1] / floor
-    return grown if only_periodicity and math.isfinite(grown) and grown >= AMPLIFIED else None
+    second, grown = per[1], errors[1] / floor
+    if second["stride_failure"] or not (math.isfinite(grown) and grown >= AMPLIFIED):
+        return None
+    # it caught; any other check it fails, it fails by no more than its own deviation
+    over = [k for k, tol in TOLERANCES.items() if k in second and abs(second[k]) > tol]
+    return grown if all(abs(second[k]) <= errors[1] for k in over) else None
 
 
 def _measure(sim, strides: int) -> dict:
@@ -227,9 +232,9 @@ def _measure(sim, strides: int) -> dict:
     before it; an unstable gait amplifies that deviation stride after stride until a stride
     misses its catch.  So where stride 1 passes every check and a later stride k fails
     after the deviation has grown `AMPLIFIED`-fold (`_diverged`), the measurements are
-    those of strides 1..k-1, `verified_strides` is k-1 and `divergence` says what stride k did and how fast
-    the deviation grew; any other failure is the gait's (`stride_failure`, measurements of
-    every stride)."""
+    those of strides 1..k-1, `verified_strides` is k-1 and `divergence` says what stride k
+    did and how fast the deviation grew; any other failure is the gait's
+    (`stride_failure`, measurements of every stride)."""
     runs = sim.strides
     e0 = float(sim.energy0)
     scale = max(abs(e0), 1e-300)
