@@ -206,3 +206,23 @@ def test_event_root_workaround_is_scoped_to_the_stride_map():
     integ = Integrator()
     assert type(stages._root_finder(integ)) is stages.NewtonFromStepStart
     assert type(phases.event_root_finder(integ)) is optx.Newton
+
+
+@pytest.mark.parametrize("rate", [4.8, 5.0, 7.0])
+def test_point_mass_ricochet_catch_is_located_where_its_step_began_on_the_rise(rate, solved):
+    """A massless arm's flight catch (the ceiling one arm length along the velocity normal)
+    falls through zero after its peak near the apex.  At rates 4.8 and 5 1/s released at
+    45 deg the integrator's step holding the catch begins before that peak, where Newton
+    from the step's start runs out of the bracket (optimistix clips it back and it stayed
+    there: "integrator failed"); it starts at the step's end there.  Each stride is the
+    closed form's."""
+    model = jb.point_mass_model()
+    rel = math.radians(45.0)
+    sim = simulate_gait(model, Gait("ricochet"), [rate], rel, strides=1)
+    s = sim.strides[0]
+    assert s["status"] == "successful" and s["caught"] and not s["missed"], s
+    assert s["periodicity_error"] <= 1e-8 and s["catch_speed"] <= 1e-8
+    cf = closed_form_point_mass(model, Gait("ricochet"), [rate], rel)
+    assert s["stride_length"] == pytest.approx(cf["stride_length"], abs=1e-9)
+    assert s["stride_time"] == pytest.approx(cf["stride_period"], abs=1e-9)
+    assert s["catch_time"] == pytest.approx(cf["stride_period"] - cf["release_time"], abs=1e-9)

@@ -24,6 +24,12 @@ class NewtonFromStepStart(optx.Newton):
     patrick-kidger/diffrax#644, was closed unmerged).  Scoped: only the stride map's
     phases (`run_phase`) use it; the shooting half stride keeps diffrax's own root find.
 
+    Where Newton's first step from the step's start leaves the bracket (optimistix clips
+    it back to the start, where Newton would stay until max_steps), the second starts
+    from the step's end instead: a massless arm's catch in flight (`stages.cond_normal`,
+    falling through zero after its peak near the apex) whose step began while the
+    condition was still rising (the point mass released at 45 deg at rate 5 1/s did).
+
     It also stops once the time step is below tolerance with the event value within
     EVENT_F_FLOOR x atol of zero: a hand velocity of ~10 m/s is known to ~1e-14 m/s only,
     so Newton's plain test |f| <= atol = 1e-14 can fail at the root itself (a trough of a
@@ -33,6 +39,9 @@ class NewtonFromStepStart(optx.Newton):
         lower, first = options.get("lower"), getattr(state, "step", None)  # optimistix 0.1
         if lower is not None and first is not None:
             y = jnp.where(first == 0, lower, y)
+            upper = options.get("upper")
+            if upper is not None:  # the first step ran out of the bracket: clipped back
+                y = jnp.where((first == 1) & (y == lower), upper, y)
         return super().step(fn, y, args, options, state, tags)
 
     def terminate(self, fn, y, args, options, state, tags):
