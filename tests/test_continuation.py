@@ -187,6 +187,23 @@ def test_continue_json_keys_and_branch_figure(two_file, tmp_path, capsys):
     assert gait.ricochet and saved["release_deg"] == pytest.approx(45.0, abs=1e-10)
 
 
+def test_continue_to_a_zero_flight_end_writes_the_end_gait(two_file, tmp_path, capsys):
+    """Without --to the two-link family runs to its zero-flight end (exit 1: no target
+    reached); --out writes the continuous gait there as end-gait.json, a solution file that
+    loads and solves to the reported rates."""
+    capsys.readouterr()
+    out = tmp_path / "out"
+    rc = main(["continue", str(two_file), "--param", "release", "--json", "--out", str(out),
+               "--no-progress", "--no-figures"])  # fmt: skip
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 1 and doc["ended"] == "zero_flight" and doc["end_gait"]["verified"]
+    model, gait, saved = jb.load_solution(out / "end-gait.json")
+    assert model.name == "two-link" and gait.kind == "continuous"
+    assert saved["rates"] == doc["end_gait"]["rates"]
+    sol = jb.solve(model, gait, saved["rates"])
+    assert np.allclose(np.asarray(sol.params), saved["rates"], atol=1e-9)
+
+
 def test_newton_step_test_is_off_where_a_tolerance_is_infinite():
     """rtol = inf with a zero unknown (torso.com = 0, a rate 0) gave inf * 0 = NaN and a
     root that never counted as converged (found by the torso.com continuation)."""

@@ -167,7 +167,8 @@ def _reports(fam, strides: int):
 def family_files(fam, doc: dict, args) -> dict:
     """What `--save` and `--save-points` write of one family, as solution documents (JSON,
     so that another process can hand them to process 0): {"failed": True} for a family that
-    could not start; "final" (--save) and "points" (--out DIR --save-points) when asked."""
+    could not start; "final" (--save), "end_gait" (--out DIR, at a zero-flight end) and
+    "points" (--out DIR --save-points) when asked."""
     if isinstance(fam, _Failed):
         return {"failed": True}
     from ..continuation.report import model_at
@@ -176,6 +177,8 @@ def family_files(fam, doc: dict, args) -> dict:
     out: dict = {"failed": False}
     if args.save and doc["final"] is not None:
         out["final"] = solution_document(model_at(fam, fam.branch.final), fam.gait, doc["final"])
+    if args.out and doc["end_gait"] is not None:  # the continuous gait at zero flight
+        out["end_gait"] = solution_document(fam.end_model, fam.end_gait_def, doc["end_gait"])
     if args.out and args.save_points:
         out["points"] = [
             solution_document(
@@ -205,6 +208,10 @@ def write_families(files: list[dict], docs: list[dict], args) -> list[str]:
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
+        for k, (f, _) in enumerate(kept):
+            if "end_gait" in f:
+                name = f"family-{k + 1}-end-gait.json" if len(kept) > 1 else "end-gait.json"
+                written.append(write_json_atomic(out / name, f["end_gait"]))
         if args.save_points:
             for k, (f, _) in enumerate(kept):
                 for i, point in enumerate(f["points"]):
@@ -363,7 +370,12 @@ def add_parser(sub) -> None:
     )
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.add_argument("--save", metavar="FILE", help="write the final gait as a solution file")
-    sp.add_argument("--out", metavar="DIR", help="write branch.png (atlas.png for several files)")
+    sp.add_argument(
+        "--out",
+        metavar="DIR",
+        help="write branch.png (atlas.png for several files), and end-gait.json: the "
+        "continuous gait at a zero-flight end",
+    )
     sp.add_argument(
         "--save-points", action="store_true", help="with --out: a solution file per point"
     )
