@@ -226,3 +226,18 @@ def test_help_names_the_models_and_gaits_there_are():
     from jaxbrach.cli.names import GRID_CHUNK as HELP_GRID_CHUNK
 
     assert HELP_GRID_CHUNK == GRID_CHUNK
+
+
+def test_the_solve_summary_says_how_far_a_diverging_gait_verified():
+    """`jaxbrach solve`'s verdict for a gait whose later stride diverged: the strides it
+    verified over (singular for one), the stride that failed and the growth."""
+    from jaxbrach.cli.solve import _verified_line
+
+    div = {"stride": 2, "what": "periodicity error 2.5e-05 (allowed 1e-06)",
+           "growth_per_stride": 2.84e4}  # fmt: skip
+    line = _verified_line({"verified": True, "verified_strides": 1, "divergence": div})
+    assert line.startswith("yes (MODELS.md's checks, over 1 stride); then stride 2 failed")
+    assert "x2.84e+04 per stride" in line
+    two = _verified_line({"verified": True, "verified_strides": 2, "divergence": div})
+    assert "over 2 strides)" in two
+    assert _verified_line({"verified": False, "violations": ["a", "b"]}) == "NO: a; b"

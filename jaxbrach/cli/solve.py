@@ -33,7 +33,7 @@ def _summary(rep: dict) -> str:
             f"  stride:       {rep['stride_length']:.12g} m in {rep['stride_period']:.12g} s",
             f"  energy:       {rep['energy']:.12g} J (relative drift {rep['energy_drift']:.1e})",
             f"  catch speed:  {rep['catch_speed']:.1e} m/s; periodicity error over "
-            f"{_checked_strides(rep)} strides {rep['periodicity_error']:.1e}",
+            f"{_strides(_checked_strides(rep))} {rep['periodicity_error']:.1e}",
             f"  family:       {rep['family_dimension']}-dimensional (0: an isolated gait)",
             "  verified:     " + _verified_line(rep),
         ]
@@ -55,11 +55,15 @@ def _verified_line(rep: dict) -> str:
     if not div:
         return "yes (MODELS.md's checks)"
     return (
-        f"yes (MODELS.md's checks, over {rep['verified_strides']} strides); then stride "
+        f"yes (MODELS.md's checks, over {_strides(rep['verified_strides'])}); then stride "
         f"{div['stride']} failed ({div['what']}) as the round-off grew "
-        f"x{div['growth_per_stride']:.3g} per stride: an unstable gait "
-        "(`jaxbrach stability` gives its multipliers)"
+        f"x{div['growth_per_stride']:.3g} per stride: the gait amplifies deviations "
+        "(`jaxbrach stability` says how: its multipliers, or a non-smooth catch)"
     )
+
+
+def _strides(k: int) -> str:
+    return f"{k} stride" if k == 1 else f"{k} strides"
 
 
 def _sensitivity_table(sens: dict, n: int, gait: str) -> list[str]:
