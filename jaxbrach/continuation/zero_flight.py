@@ -120,7 +120,7 @@ def _regular_first(problem, model, gait, point, integ, settings):
     section (theta_1 rising there), corrected at that release, the release decreasing
     (an earlier release, a longer flight)."""
     cont = Gait("continuous", crossing=gait.crossing)
-    sol = solve(model, cont, list(np.asarray(point[: model.n], float)))
+    sol = solve(model, cont, list(np.asarray(point[: model.n], float)), integrator=integ)
     if not bool(sol.converged):
         raise RuntimeError(f"the continuous gait does not solve: {RESULTS[sol.result]}")
     y = np.asarray(sol.half.y_section)
