@@ -61,3 +61,30 @@ def test_a_continuous_five_link_gait_starts_its_ricochet_family_in_the_release(e
     assert max(p.residual for p in br.points) <= 1e-10
     there = jb.solve(jb.five_link(), jb.Gait("ricochet"), NEAR_END[:5], release_deg=163.0)
     assert np.allclose(br.points[-1].point[:5], np.asarray(there.params[:5]), atol=1e-6)
+
+
+CROSSING_3 = [-11.1231563, 21.2175162, -3.0453009, 30.3315583, 4.1018922]
+"""A continuous five-link gait whose section is the 3rd zero of the shoulder's vertical
+velocity: Newton from the last point (0.76 ms of flight, 45.59 deg) of the release family
+of a five-link ricochet search gait at 30 deg, (1.584, -0.558, 7.262, 24.475, 7.992),
+converged to it (its section 17 ms before that point's release: near the family's end, not
+at it)."""
+
+
+def test_a_continuous_five_link_gait_with_a_real_stride_verifies_over_three_strides():
+    """An isolated gait (family dimension 0, MODELS.md's prediction), forward 0.8298 m a
+    stride, elbows bent up to 62 deg at the catch: on the stride map its catch is located
+    at the solved section stride after stride, the round-off growing only ~5x a stride."""
+    five, gait = jb.five_link(), jb.Gait("continuous", crossing=3)
+    sol = jb.solve(five, gait, CROSSING_3)
+    assert bool(sol.converged) and float(sol.residual_max) <= 1e-10
+    assert np.allclose(np.asarray(sol.params), CROSSING_3, atol=1e-6)
+    rep = jb.report(sol, strides=3)
+    assert rep["verified"] and rep["verified_on"] == "stride map", rep["violations"]
+    assert rep["verified_strides"] == 3 and rep["divergence"] is None
+    assert max(rep["periodicity_errors"]) <= 1e-8 and rep["energy_drift"] <= 1e-9
+    for t in rep["catch_times"]:
+        assert t == pytest.approx(float(sol.half.t_section), abs=1e-8)
+    assert rep["stride_length"] == pytest.approx(0.8298158, abs=1e-6)
+    dim, _ = jb.family_dimension(five, gait, sol.params)
+    assert dim == 0
