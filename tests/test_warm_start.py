@@ -14,16 +14,21 @@ import numpy as np
 import pytest
 
 import jaxbrach
+from jaxbrach.infra import ahead as _ahead
 from jaxbrach.infra import exported as _exported
 from jaxbrach.infra import stored as _stored
 
 
 def _fresh_process(monkeypatch, folder=None):
-    """Forget the programs this process compiled (as a new process would); store programs
-    in `folder` (None: the store is off)."""
+    """Forget the programs this process compiled or loaded ahead (as a new process would);
+    store programs in `folder` (None: the store is off)."""
     monkeypatch.setattr(_stored, "_COMPILED", {})
     monkeypatch.setattr(_stored, "_UNSTORABLE", set())
+    monkeypatch.setattr(_ahead, "_AHEAD", {})
+    monkeypatch.setattr(_ahead, "_USED", {})
+    monkeypatch.setattr(_ahead, "_FIRST", [0])
     monkeypatch.setattr(_exported, "programs_dir", lambda: folder)
+    monkeypatch.setattr(_ahead, "programs_dir", lambda: folder)
 
 
 def _solve():
@@ -108,6 +113,70 @@ def test_preload_loads_in_the_background_and_a_call_waits_for_it(tmp_path, monke
     got = _fields(_solve())  # finds it there: not loaded twice
     assert loads == ["jaxbrach-preload"]
     _assert_same(want, got)
+
+
+def test_programs_loaded_ahead_by_hint(tmp_path, monkeypatch, recwarn):
+    """`infra.ahead`: the hint a command leaves names the programs it called; a later
+    process loads them ahead on background threads, and its calls take them there (not
+    loaded again, bit-identical); a hinted file that no call's key names stays unused."""
+    import shutil
+    import threading
+
+    folder = tmp_path / "programs"
+    _fresh_process(monkeypatch, folder)
+    want = _fields(_solve())
+    _ahead.remember("solve two-link #")
+    (name,) = _ahead.used()
+    assert _ahead.hinted("solve two-link #") == [name]  # (the tag's own line not listed)
+    assert _ahead.hinted("solve five-link #") == []
+    stale = "solve-00000000000000000000000000000000-000000000000.bin"
+    shutil.copy(folder / name, folder / stale)  # as a program of code since changed
+    (hint,) = (folder / "hints").iterdir()
+    hint.write_text(f"solve two-link #\n{stale}\n{name}\n")
+    _fresh_process(monkeypatch, folder)
+    threads = []
+    deserialize = _ahead.deserialize
+    monkeypatch.setattr(
+        _ahead,
+        "deserialize",
+        lambda path: (
+            threads.append((path.name, threading.current_thread().name)) or deserialize(path)
+        ),
+    )
+    monkeypatch.setattr(_stored, "_load", lambda path: pytest.fail(f"{path} loaded again"))
+    _ahead.start("solve two-link #")
+    got = _fields(_solve())
+    assert (name, "jaxbrach-ahead") in threads
+    _assert_same(want, got)
+    assert _ahead.used() == [name] and stale in _ahead._AHEAD  # loaded, never taken
+    _ahead.start("solve two-link #")  # what this process has called is not loaded again
+    assert list(_ahead._AHEAD) == [stale]
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def test_damaged_program_loaded_ahead_is_loaded_again_with_a_warning(tmp_path, monkeypatch):
+    folder = tmp_path / "programs"
+    _fresh_process(monkeypatch, folder)
+    want = _fields(_solve())
+    _ahead.remember("solve two-link #")
+    (path,) = folder.glob("solve-*.bin")
+    path.write_bytes(b"not a program")
+    _fresh_process(monkeypatch, folder)
+    _ahead.start("solve two-link #")
+    with pytest.warns(RuntimeWarning, match="cannot load the stored program") as caught:
+        got = _fields(_solve())
+    assert len(caught) == 1  # said once, by the call that loads it again
+    _assert_same(want, got)
+
+
+def test_ahead_tag_blanks_numbers_only():
+    from jaxbrach.cli.main import _ahead_tag
+
+    tag = _ahead_tag(
+        ["solve", "five-link", "--release=22.3", "--guess", "1,-2.5,3e1", "--set", "g=9.7"]
+    )
+    assert tag == "solve five-link --release=# --guess # --set g=#"
+    assert _ahead_tag(["stability", "gait-1.json", "--json"]) == "stability gait-1.json --json"
 
 
 def _solve_args(monkeypatch):
@@ -198,7 +267,7 @@ def test_cache_answered_compiles_are_not_stored():
 
 def test_lapack_workaround_is_needed_and_scoped(tmp_path):
     """A process that only loads a stored program with a LAPACK call segfaults without
-    `_initialize_lapack` (jax-ml/jax#28908), and runs it with it; the workaround runs
+    `ahead.initialize_lapack` (jax-ml/jax#28908), and runs it with it; the workaround runs
     only where a stored program is loaded."""
     code = f"""
     import pickle, sys
@@ -216,7 +285,8 @@ def test_lapack_workaround_is_needed_and_scoped(tmp_path):
         real = linalg.initialize_lapack
         linalg.initialize_lapack = lambda: calls.append(1) or real()
         if sys.argv[1] == "bare":
-            stored._initialize_lapack = lambda: None
+            from jaxbrach.infra import ahead
+            ahead.initialize_lapack = lambda: None
         from pathlib import Path
         prog = stored._load(Path(path))
         print(len(calls), prog(2 * np.eye(3), np.ones(3)).tolist())
@@ -235,3 +305,40 @@ def test_lapack_workaround_is_needed_and_scoped(tmp_path):
     assert ok.returncode == 0, ok.stderr[-2000:]
     assert ok.stdout.split(maxsplit=1) == ["1", "[0.5, 0.5, 0.5]\n"]
     assert run("bare").returncode == -11  # SIGSEGV: remove the workaround once this fails
+
+
+def test_a_second_solve_process_takes_every_program_loaded_ahead(tmp_path):
+    """End to end, as `jaxbrach solve` runs: the first process leaves its hint, the second
+    (other rates: the same tag) takes every program it calls from the loads ahead, and
+    solves to the same digits.  The compilation cache of CI where set (warm: ~5 s), else a
+    fresh one (~16 s cold)."""
+    import json
+    import os
+
+    code = """
+    import json, sys
+    from jaxbrach.cli.main import main
+    rc = main(["solve", "two-link", "--gait", "continuous", "--guess", sys.argv[1], "--json"])
+    from jaxbrach.infra import ahead
+    print(json.dumps({"rc": rc, "used": ahead.used(), "taken": sorted(ahead._TAKEN)}))
+    """
+    cache = os.environ.get("JAXBRACH_CACHE_DIR") or str(tmp_path / "cache")
+    env = {**os.environ, "JAXBRACH_CACHE_DIR": cache}
+
+    def solve(guess):
+        p = subprocess.run(
+            [sys.executable, "-c", textwrap.dedent(code), guess],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env=env,
+        )
+        assert p.returncode == 0, p.stderr[-2000:]
+        report, mine = (json.loads(line) for line in p.stdout.strip().splitlines()[-2:])
+        return report, mine
+
+    first, _ = solve("1.55,11.7")
+    second, mine = solve("1.5,11.6")
+    assert mine["rc"] == 0 and len(mine["used"]) >= 5  # solve, family, stride map, ...
+    assert mine["taken"] == sorted(mine["used"])
+    np.testing.assert_allclose(second["rates"], first["rates"], rtol=1e-10)

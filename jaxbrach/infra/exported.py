@@ -35,6 +35,7 @@ import equinox as eqx
 import jax
 import numpy as np
 
+from .ahead import programs_dir, store_root  # noqa: F401  (programs_dir: infra.stored's)
 from .jit import XLA_OPTIONS
 
 _PACKAGES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax")
@@ -42,24 +43,10 @@ _LOADED: dict[str, _Stored] = {}  # key -> program, so that a process loads each
 _UNEXPORTABLE: set[str] = set()  # keys whose export failed: traced as usual, not retried
 
 
-def _store_root() -> Path | None:
-    """The compilation cache's folder, or None: the cache is off or JAXBRACH_EXPORTED=off."""
-    if os.environ.get("JAXBRACH_EXPORTED", "").lower() in ("off", "0", "false", "none"):
-        return None
-    path = jax.config.jax_compilation_cache_dir
-    return Path(path) if path else None
-
-
 def _cache_dir() -> Path | None:
     """Where traced programs are kept (the search's chunk program)."""
-    root = _store_root()
+    root = store_root()
     return None if root is None else root / "exported"
-
-
-def programs_dir() -> Path | None:
-    """Where compiled programs are kept (`infra.stored`: `jit(store=...)`)."""
-    root = _store_root()
-    return None if root is None else root / "programs"
 
 
 @functools.cache

@@ -17,7 +17,8 @@ Results are bit-identical to the traced program's (tests/test_warm_start.py).
 `preload` loads programs on a background thread, so that a command can have its later
 programs ready while it runs its first (XLA deserialises with Python's lock released:
 on two cores the loads overlap the solve).  A call of a program being loaded waits for
-that load instead of starting its own.
+that load instead of starting its own.  A command line can start its loads earlier still,
+before it imports the rest of jaxbrach, from the hint its last run left (`infra.ahead`).
 
 A stored program that cannot be read is compiled anew, with a `RuntimeWarning` that says
 why; one that cannot be stored (its arguments are spread over several devices, or XLA
@@ -41,7 +42,9 @@ from pathlib import Path
 
 import jax
 
+from . import ahead as _ahead
 from . import exported as _exported
+from .ahead import default_device
 
 _COMPILED: dict[str, Callable] = {}  # key -> compiled program of this process
 _UNSTORABLE: set[str] = set()  # keys whose program cannot be stored: traced as usual
@@ -96,15 +99,6 @@ def _placement() -> str:
     return "-" + hashlib.sha256(layout.encode()).hexdigest()[:12]
 
 
-def default_device():
-    """The device an uncommitted program runs on (this process's first, in a multi-process
-    run)."""
-    device = jax.config.jax_default_device
-    if isinstance(device, str):  # a platform name
-        return jax.local_devices(backend=device)[0]
-    return device or jax.local_devices()[0]
-
-
 @functools.cache
 def _host_fingerprint(device) -> str:
     text = f"{device.platform}:{device.device_kind}:{device.client.platform_version}"
@@ -149,6 +143,9 @@ def _work() -> None:
 
 def _load_or_build(folder: Path, name: str, jitted, args: tuple, key: str) -> Callable:
     path = folder / f"{name}-{key.rsplit(':', 1)[-1]}.bin"
+    ahead = _ahead.take(path.name)  # loaded ahead (`infra.ahead`), under this very key
+    if ahead is not None:
+        return _calling(ahead[0], _skeleton(ahead[1]))
     if path.exists():
         loaded = _load(path)
         if loaded is not None:
@@ -178,7 +175,9 @@ def _build(fn: Callable, args: tuple, key: str) -> tuple[Callable, bytes]:
     flat, specs, skeleton = _exported.flat_function(fn, args)
     compiled = _fresh_compile(jax.jit(flat).lower(*specs), key)
     blob, in_tree, out_tree = serialize_executable.serialize(compiled)
-    return _calling(compiled, skeleton[0]), pickle.dumps((blob, in_tree, out_tree, skeleton[0]))
+    # the skeleton (jaxbrach's classes) pickled apart: `ahead.deserialize` needs jax alone
+    data = pickle.dumps((blob, in_tree, out_tree, pickle.dumps(skeleton[0])))
+    return _calling(compiled, skeleton[0]), data
 
 
 _CACHE_HIT = "/jax/compilation_cache/cache_hits"  # jax.monitoring's event for a cache hit
@@ -217,14 +216,9 @@ jax.monitoring.register_event_listener(_count_hit)
 
 def _load(path: Path) -> Callable | None:
     """The stored program at `path`, or None (warned) where it cannot be loaded."""
-    from jax.experimental import serialize_executable
-
     try:
-        blob, in_tree, out_tree, skeleton = pickle.loads(path.read_bytes())
-        _initialize_lapack()
-        compiled = serialize_executable.deserialize_and_load(
-            blob, in_tree, out_tree, execution_devices=[default_device()]
-        )
+        compiled, skeleton = _ahead.deserialize(path)
+        skeleton = _skeleton(skeleton)
     except Exception as err:  # noqa: BLE001  (unreadable, damaged or foreign: build anew)
         warnings.warn(
             f"jaxbrach: cannot load the stored program {path} ({type(err).__name__}: "
@@ -236,19 +230,11 @@ def _load(path: Path) -> Callable | None:
     return _calling(compiled, skeleton)
 
 
+def _skeleton(skeleton):
+    """An output's skeleton from its file: pickled apart since 22 December 2026."""
+    return pickle.loads(skeleton) if isinstance(skeleton, bytes) else skeleton
+
+
 def _calling(compiled, skeleton) -> Callable:
     """The compiled flat program with `fn`'s calling convention and output."""
     return lambda *args: _exported.unflatten_out(skeleton, compiled(*_exported.array_leaves(args)))
-
-
-def _initialize_lapack() -> None:
-    """Workaround for jax-ml/jax#28908 (open for jax 0.10): an executable deserialised by
-    `serialize_executable.deserialize_and_load` calls LAPACK through function pointers that
-    jaxlib fills in only when some program with a linear-algebra op is *lowered* in the
-    process, so a process that only loads stored programs segfaults at its first
-    `lax.linalg` call (tests/test_warm_start.py reproduces it).  `jax.export` does the same
-    initialisation before its calls; we do it before each load, on CPU only."""
-    if default_device().platform == "cpu":
-        from jax._src.lax import linalg  # initialize_lapack: not re-exported by jax 0.10
-
-        linalg.initialize_lapack()
