@@ -342,3 +342,40 @@ def test_a_second_solve_process_takes_every_program_loaded_ahead(tmp_path):
     assert mine["rc"] == 0 and len(mine["used"]) >= 5  # solve, family, stride map, ...
     assert mine["taken"] == sorted(mine["used"])
     np.testing.assert_allclose(second["rates"], first["rates"], rtol=1e-10)
+
+
+def test_building_a_solve_on_the_host_runs_no_jax_program():
+    """`infra.arrays`: a fresh process builds a model (with parameters set), its derived
+    quantities, the Newton's unknowns and the verification's stride-map arguments with
+    NumPy, not as eager jax operations (each its own traced and lowered program: 5-45 ms);
+    `ShootingProblem.pack` still gives a jax array (put on the device: no program)."""
+    out = _run(
+        """
+        import numpy as np
+        import jax
+        import jaxbrach as jb
+        from jaxbrach.analysis.stride_map import StrideSettings, _stride_args
+        from jaxbrach.gait.problem import ShootingProblem, unknowns_from_mask
+        from jaxbrach.gait.shooting import Gait, initial_state
+        from jaxbrach.solver.solve import make_params
+
+        lowered = []
+        jax.monitoring.register_event_duration_secs_listener(
+            lambda event, secs, **kw: lowered.append(event)
+            if event == "/jax/core/compile/jaxpr_to_mlir_module_duration" else None
+        )
+        model = jb.get_model("five-link", {"torso.mass": 3.0, "g": 9.7})
+        gait = Gait("ricochet")
+        rates = [13.7, -2.48, 7.93, -1.70, -5.64]
+        p0, free = make_params(model, gait, rates, 22.3)
+        anon = model.anonymous()
+        problem = ShootingProblem(anon, gait, unknowns_from_mask(anon, gait, free))
+        u = problem.pack(p0)
+        y = initial_state(model, p0[:5])
+        args = _stride_args(model, y, 0.0, True, 0.389, StrideSettings(release_side=1.0), None)
+        derived = [model.total_mass, model.arm_reach, model.masses, model.g]
+        print(len(lowered), type(u).__name__, u.tolist() == rates, p0[5] == np.deg2rad(22.3))
+        """
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["0", "ArrayImpl", "True", "True"]  # pack: a jax array

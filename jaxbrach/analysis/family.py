@@ -28,7 +28,7 @@ def preload_family_dimension(model: Chain, gait: Gait, integ: Integrator = Integ
     from ..infra.stored import preload
 
     anon = model.anonymous().with_known_compliance()
-    preload(point_jacobian, anon, gait, jnp.zeros(gait.n_params(model)), integ)
+    preload(point_jacobian, anon, gait, np.zeros(gait.n_params(model)), integ)
 
 
 def family_dimension(

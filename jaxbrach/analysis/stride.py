@@ -14,12 +14,14 @@ import dataclasses
 
 import diffrax
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..gait.shooting import Gait, initial_state
+from ..gait.shooting import Gait
 from ..gait.symmetry import swap_pairs
 from ..hybrid.phases import Integrator, run_to_time
+from ..infra.arrays import host_array
 from ..infra.jit import jit
 from ..model.chain import Chain
 
@@ -34,10 +36,8 @@ def _segment(model: Chain, free: bool, y0, t0, t1, integ: Integrator, nsave: int
     """Integrate one phase from t0 to t1, `nsave` equally spaced samples: (ts, ys, energy,
     points, ok).  Times and state go in as arrays, so one compiled program serves every
     gait (Python floats would be static and recompile for each new time)."""
-    f64 = jnp.float64
-    return _segment_jit(
-        model, free, jnp.asarray(y0, f64), jnp.asarray(t0, f64), jnp.asarray(t1, f64), integ, nsave
-    )
+    out = _segment_jit(model, free, host_array(y0), host_array(t0), host_array(t1), integ, nsave)
+    return jax.tree.map(np.asarray, out)  # on the host from here: no eager jax operations
 
 
 @jit(store="stride-segment")
@@ -65,8 +65,8 @@ def preload_sampled_stride(model: Chain, gait: Gait, integ=VERIFY, samples=VERIF
     from ..infra.stored import preload
 
     model = model.with_known_compliance()  # as `simulate_strides` runs it
-    n, f64 = model.n, jnp.float64
-    pinned, free, t = jnp.zeros(2 * n), jnp.zeros(2 * n + 4), jnp.asarray(0.0, f64)
+    n = model.n
+    pinned, free, t = np.zeros(2 * n), np.zeros(2 * n + 4), np.asarray(0.0)
     preload(_segment_jit, model, False, pinned, t, t, integ, samples)
     if gait.ricochet:
         preload(_release, model, pinned)
@@ -89,7 +89,7 @@ def hand_swap(model: Chain, y_pinned_or_free, free: bool, hold_x: float):
         theta, dtheta = y[2 : n + 2], y[n + 4 :]
     else:
         theta, dtheta = y[:n], y[n:]
-    pts, v_hand, v_sh = _kinematics(model, jnp.asarray(y), free)
+    pts, v_hand, v_sh = _kinematics(model, y, free)
     pts = {k: np.asarray(v) for k, v in pts.items()}
     offset = np.array([hold_x, 0.0]) if not free else np.zeros(2)
     new_theta = theta.copy()
@@ -219,22 +219,22 @@ def _simulate_stride(
     height, integration ok), its samples appended to `recs`."""
     t_r, t_catch, period = times
     if gait.ricochet:
-        ts, ys, E, pts, ok = _segment(model, False, jnp.asarray(y), 0.0, t_r, integ, samples)
+        ts, ys, E, pts, ok = _segment(model, False, y, 0.0, t_r, integ, samples)
         _add_samples(recs, ts, E, pts, PINNED, k, hold, period, ys)
         yf = np.asarray(_release(model, ys[-1]))
-        ts, ys, E, pts, ok2 = _segment(model, True, jnp.asarray(yf), t_r, t_catch, integ, samples)
+        ts, ys, E, pts, ok2 = _segment(model, True, yf, t_r, t_catch, integ, samples)
         _add_samples(recs, ts, E, pts, FLIGHT, k, hold, period, ys)
         ok_catch = bool(ok) & bool(ok2)
         # the flight state is relative to the current hold: shift it to world x
         y_catch, free = np.asarray(ys[-1]).copy(), True
         y_catch[0] += hold
     else:
-        ts, ys, E, pts, ok = _segment(model, False, jnp.asarray(y), 0.0, t_catch, integ, samples)
+        ts, ys, E, pts, ok = _segment(model, False, y, 0.0, t_catch, integ, samples)
         _add_samples(recs, ts, E, pts, PINNED, k, hold, period, ys)
         ok_catch = bool(ok)
         y_catch, free = np.asarray(ys[-1]), False
     y_new, new_hold, speed, height = hand_swap(model, y_catch, free, hold)
-    ts, ys, E, pts, ok = _segment(model, False, jnp.asarray(y_new), t_catch, period, integ, samples)
+    ts, ys, E, pts, ok = _segment(model, False, y_new, t_catch, period, integ, samples)
     _add_samples(recs, ts, E, pts, PINNED, k, new_hold, period, ys)
     return np.asarray(ys[-1]), new_hold, speed, height, ok_catch & bool(ok)
 
@@ -255,7 +255,7 @@ def _stride_record(
     times = np.concatenate(recs["t"])
     energy = np.concatenate(recs["E"])
     points = {nm: np.concatenate([p[nm] for p in recs["pts"]]) for nm in recs["pts"][0]}
-    E0 = float(_energy(model, jnp.asarray(y0)))
+    E0 = float(_energy(model, np.asarray(y0, float)))
     first = np.concatenate(recs["stride"]) == 0
     drift = float(np.max(np.abs(energy[first] - E0)) / max(abs(E0), 1e-300))
     drift_all = float(np.max(np.abs(energy - E0)) / max(abs(E0), 1e-300))
@@ -320,7 +320,7 @@ def simulate_strides(
     model = model.with_known_compliance()  # held fixed: one elbow form compiled
     n = model.n
     params = np.asarray(params, float)
-    y0 = np.asarray(initial_state(model, jnp.asarray(params[:n])))
+    y0 = np.concatenate([np.zeros(n), params[:n]])  # `initial_state`, on the host
     t_s, t_r = float(t_section), float(t_release)
     period = 2 * t_s
     t_catch = 2 * t_s - t_r if gait.ricochet else t_s

@@ -60,11 +60,13 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..gait.symmetry import wrap
 from ..hybrid import stages as st
 from ..hybrid.phases import Integrator
 from ..hybrid.results import RESULT_NAMES, code
+from ..infra.arrays import host_array
 from ..infra.jit import jit
 from ..model.chain import Chain
 
@@ -88,11 +90,9 @@ class StrideSettings(eqx.Module):
     < 0 release there; the verification simulates them so); -1: at theta_1 = -theta_rel.
     """
 
-    delta: jax.Array = eqx.field(default_factory=lambda: jnp.asarray(1e-9), converter=jnp.asarray)
-    t_max: jax.Array = eqx.field(default_factory=lambda: jnp.asarray(4.0), converter=jnp.asarray)
-    release_side: jax.Array = eqx.field(
-        default_factory=lambda: jnp.asarray(0.0), converter=jnp.asarray
-    )
+    delta: jax.Array = eqx.field(default=1e-9, converter=host_array)
+    t_max: jax.Array = eqx.field(default=4.0, converter=host_array)
+    release_side: jax.Array = eqx.field(default=0.0, converter=host_array)
 
 
 class StrideResult(eqx.Module):
@@ -426,18 +426,17 @@ def preload_stride_map(
     (`infra.stored.preload`): `jaxbrach solve` loads its verification's while it solves."""
     from ..infra.stored import preload
 
-    y = jnp.zeros(2 * model.n)
+    y = np.zeros(2 * model.n)
     preload(_stride_jit, *_stride_args(model, y, 0.0, False, 0.0, settings, integ))
 
 
 def _stride_args(model, y, hold, ricochet, release, settings, integ) -> tuple:
-    f64 = jnp.float64
     return (
         model.anonymous().with_known_compliance(),  # one elbow form compiled
-        jnp.asarray(y, f64),
-        jnp.asarray(hold, f64),
-        jnp.asarray(ricochet, bool),
-        jnp.asarray(release, f64),
+        host_array(y),
+        host_array(hold),
+        host_array(ricochet, bool),
+        host_array(release),
         settings if settings is not None else StrideSettings(),
         integ if integ is not None else Integrator(),
     )

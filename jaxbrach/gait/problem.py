@@ -12,11 +12,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
 from ..hybrid.phases import Integrator
+from ..infra.arrays import host_array, host_stack, traced
 from ..model.chain import Chain
 from .shooting import Gait, HalfStride, residual
 from .symmetry import condition_labels, n_conditions
@@ -99,11 +101,11 @@ class ShootingProblem(eqx.Module):
     def pack(self, point, model: Chain | None = None) -> Float[Array, " k"]:
         """The unknowns' values at a point (and the model's parameters)."""
         model = self.model if model is None else model
-        point = jnp.asarray(point, float)
+        point = host_array(point)
         idx = {rate_name(i): i for i in range(model.n)}
         idx[RELEASE] = model.n
-        vals = [point[idx[u]] if u in idx else model.params[u] for u in self.unknowns]
-        return jnp.stack(vals) if vals else jnp.zeros((0,))
+        u = host_stack([point[idx[u]] if u in idx else model.params[u] for u in self.unknowns])
+        return u if traced(u) else jax.device_put(u)  # a jax array, and no program run
 
     def residual_and_half(self, u, point, integ: Integrator) -> tuple[Array, HalfStride, Array]:
         """(residual, half stride, full point) at the unknowns u."""

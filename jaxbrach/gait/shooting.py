@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 
 from ..hybrid import phases as ph
 from ..hybrid.results import RESULTS
+from ..infra.arrays import traced
 from ..infra.jit import jit
 from ..model.chain import Chain
 from .symmetry import continuous_section_uses_rate, fix_conditions
@@ -62,6 +64,9 @@ class HalfStride(eqx.Module):
 
 
 def initial_state(model: Chain, rates):
+    """The pinned mid-swing state: all angles 0, `rates` (NumPy where concrete)."""
+    if not traced(rates):
+        return np.concatenate([np.zeros(model.n), np.asarray(rates, float)])
     return jnp.concatenate([jnp.zeros(model.n), rates])
 
 

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from ..infra.arrays import host_array
 from . import compliance as _compliance
 from . import derived as _derived
 from .compliance import COMPLIANCE_DIRECT_MIN as COMPLIANCE_DIRECT_MIN  # re-exported
@@ -157,7 +158,7 @@ class Chain(eqx.Module):
             has_torso=structure.torso_part is not None,
             flight_dof=structure.flight_dof(),
             structure=structure,
-            params={k: jnp.asarray(values[k], dtype=float) for k in structure.names()},
+            params={k: host_array(values[k]) for k in structure.names()},  # infra.arrays
         )
 
     def __hash__(self):
@@ -183,7 +184,7 @@ class Chain(eqx.Module):
         """
         values = {**(values or {}), **named}
         check_names(self.structure, values, self.name)
-        new = {**self.params, **{k: jnp.asarray(v, dtype=float) for k, v in values.items()}}
+        new = {**self.params, **{k: host_array(v) for k, v in values.items()}}
         validate(self.structure, {**self.params, **values})
         form = self.elbow_form
         form = form if form == "cond" else _compliance.known_form(self.structure, new)
@@ -254,7 +255,7 @@ class Chain(eqx.Module):
     @property
     def total_mass(self) -> Float[Array, ""]:
         d = _derived.current(self)
-        return d.total_mass if d is not None else jnp.sum(self.masses) + self.shoulder_mass
+        return d.total_mass if d is not None else self.masses.sum() + self.shoulder_mass
 
     def swing_indices(self) -> tuple[int, ...]:
         return tuple(range(self.n_arm, 2 * self.n_arm)) if self.has_swing_arm else ()

@@ -154,11 +154,11 @@ def state_links(structure: Structure, params: dict):
 
 def state_arrays(structure: Structure, params: dict):
     """`state_links` as arrays: lengths, masses, coms, inertias, shoulder mass."""
-    import jax.numpy as jnp
+    from ..infra.arrays import host_array, host_stack  # (NumPy where concrete)
 
     links, ms = state_links(structure, params)
-    cols = [jnp.stack([jnp.asarray(link[i], float) for link in links]) for i in range(4)]
-    return (*cols, jnp.asarray(ms, float))
+    cols = [host_stack([link[i] for link in links]) for i in range(4)]
+    return (*cols, host_array(ms))
 
 
 def compliance_reference(structure: Structure, params: dict):

@@ -16,6 +16,7 @@ from ..gait.inputs import as_gait, as_model
 from ..gait.problem import ShootingProblem, unknowns_from_mask
 from ..gait.shooting import Gait, residual
 from ..hybrid.phases import Integrator
+from ..infra.arrays import host_stack
 from ..infra.jit import jit, reverse_mode_traced
 from ..model.chain import Chain
 from .newton import Newton, newton_solve
@@ -145,7 +146,7 @@ def make_params(model, gait, rates, release_deg, fix_rates=(), free_release=Fals
             "release_deg= applies to the ricochet gait only: drop it, or pass gait='ricochet'"
         )
     check_unknowns(model, gait, free)
-    return jnp.stack([jnp.asarray(x, dtype=float) for x in p]), tuple(free)
+    return host_stack(p), tuple(free)
 
 
 def _check_rates(model: Chain, rates):
