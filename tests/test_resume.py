@@ -7,6 +7,7 @@ program instead of tracing it.
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import signal
@@ -154,8 +155,12 @@ def test_terminate_as_interrupt_is_scoped():
     from jaxbrach.searcher.progress import terminate_as_interrupt
 
     before = signal.getsignal(signal.SIGTERM)
-    with pytest.raises(KeyboardInterrupt), terminate_as_interrupt():
-        assert signal.getsignal(signal.SIGTERM) is not before
-        os.kill(os.getpid(), signal.SIGTERM)
-        time.sleep(5)  # the handler raises at the next bytecode
+    gc.disable()  # the handler raises at the next bytecode: not in jax's gc callback, which
+    try:  # would swallow it ("Exception ignored in: _xla_gc_callback", seen once)
+        with pytest.raises(KeyboardInterrupt), terminate_as_interrupt():
+            assert signal.getsignal(signal.SIGTERM) is not before
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)
+    finally:
+        gc.enable()
     assert signal.getsignal(signal.SIGTERM) is before

@@ -14,7 +14,8 @@ Python's lock released) on two background threads:
   its own key names that file, so a stale hint costs only the time it wasted;
 * `remember(tag, names)` writes the hint at the end of the command, where it changed.
 
-The hints live beside the programs, under `<compilation cache>/programs/hints/`.
+The hints live beside the programs, under `<compilation cache>/programs/hints/`, one for
+each command and kind of device.
 """
 
 from __future__ import annotations
@@ -133,7 +134,11 @@ def used() -> list[str]:
 
 
 def _hint_file(folder: Path, tag: str) -> Path:
-    return folder / "hints" / f"{hashlib.sha256(tag.encode()).hexdigest()[:24]}.txt"
+    """The hint of `tag` on this kind of device (a cache folder shared between a laptop and
+    a GPU machine keeps one for each: their programs differ)."""
+    device = default_device()
+    key = f"{tag}|{device.platform}:{device.device_kind}"
+    return folder / "hints" / f"{hashlib.sha256(key.encode()).hexdigest()[:24]}.txt"
 
 
 def hinted(tag: str) -> list[str]:
