@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..gait.shooting import Gait, HalfStride, initial_state
+from ..infra.arrays import traced
 from ..model.chain import Chain
 from .results import RESULTS, result_name
 
@@ -131,7 +132,7 @@ class Solution(eqx.Module):
         return eqx.filter_vmap(f, in_axes=(axes, 0))(self.model, x)
 
     def __repr__(self) -> str:
-        if any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(self)):
+        if traced(self):
             return f"Solution(traced, params shape {jnp.shape(self.params)})"
         if self.model is None or self.gait is None:
             return (

@@ -16,7 +16,7 @@ from ..gait.inputs import as_gait, as_model
 from ..gait.problem import ShootingProblem, unknowns_from_mask
 from ..gait.shooting import Gait, residual
 from ..hybrid.phases import Integrator
-from ..infra.arrays import host_stack
+from ..infra.arrays import host_stack, traced
 from ..infra.jit import jit, reverse_mode_traced
 from ..model.chain import Chain
 from .newton import Newton, newton_solve
@@ -108,7 +108,7 @@ def solve(
     sol = solve_problem(problem, problem.pack(p0), p0, newton, integrator)
     sol = dataclasses.replace(sol, model=model, gait=gait)
     if throw:
-        if _traced(sol.params):
+        if traced(sol.params):
             raise ValueError(
                 "throw=True needs concrete values: under jax.jit/vmap/jacfwd check "
                 "sol.converged (or sol.result) after the transformation instead"
@@ -116,10 +116,6 @@ def solve(
         if not bool(sol.converged):
             raise RuntimeError(RESULTS[sol.result])
     return sol
-
-
-def _traced(*xs) -> bool:
-    return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(xs))
 
 
 RADIANS_LIKE_DEG = 2.0  # release_deg below this (degrees) looks like radians: a warning
@@ -137,7 +133,7 @@ def make_params(model, gait, rates, release_deg, fix_rates=(), free_release=Fals
                 f"0..{model.n - 1} ({', '.join(model.link_names)}); got {i!r}"
             )
         free[int(i)] = False
-    p = list(rates) if not _traced(rates) else [rates[i] for i in range(model.n)]
+    p = list(rates) if not traced(rates) else [rates[i] for i in range(model.n)]
     if gait.ricochet:
         p.append(_release_rad(release_deg))
         free.append(bool(free_release))
@@ -151,7 +147,7 @@ def make_params(model, gait, rates, release_deg, fix_rates=(), free_release=Fals
 
 def _check_rates(model: Chain, rates):
     """The rates as floats (or a traced (n,) array), checked."""
-    if _traced(rates):
+    if traced(rates):
         rates = jnp.asarray(rates, float)
         if rates.shape != (model.n,):
             raise ValueError(
@@ -182,7 +178,7 @@ def _release_rad(release_deg):
             "the ricochet gait needs a release angle: pass release_deg= (degrees, 0 < "
             "release_deg < 180; the publication's three-link gait has release_deg=20)"
         )
-    if _traced(release_deg):
+    if traced(release_deg):
         return jnp.deg2rad(jnp.asarray(release_deg, float))
     try:
         deg = float(release_deg)
