@@ -55,8 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-# the short commands whose stored programs are loaded ahead (`infra.ahead`); not `search`,
-# whose `--distributed` must touch no device before it joins its cluster
+# the short commands whose stored programs are loaded ahead (`infra.ahead`), except with
+# --distributed (continue, simulate): a process must touch no device before it joins its
+# cluster (tests/test_distributed.py)
 _AHEAD_COMMANDS = ("solve", "stability", "simulate", "plot", "animate", "continue", "homotopy")
 
 
@@ -109,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
             from ..infra.cache import enable_compilation_cache
 
             enable_compilation_cache()
-        tag = _ahead_tag(argv) if args.command in _AHEAD_COMMANDS else None
+        early = args.command in _AHEAD_COMMANDS and not getattr(args, "distributed", False)
+        tag = _ahead_tag(argv) if early else None
         if tag is not None:  # before the imports of the command: see infra.ahead
             from ..infra import ahead
 
