@@ -27,7 +27,6 @@ def _fresh_process(monkeypatch, folder=None):
     monkeypatch.setattr(_ahead, "_AHEAD", {})
     monkeypatch.setattr(_ahead, "_USED", {})
     monkeypatch.setattr(_ahead, "_FIRST", [0])
-    monkeypatch.setattr(_exported, "programs_dir", lambda: folder)
     monkeypatch.setattr(_ahead, "programs_dir", lambda: folder)
 
 

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..gait.shooting import Gait
+from ..gait.shooting import Gait, initial_state
 from ..gait.symmetry import swap_pairs
 from ..hybrid.phases import Integrator, run_to_time
 from ..infra.arrays import host_array
@@ -320,7 +320,7 @@ def simulate_strides(
     model = model.with_known_compliance()  # held fixed: one elbow form compiled
     n = model.n
     params = np.asarray(params, float)
-    y0 = np.concatenate([np.zeros(n), params[:n]])  # `initial_state`, on the host
+    y0 = initial_state(model, params[:n])  # (NumPy: concrete rates)
     t_s, t_r = float(t_section), float(t_release)
     period = 2 * t_s
     t_catch = 2 * t_s - t_r if gait.ricochet else t_s

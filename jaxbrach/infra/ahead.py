@@ -96,12 +96,12 @@ def load_ahead(folder: Path, names: list[str]) -> None:
     paths = [p for p in paths if p.is_file()]
     if not paths:
         return
-    jobs = {p: _AHEAD.setdefault(p.name, Future()) for p in paths}
+    for p in paths:
+        _AHEAD[p.name] = Future()
     largest = max(paths, key=lambda p: p.stat().st_size)
-    groups = [[largest], [p for p in paths if p != largest]]
-    for group in groups:
+    for group in ([largest], [p for p in paths if p != largest]):
         if group:
-            work = [(p, jobs[p]) for p in group]
+            work = [(p, _AHEAD[p.name]) for p in group]
             threading.Thread(target=_load, args=(work,), name="jaxbrach-ahead", daemon=True).start()
 
 

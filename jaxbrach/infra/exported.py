@@ -35,7 +35,7 @@ import equinox as eqx
 import jax
 import numpy as np
 
-from .ahead import programs_dir, store_root  # noqa: F401  (programs_dir: infra.stored's)
+from .ahead import store_root
 from .jit import XLA_OPTIONS
 
 _PACKAGES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax")

@@ -71,7 +71,7 @@ def call_stored(name: str, jitted, args: tuple, kwargs: dict):
 
 def _program(name: str, jitted, args: tuple) -> Callable:
     """The compiled program of `jitted` at `args`: this process's, the stored one, or new."""
-    folder = _exported.programs_dir()
+    folder = _ahead.programs_dir()
     if folder is None:
         return jitted._options
     key = f"{folder}:{_exported.program_key(name, args)}{_placement()}"
@@ -116,7 +116,7 @@ def preload(jitted, *args, **kwargs) -> None:
     A failure costs only the time: it is warned about and the program is loaded again
     where it is first called."""
     name = jitted._store
-    if name is None or _exported.programs_dir() is None:
+    if name is None or _ahead.programs_dir() is None:
         return
     _JOBS.put((name, jitted, _positional(jitted.__wrapped__, args, kwargs)))
     with _GUARD:
