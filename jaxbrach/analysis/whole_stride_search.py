@@ -35,6 +35,7 @@ import numpy as np
 from ..gait.whole_stride import WholeStride, mirror, summary
 from ..hybrid import stages as st
 from ..hybrid.phases import Integrator, field
+from ..infra.clip_floor import diffeqsolve
 from ..infra.jit import jit
 from ..model.chain import Chain
 from ..model.swap import wrap
@@ -89,7 +90,7 @@ def _peak_times(model: Chain, ys, durations, free: bool, samples: int, integ: In
     taus = jnp.linspace(0.0, 1.0, samples + 1)[1:]
 
     def one(y0, T):
-        sol = diffrax.diffeqsolve(
+        sol = diffeqsolve(
             diffrax.ODETerm(lambda tau, y, args: T * f(tau, y, (model, None))),
             integ.solver, 0.0, 1.0, None, y0, saveat=diffrax.SaveAt(ts=taus),
             stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
@@ -284,7 +285,7 @@ def _fix_m_distance(theta) -> float:
 @eqx.filter_jit
 def _dense(model, x0, T):
     f = field(False, "lapack")
-    return diffrax.diffeqsolve(
+    return diffeqsolve(
         diffrax.ODETerm(lambda tau, y, args: args * f(tau, y, (model, None))),
         diffrax.Dopri8(), 0.0, 1.0, None, x0, args=T, saveat=diffrax.SaveAt(dense=True),
         stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-12), max_steps=8192,

@@ -80,6 +80,7 @@ from jaxtyping import Array, Float
 
 from ..hybrid import stages as st
 from ..hybrid.phases import Integrator, field
+from ..infra.clip_floor import diffeqsolve
 from ..model.chain import Chain
 from ..model.swap import wrap
 
@@ -203,7 +204,7 @@ def flow(model: Chain, free: bool, y0, duration, integ: Integrator):
     def scaled(tau, y, args):
         return args[1] * f(tau, y, (args[0], None))
 
-    sol = diffrax.diffeqsolve(
+    sol = diffeqsolve(
         diffrax.ODETerm(scaled),
         integ.solver,
         0.0,

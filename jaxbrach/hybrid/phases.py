@@ -10,6 +10,7 @@ import diffrax
 import equinox as eqx
 import optimistix as optx
 
+from ..infra.clip_floor import diffeqsolve
 from ..model.chain import Chain
 
 
@@ -103,7 +104,7 @@ def run_to_event(
         event did not happen before `t0 + integ.t_max` or the integrator failed.
     """
     event = diffrax.Event(cond_fn, root_finder=event_root_finder(integ), direction=direction)
-    sol = diffrax.diffeqsolve(
+    sol = diffeqsolve(
         diffrax.ODETerm(field(free, integ.mass_solve)),
         integ.solver,
         t0,
@@ -126,7 +127,7 @@ def run_to_event(
 
 def run_to_time(model: Chain, free: bool, y0, t0, t1, integ: Integrator, saveat=None):
     """Integrate one phase over a fixed interval (verification and pictures)."""
-    sol = diffrax.diffeqsolve(
+    sol = diffeqsolve(
         diffrax.ODETerm(field(free, integ.mass_solve)),
         integ.solver,
         t0,

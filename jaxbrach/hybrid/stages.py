@@ -21,6 +21,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from ..infra.clip_floor import diffeqsolve
 from ..model import compliance as _compliance
 from ..model.chain import Chain
 from ..model.swap import swap_pairs, wrap
@@ -240,7 +241,7 @@ def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Int
     saveat = diffrax.SaveAt(
         subs=[diffrax.SubSaveAt(t1=True), diffrax.SubSaveAt(steps=True, fn=height_energy)]
     )
-    sol = diffrax.diffeqsolve(
+    sol = diffeqsolve(
         diffrax.ODETerm(field(free, integ.mass_solve)),
         integ.solver,
         t0,
@@ -310,12 +311,16 @@ def back_to_ceiling(model: Chain, kin: Kin, free: bool, t, y, mass_solve: str = 
     root = jnp.sqrt(vy0**2 + 2.0 * jnp.maximum(-a0, 0.0) * h0)
     tau0 = jnp.clip(2.0 * h0 / jnp.maximum(vy0 + root, 1e-30), 0.0, BACK_TAU_MAX)
 
-    def body(_, tau):
-        h, vy, _, _ = swing_hand(kin, _back(f, y, tau), free)
-        return jnp.clip(tau + h / jnp.maximum(vy, 1e-30), 0.0, BACK_TAU_MAX)
+    def body(i, carry):  # 8 Newton steps, then (i = 8) the state at the last tau
+        tau, _ = carry
+        z = _back(f, y, tau)
+        h, vy, _, _ = swing_hand(kin, z, free)
+        step = jnp.clip(tau + h / jnp.maximum(vy, 1e-30), 0.0, BACK_TAU_MAX)
+        return jnp.where(i < 8, step, tau), z
 
-    tau = jax.lax.fori_loop(0, 8, body, tau0)
-    return t - tau, _back(f, y, tau)
+    # one copy of the RK4 steps back in the program, not two (the loop's and the last)
+    tau, z = jax.lax.fori_loop(0, 9, body, (tau0, y))
+    return t - tau, z
 
 
 def hand_jacobian(kin: Kin, y, free: bool):
