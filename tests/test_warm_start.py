@@ -308,9 +308,9 @@ def test_lapack_workaround_is_needed_and_scoped(tmp_path):
 
 def test_a_second_solve_process_takes_every_program_loaded_ahead(tmp_path):
     """End to end, as `jaxbrach solve` runs: the first process leaves its hint, the second
-    (other rates: the same tag) takes every program it calls from the loads ahead, and
-    solves to the same digits.  The compilation cache of CI where set (warm: ~5 s), else a
-    fresh one (~16 s cold)."""
+    (other rates: the same tag) takes every program it calls from the loads ahead, solves
+    to the same digits, and never imports diffrax (`hybrid.phases`: only tracing needs it).
+    The compilation cache of CI where set (warm: ~5 s), else a fresh one (~16 s cold)."""
     import json
     import os
 
@@ -319,7 +319,8 @@ def test_a_second_solve_process_takes_every_program_loaded_ahead(tmp_path):
     from jaxbrach.cli.main import main
     rc = main(["solve", "two-link", "--gait", "continuous", "--guess", sys.argv[1], "--json"])
     from jaxbrach.infra import ahead
-    print(json.dumps({"rc": rc, "used": ahead.used(), "taken": sorted(ahead._TAKEN)}))
+    mine = {"rc": rc, "used": ahead.used(), "taken": sorted(ahead._TAKEN)}
+    print(json.dumps({**mine, "diffrax": "diffrax" in sys.modules}))
     """
     cache = os.environ.get("JAXBRACH_CACHE_DIR") or str(tmp_path / "cache")
     env = {**os.environ, "JAXBRACH_CACHE_DIR": cache}
@@ -340,6 +341,7 @@ def test_a_second_solve_process_takes_every_program_loaded_ahead(tmp_path):
     second, mine = solve("1.5,11.6")
     assert mine["rc"] == 0 and len(mine["used"]) >= 5  # solve, family, stride map, ...
     assert mine["taken"] == sorted(mine["used"])
+    assert not mine["diffrax"]
     np.testing.assert_allclose(second["rates"], first["rates"], rtol=1e-10)
 
 

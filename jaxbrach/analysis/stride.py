@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -42,6 +41,8 @@ def _segment(model: Chain, free: bool, y0, t0, t1, integ: Integrator, nsave: int
 
 @jit(store="stride-segment")
 def _segment_jit(model: Chain, free: bool, y0, t0, t1, integ: Integrator, nsave: int):
+    import diffrax  # (where traced: a process of stored programs does without, `phases`)
+
     ts = jnp.linspace(t0, t1, nsave)
     sol = run_to_time(model, free, y0, t0, t1, integ, diffrax.SaveAt(ts=ts))
     ys = sol.ys

@@ -92,7 +92,7 @@ def _peak_times(model: Chain, ys, durations, free: bool, samples: int, integ: In
     def one(y0, T):
         sol = diffeqsolve(
             diffrax.ODETerm(lambda tau, y, args: T * f(tau, y, (model, None))),
-            integ.solver, 0.0, 1.0, None, y0, saveat=diffrax.SaveAt(ts=taus),
+            integ.diffrax_solver(), 0.0, 1.0, None, y0, saveat=diffrax.SaveAt(ts=taus),
             stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
             max_steps=integ.max_steps, throw=False,
         )  # fmt: skip

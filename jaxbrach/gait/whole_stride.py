@@ -206,7 +206,7 @@ def flow(model: Chain, free: bool, y0, duration, integ: Integrator):
 
     sol = diffeqsolve(
         diffrax.ODETerm(scaled),
-        integ.solver,
+        integ.diffrax_solver(),
         0.0,
         1.0,
         None,
@@ -215,7 +215,7 @@ def flow(model: Chain, free: bool, y0, duration, integ: Integrator):
         saveat=diffrax.SaveAt(t1=True),
         stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
         max_steps=integ.max_steps,
-        adjoint=integ.adjoint,
+        adjoint=integ.diffrax_adjoint(),
         throw=False,
     )
     return sol.ys[-1], sol.result == diffrax.RESULTS.successful

@@ -1,14 +1,16 @@
 """Phases on diffrax: the pinned swing and the free flight, each integrated up to
 an exactly located event (a root finder refines the event time, so the event
-time is differentiable by the implicit function theorem)."""
+time is differentiable by the implicit function theorem).
+
+diffrax is imported where a phase is traced, not with this module: a process that only
+runs stored programs (a warm `jaxbrach solve`, `infra.stored`) never needs it (~0.2 s)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
-import diffrax
 import equinox as eqx
-import optimistix as optx
 
 from ..infra.clip_floor import diffeqsolve
 from ..model.chain import Chain
@@ -18,7 +20,8 @@ class Integrator(eqx.Module):
     """How phases are integrated.
 
     Arguments:
-        solver: a diffrax solver (default Dopri8).
+        solver: a diffrax solver; None (the default): `diffrax.Dopri8()`
+            (`diffrax_solver`).
         rtol: the step-size controller's relative tolerance.
         atol: its absolute tolerance.
         max_steps: integrator step cap per phase.
@@ -28,22 +31,22 @@ class Integrator(eqx.Module):
         event_root: "newton" (default) or "bisection" (no linear solve in the primal
             root find).  Inside `shard_map` either needs
             `infra.compat.sharding_blind_structure_checks` (equinox 0.13.8, PR #1261).
-        adjoint: diffrax adjoint; `ForwardMode` for `jacfwd` (the default),
-            `RecursiveCheckpointAdjoint` for `jacrev`.  (`DirectAdjoint` gives
-            wrong reverse-mode derivatives here and is refused.)
+        adjoint: diffrax adjoint; None (the default): `diffrax.ForwardMode()`, for
+            `jacfwd` (`diffrax_adjoint`); `RecursiveCheckpointAdjoint` for `jacrev`.
+            (`DirectAdjoint` gives wrong reverse-mode derivatives here and is refused.)
         mass_solve: how M q'' = f is solved at every stage: "lapack" (default: quick to
             compile, right for single solves) or "unrolled" (`solve_spd`: no custom calls,
             2.5x faster two-link batches on CPU, slower to compile; the search's choice).
     """
 
-    solver: diffrax.AbstractSolver = diffrax.Dopri8()
+    solver: Any = None  # diffrax.AbstractSolver; None: Dopri8
     rtol: float = 1e-13
     atol: float = 1e-13
     max_steps: int = eqx.field(static=True, default=4096)
     t_max: float = 4.0
     event_tol: float = 1e-14
     event_root: str = eqx.field(static=True, default="newton")
-    adjoint: diffrax.AbstractAdjoint = diffrax.ForwardMode()
+    adjoint: Any = None  # diffrax.AbstractAdjoint; None: ForwardMode
     mass_solve: str = eqx.field(static=True, default="lapack")
 
     def __check_init__(self):
@@ -51,11 +54,26 @@ class Integrator(eqx.Module):
             raise ValueError(f"mass_solve must be 'lapack' or 'unrolled', got {self.mass_solve!r}")
         if self.event_root not in ("newton", "bisection"):
             raise ValueError(f"event_root must be 'newton' or 'bisection', got {self.event_root!r}")
-        if isinstance(self.adjoint, diffrax.DirectAdjoint):
-            raise ValueError(
-                "DirectAdjoint gives wrong reverse-mode derivatives through these phases; "
-                "use ForwardMode (jacfwd) or RecursiveCheckpointAdjoint (jacrev)"
-            )
+        if self.adjoint is not None:  # (a diffrax object: diffrax is imported already)
+            import diffrax
+
+            if isinstance(self.adjoint, diffrax.DirectAdjoint):
+                raise ValueError(
+                    "DirectAdjoint gives wrong reverse-mode derivatives through these phases; "
+                    "use ForwardMode (jacfwd) or RecursiveCheckpointAdjoint (jacrev)"
+                )
+
+    def diffrax_solver(self):
+        """The diffrax solver: `solver`, or `diffrax.Dopri8()`."""
+        import diffrax
+
+        return diffrax.Dopri8() if self.solver is None else self.solver
+
+    def diffrax_adjoint(self):
+        """The diffrax adjoint: `adjoint`, or `diffrax.ForwardMode()`."""
+        import diffrax
+
+        return diffrax.ForwardMode() if self.adjoint is None else self.adjoint
 
 
 def precise() -> Integrator:
@@ -64,6 +82,8 @@ def precise() -> Integrator:
     Returns:
         An `Integrator` (Tsit5, rtol = atol = 1e-14, 16384 steps per phase).
     """
+    import diffrax
+
     return Integrator(solver=diffrax.Tsit5(), rtol=1e-14, atol=1e-14, max_steps=16384)
 
 
@@ -79,6 +99,8 @@ def field(free: bool, mass_solve: str):
 
 def event_root_finder(integ: Integrator):
     """The root finder that refines event times (`Integrator.event_root`)."""
+    import optimistix as optx
+
     if integ.event_root == "bisection":
         return optx.Bisection(rtol=integ.event_tol, atol=integ.event_tol)
     return optx.Newton(rtol=integ.event_tol, atol=integ.event_tol)
@@ -93,7 +115,7 @@ def run_to_event(
     direction: bool | None,
     integ: Integrator,
     extra=None,
-    saveat: diffrax.SaveAt | None = None,
+    saveat=None,
 ):
     """Integrate one phase from (t0, y0) until `cond_fn(t, y, args)` crosses zero.
 
@@ -103,10 +125,12 @@ def run_to_event(
         (t_event, y_event, reached, sol): `reached` is a bool array, False when the
         event did not happen before `t0 + integ.t_max` or the integrator failed.
     """
+    import diffrax
+
     event = diffrax.Event(cond_fn, root_finder=event_root_finder(integ), direction=direction)
     sol = diffeqsolve(
         diffrax.ODETerm(field(free, integ.mass_solve)),
-        integ.solver,
+        integ.diffrax_solver(),
         t0,
         t0 + integ.t_max,
         None,
@@ -116,7 +140,7 @@ def run_to_event(
         stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
         event=event,
         max_steps=integ.max_steps,
-        adjoint=integ.adjoint,
+        adjoint=integ.diffrax_adjoint(),
         throw=False,
     )
     reached = sol.result == diffrax.RESULTS.event_occurred
@@ -127,9 +151,11 @@ def run_to_event(
 
 def run_to_time(model: Chain, free: bool, y0, t0, t1, integ: Integrator, saveat=None):
     """Integrate one phase over a fixed interval (verification and pictures)."""
+    import diffrax
+
     sol = diffeqsolve(
         diffrax.ODETerm(field(free, integ.mass_solve)),
-        integ.solver,
+        integ.diffrax_solver(),
         t0,
         t1,
         None,
@@ -138,7 +164,7 @@ def run_to_time(model: Chain, free: bool, y0, t0, t1, integ: Integrator, saveat=
         saveat=saveat if saveat is not None else diffrax.SaveAt(t1=True),
         stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
         max_steps=integ.max_steps,
-        adjoint=integ.adjoint,
+        adjoint=integ.diffrax_adjoint(),
         throw=False,
     )
     return sol

@@ -16,10 +16,10 @@ changes sign, so one compiled phase serves every combination of enabled events.
 
 from __future__ import annotations
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..infra.clip_floor import diffeqsolve
 from ..model import compliance as _compliance
@@ -231,6 +231,8 @@ class Phase(eqx.Module):
 def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Integrator):
     """Integrate the pinned (free=False) or free phase from (t0, y0) to its first event
     (event times by `NewtonFromStepStart`)."""
+    import diffrax  # (where traced: a process of stored programs does without, `phases`)
+
     conds, dirs = (FLIGHT_EVENTS, FLIGHT_DIRECTIONS) if free else (PINNED_EVENTS, PINNED_DIRECTIONS)
     event = diffrax.Event(conds, root_finder=_root_finder(integ), direction=dirs)
 
@@ -243,7 +245,7 @@ def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Int
     )
     sol = diffeqsolve(
         diffrax.ODETerm(field(free, integ.mass_solve)),
-        integ.solver,
+        integ.diffrax_solver(),
         t0,
         t0 + t_max,
         None,
@@ -253,7 +255,7 @@ def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Int
         stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
         event=event,
         max_steps=integ.max_steps,
-        adjoint=integ.adjoint,
+        adjoint=integ.diffrax_adjoint(),
         throw=False,
     )
     t_end, y_end = sol.ts[0][-1], sol.ys[0][-1]
@@ -272,12 +274,22 @@ def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Int
 # --- the catch -----------------------------------------------------------------------
 
 
+_RK4_STAGES = (np.array([0.5, 0.5, 1.0]), np.array([2.0, 2.0, 1.0]))  # k_i's offsets, weights
+
+
 def _rk4(f, y, dt):
+    """One classical RK4 step: k1 = f(y), k2 = f(y + dt/2 k1), k3 = f(y + dt/2 k2),
+    k4 = f(y + dt k3), y + dt/6 (k1 + 2 k2 + 2 k3 + k4).  Stages 2-4 in a scan (one copy
+    of the vector field in the program for three; the same operations in the same order)."""
     k1 = f(0.0, y, None)
-    k2 = f(0.0, y + 0.5 * dt * k1, None)
-    k3 = f(0.0, y + 0.5 * dt * k2, None)
-    k4 = f(0.0, y + dt * k3, None)
-    return y + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def stage(carry, c):
+        k, acc = carry
+        k = f(0.0, y + c[0] * dt * k, None)
+        return (k, acc + c[1] * k), None
+
+    (_, acc), _ = jax.lax.scan(stage, (k1, k1), _RK4_STAGES)
+    return y + dt / 6.0 * acc
 
 
 BACK_SUBSTEPS = 16  # RK4 steps per step back onto the ceiling

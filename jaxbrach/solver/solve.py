@@ -7,7 +7,6 @@ import math
 import warnings
 from collections.abc import Sequence
 
-import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -215,7 +214,9 @@ def jacobian(model, gait, params, integ: Integrator = Integrator(), mode: str = 
     model, gait = as_model(model), as_gait(gait)
     if mode not in ("fwd", "rev"):
         raise ValueError(f"mode must be 'fwd' or 'rev', got {mode!r}")
-    if mode == "rev" and isinstance(integ.adjoint, diffrax.ForwardMode):
+    import diffrax
+
+    if mode == "rev" and isinstance(integ.diffrax_adjoint(), diffrax.ForwardMode):
         integ = dataclasses.replace(integ, adjoint=diffrax.RecursiveCheckpointAdjoint())
 
     def f(p):
