@@ -211,7 +211,8 @@ def test_preloads_are_the_programs_the_report_runs(tmp_path, monkeypatch):
     solution_report(model, gait, sol)
     family_dimension(model, gait, sol.params)
     assert set(_stored._COMPILED) - solved == preloaded
-    assert len(preloaded) == 5  # stride map, segment, kinematics, energy, family Jacobian
+    # stride map, segment, kinematics, energy, family Jacobian, mid-swing mass matrix
+    assert len(preloaded) == 6
 
 
 def _run(code: str) -> subprocess.CompletedProcess:

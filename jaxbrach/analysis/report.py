@@ -25,7 +25,8 @@ def sampled_stride(model: Chain, gait: Gait, sol: Solution) -> StrideRecord:
 def preload_report(model: Chain, gait: Gait) -> None:
     """Have the programs of `solution_report` loaded on a background thread while the
     caller solves (`infra.stored.preload`): the verification's stride map (where it
-    follows the gait) and the sampled stride's programs."""
+    follows the gait), the sampled stride's programs and the descriptors' mass matrix."""
+    from ..model.compliance import preload_mid_swing_mass_matrix
     from .stride import preload_sampled_stride
     from .stride_map import StrideSettings, preload_stride_map
     from .verify import on_the_stride_map
@@ -33,6 +34,7 @@ def preload_report(model: Chain, gait: Gait) -> None:
     if on_the_stride_map(gait):
         preload_stride_map(model, StrideSettings(release_side=1.0))  # `verify_gait`'s
     preload_sampled_stride(model, gait)
+    preload_mid_swing_mass_matrix(model)
 
 
 def report(sol: Solution, strides: int = 3) -> dict:

@@ -129,9 +129,16 @@ def joint_energy(chain: Chain, sq):
     return jnp.where(c > 0, 0.5 * J * sq, jnp.where(sq == 0, 0.0, jnp.inf))
 
 
-@jit
+@jit(store="mass-matrix-zero")  # stored: a warm process loads it with the rest (`infra.ahead`)
 def _mass_matrix_zero(chain: Chain):
     return chain.mass_matrix(jnp.zeros(chain.n))
+
+
+def preload_mid_swing_mass_matrix(chain: Chain) -> None:
+    """Have `mid_swing_mass_matrix`'s program loaded on a background thread (nothing runs)."""
+    from ..infra.stored import preload
+
+    preload(_mass_matrix_zero, chain)
 
 
 def mid_swing_mass_matrix(chain: Chain) -> np.ndarray:

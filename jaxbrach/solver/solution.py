@@ -10,7 +10,7 @@ import numpy as np
 from ..gait.shooting import Gait, HalfStride, initial_state
 from ..infra.arrays import traced
 from ..model.chain import Chain
-from .results import RESULTS, result_name
+from .results import RESULTS, code, result_name
 
 REPR_BATCH_ROWS = 5  # members listed by the repr of a batch of solutions
 
@@ -49,8 +49,12 @@ class Solution(eqx.Module):
 
     @property
     def converged(self):
-        """Whether Newton converged (a bool array for a batch)."""
-        return self.result == RESULTS.successful
+        """Whether Newton converged (a bool array for a batch; NumPy where concrete: an eager
+        comparison of equinox enumeration items would be a small jax program of its own)."""
+        value = self.result._value
+        if traced(value) or not getattr(value, "is_fully_addressable", True):  # (multi-process)
+            return self.result == RESULTS.successful
+        return np.asarray(value) == code("successful")
 
     @property
     def result_name(self) -> str:
