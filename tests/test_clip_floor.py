@@ -34,6 +34,11 @@ def _values(dtype):
          0.4, 2.0, 1e-30, -1e-30],
         dtype=dtype,
     )  # fmt: skip
+    if dtype == np.float64:
+        nans = np.array([2**64 - 1, 2**63 - 1, 0x7FF8000000000001], np.uint64)
+    else:
+        nans = np.array([2**32 - 1, 2**31 - 1, 0x7FC00001], np.uint32)
+    special = np.concatenate([special, nans.view(dtype)])  # NaNs whose payload would wrap
     rng = np.random.default_rng(0)
     bits = rng.integers(np.iinfo(ints).min, np.iinfo(ints).max, 50_000, dtype=ints)
     uniform = rng.uniform(-5, 5, 500).astype(dtype)
@@ -52,9 +57,18 @@ def test_threshold_is_diffraxs_bit_for_bit(dtype):
     same = (ours.view(ints) == theirs.view(ints)) | (np.isnan(ours) & np.isnan(theirs))
     assert same.all(), xs[~same][:5]
     one, calls = jax.jit(clip_floor.hundred_ulps_below), jax.jit(_hundred_calls)
-    for x in xs[:24]:  # the edge cases, unbatched (the cond takes one branch)
+    for x in xs[:27]:  # the edge cases, unbatched (the cond takes one branch)
         a, b = np.asarray(one(x)), np.asarray(calls(x))
         assert a.view(ints) == b.view(ints) or (np.isnan(a) and np.isnan(b)), x
+
+
+def test_threshold_of_an_array():
+    """Unbatched arrays (no cond: both branches, selected) give the same bits."""
+    xs = _values(np.float64)[:27]
+    ours, theirs = jax.jit(clip_floor.hundred_ulps_below)(xs), jax.jit(_hundred_calls)(xs)
+    ours, theirs = np.asarray(ours), np.asarray(theirs)
+    same = (ours.view(np.int64) == theirs.view(np.int64)) | (np.isnan(ours) & np.isnan(theirs))
+    assert same.all()
 
 
 def test_threshold_passes_the_tangent():
@@ -135,3 +149,11 @@ def test_other_diffrax_sources_are_left_alone():
     assert clip_floor.source_matches(loop_src, clip_src)  # diffrax 0.7.2, installed
     assert not clip_floor.source_matches(loop_src.replace("range(100)", "range(50)"), clip_src)
     assert not clip_floor.source_matches(loop_src, clip_src.replace("t1_clip_floor", "floor"))
+
+
+def test_wrappers_are_never_taken_for_diffraxs_own():
+    """While the wrappers are in place, looking diffrax's functions up finds none (a thread
+    that looked then would otherwise wrap the wrappers and never put diffrax's back)."""
+    with clip_floor.compact_threshold():
+        assert clip_floor._find_originals() is None
+    assert clip_floor._find_originals() == (integrate.loop, integrate._clip_to_end)

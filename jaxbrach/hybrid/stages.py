@@ -274,7 +274,7 @@ def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Int
 # --- the catch -----------------------------------------------------------------------
 
 
-_RK4_STAGES = (np.array([0.5, 0.5, 1.0]), np.array([2.0, 2.0, 1.0]))  # k_i's offsets, weights
+_RK4_STAGES = ((0.5, 0.5, 1.0), (2.0, 2.0, 1.0))  # k2..k4: offsets, weights
 
 
 def _rk4(f, y, dt):
@@ -288,7 +288,8 @@ def _rk4(f, y, dt):
         k = f(0.0, y + c[0] * dt * k, None)
         return (k, acc + c[1] * k), None
 
-    (_, acc), _ = jax.lax.scan(stage, (k1, k1), _RK4_STAGES)
+    stages = tuple(np.asarray(c, y.dtype) for c in _RK4_STAGES)  # (the state's dtype)
+    (_, acc), _ = jax.lax.scan(stage, (k1, k1), stages)
     return y + dt / 6.0 * acc
 
 

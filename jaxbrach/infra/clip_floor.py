@@ -41,6 +41,8 @@ _LOOP_LINES = (
 )
 _CLIP_LINES = ("def _clip_to_end(tprev, tnext, t1, t1_clip_floor, keep_step):",)
 _LOCK = threading.RLock()
+_MARK = "_jaxbrach_clip_floor"  # set on the wrappers: never taken for diffrax's own
+_ORIGINALS: list = []  # [diffrax's (loop, _clip_to_end), or None: not wrapped], once
 _ACTIVE = [0]  # diffeqsolve calls under way (any thread) while the wrappers are in place
 _LOCAL = threading.local()  # .floors: (t1, its threshold) of the loops this thread traces
 
@@ -59,8 +61,9 @@ def hundred_ulps_below(x):
     For 2 * tiny <= |x| (tiny: the smallest normal number) and x > -max / 2, the 100
     numbers below x are all normal and nonzero, and IEEE bit patterns of one sign are
     ordered like their values: the answer is x's bit pattern moved by 100 towards -inf.
-    Otherwise (0, denormals, -inf, and anything a backend's flushing of denormals could
-    make differ) it runs diffrax's 100 calls.  float32 alike; other dtypes: the 100 calls."""
+    Otherwise (0, denormals, -inf, NaN, and anything a backend's flushing of denormals
+    could make differ) it runs diffrax's 100 calls.  float32 alike; other dtypes: the 100
+    calls.  A scalar takes one branch (`lax.cond`); an array computes both (`where`)."""
     x = jnp.asarray(x)
     ints = {8: jnp.int64, 4: jnp.int32}.get(x.dtype.itemsize)
     if ints is None or not jnp.issubdtype(x.dtype, jnp.floating):  # (float16 etc.)
@@ -69,14 +72,20 @@ def hundred_ulps_below(x):
     bits = lax.bitcast_convert_type(x, ints)
     moved = lax.bitcast_convert_type(bits + jnp.where(x > 0, -ULPS, ULPS).astype(ints), x.dtype)
     # (-max / 2: far from -inf, past which the bit pattern would run into NaNs)
-    plain = (jnp.abs(x) >= 2 * finfo.tiny) & (x > -finfo.max / 2)
-    plain = plain | jnp.isnan(x)  # NaN: a NaN (moving its payload keeps it NaN)
+    plain = (jnp.abs(x) >= 2 * finfo.tiny) & (x > -finfo.max / 2)  # (False for NaN)
+    if x.ndim:
+        return jnp.where(plain, moved, _chain(x))
     return lax.cond(plain, lambda: moved, lambda: _chain(x))
 
 
 @hundred_ulps_below.defjvp
 def _hundred_ulps_below_jvp(primals, tangents):  # like prevbefore's: the tangent passes
     return hundred_ulps_below(primals[0]), tangents[0]
+
+
+def _marked(wrapper):
+    setattr(wrapper, _MARK, True)
+    return wrapper
 
 
 def _floors() -> list:
@@ -86,6 +95,7 @@ def _floors() -> list:
 
 
 def _wrap_loop(original):
+    @_marked
     @functools.wraps(original)
     def loop(*args, **kwargs):
         if "t1" not in kwargs:  # (diffrax 0.7.2 passes it by name)
@@ -101,6 +111,7 @@ def _wrap_loop(original):
 
 
 def _wrap_clip(original):
+    @_marked
     @functools.wraps(original)
     def clip_to_end(tprev, tnext, t1, t1_clip_floor, keep_step):
         floors = _floors()
@@ -118,14 +129,21 @@ def source_matches(loop_source: str, clip_source: str) -> bool:
     )
 
 
-@functools.cache
 def _originals():
     """diffrax's `loop` and `_clip_to_end`, or None where their source is not the one this
-    module was written for (then nothing is wrapped)."""
+    module was written for (then nothing is wrapped).  Looked up once, under the lock (a
+    thread that looked while another had its wrappers in place would take those)."""
+    with _LOCK:
+        if not _ORIGINALS:
+            _ORIGINALS.append(_find_originals())
+        return _ORIGINALS[0]
+
+
+def _find_originals():
     import diffrax._integrate as _integrate
 
     loop, clip = getattr(_integrate, "loop", None), getattr(_integrate, "_clip_to_end", None)
-    if loop is None or clip is None:
+    if loop is None or clip is None or getattr(loop, _MARK, False) or getattr(clip, _MARK, False):
         return None
     try:
         sources = inspect.getsource(loop), inspect.getsource(clip)
