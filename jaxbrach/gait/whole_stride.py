@@ -206,18 +206,14 @@ def flow(model: Chain, free: bool, y0, duration, integ: Integrator):
 
     sol = diffeqsolve(
         diffrax.ODETerm(scaled),
-        integ.diffrax_solver(),
-        0.0,
-        1.0,
-        None,
-        y0,
+        integ.diffrax_solver(), 0.0, 1.0, None, y0,
         args=(model, duration),
         saveat=diffrax.SaveAt(t1=True),
         stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
         max_steps=integ.max_steps,
         adjoint=integ.diffrax_adjoint(),
         throw=False,
-    )
+    )  # fmt: skip
     return sol.ys[-1], sol.result == diffrax.RESULTS.successful
 
 
