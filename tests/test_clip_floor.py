@@ -20,6 +20,13 @@ def _hundred_calls(x):
     return x
 
 
+def _same_bits(a, b):
+    """Elementwise: the same bit pattern, or both NaN (any payload)."""
+    a, b = np.atleast_1d(np.asarray(a)), np.atleast_1d(np.asarray(b))
+    ints = np.int64 if a.dtype == np.float64 else np.int32
+    return (a.view(ints) == b.view(ints)) | (np.isnan(a) & np.isnan(b))
+
+
 def _values(dtype):
     """Edge cases (zeros, denormals, the smallest normals, infinities, NaN, the largest
     numbers, powers of two and their neighbours) and random bit patterns."""
@@ -53,22 +60,18 @@ def test_threshold_is_diffraxs_bit_for_bit(dtype):
     ours = np.asarray(jax.jit(jax.vmap(clip_floor.hundred_ulps_below))(xs))
     theirs = np.asarray(jax.jit(jax.vmap(_hundred_calls))(xs))
     assert ours.dtype == theirs.dtype == dtype
-    ints = np.int64 if dtype == np.float64 else np.int32
-    same = (ours.view(ints) == theirs.view(ints)) | (np.isnan(ours) & np.isnan(theirs))
+    same = _same_bits(ours, theirs)
     assert same.all(), xs[~same][:5]
     one, calls = jax.jit(clip_floor.hundred_ulps_below), jax.jit(_hundred_calls)
     for x in xs[:27]:  # the edge cases, unbatched (the cond takes one branch)
-        a, b = np.asarray(one(x)), np.asarray(calls(x))
-        assert a.view(ints) == b.view(ints) or (np.isnan(a) and np.isnan(b)), x
+        assert _same_bits(one(x), calls(x)).all(), x
 
 
 def test_threshold_of_an_array():
     """Unbatched arrays (no cond: both branches, selected) give the same bits."""
     xs = _values(np.float64)[:27]
     ours, theirs = jax.jit(clip_floor.hundred_ulps_below)(xs), jax.jit(_hundred_calls)(xs)
-    ours, theirs = np.asarray(ours), np.asarray(theirs)
-    same = (ours.view(np.int64) == theirs.view(np.int64)) | (np.isnan(ours) & np.isnan(theirs))
-    assert same.all()
+    assert _same_bits(ours, theirs).all()
 
 
 def test_threshold_passes_the_tangent():

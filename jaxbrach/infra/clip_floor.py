@@ -14,7 +14,7 @@ process that loads a stored program parses and analyses each of them again (the 
 bit pattern moved by 100; diffrax's own 100 calls, in a `fori_loop`, where that shortcut
 would not be exact), and `_clip_to_end`, diffrax's use of the threshold, gets that value
 instead of diffrax's.  diffrax's 100 calls are still traced, but nothing uses their result,
-so XLA drops them.  The threshold is bit-for-bit diffrax's for every float64 (tested), so
+so XLA drops them.  The threshold is bit-for-bit diffrax's for float64 and float32 (tested), so
 no result changes.  No upstream issue asks for this; if a later diffrax changes `loop` or
 `_clip_to_end` (their source no longer has the lines below), nothing is wrapped and the
 programs are simply larger.
