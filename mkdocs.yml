@@ -122,7 +122,10 @@ nav:
       - Integration: reference/hybrid.md
       - Gaits and shooting: reference/gait.md
       - Solving: reference/solver.md
-      - Analysis: reference/analysis.md
+      - The whole stride: reference/stride.md
+      - Judging a gait: reference/judge.md
+      - Stability: reference/stability.md
+      - Without assumed symmetry: reference/asymmetric.md
       - Continuation: reference/continuation.md
       - Search: reference/searcher.md
       - Files: reference/files.md

@@ -31,8 +31,8 @@ import time
 import numpy as np
 
 import jaxbrach as jb
-from jaxbrach.analysis.whole_stride_search import search_asymmetric
-from jaxbrach.gait import whole_stride as ws
+from jaxbrach.asymmetric import shooting as ws
+from jaxbrach.asymmetric.search import search_asymmetric
 from jaxbrach.gait.shooting import Gait
 
 CONTINUOUS_GUESS = [9.74058, -7.12903, -28.9644]

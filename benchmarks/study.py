@@ -47,8 +47,8 @@ def main(argv=None) -> int:
 
     t0 = time.perf_counter()
     import jaxbrach as jb
-    from jaxbrach.analysis.study import parameter_study, row_compiles
-    from jaxbrach.analysis.study_result import OUTCOMES
+    from jaxbrach.continuation.study import parameter_study, row_compiles
+    from jaxbrach.continuation.study_result import OUTCOMES
     from jaxbrach.viz.study import plot_study
 
     model = jb.get_model("two-link")

@@ -112,34 +112,34 @@ _EXPORTS = {
     "jacobian": "solver.solve",
     "result_name": "hybrid.results",
     "solve": "solver.solve",
-    "StrideRecord": "analysis.stride",
-    "simulate_strides": "analysis.stride",
-    "verify_gait": "analysis.verify",
-    "WholeStride": "gait.whole_stride",
-    "solve_whole_stride": "solver.whole_stride",
-    "search_asymmetric": "analysis.whole_stride_search",
-    "parameter_study": "analysis.study",
-    "ParameterStudy": "analysis.study_result",
+    "StrideRecord": "stride.reconstruct",
+    "simulate_strides": "stride.reconstruct",
+    "verify_gait": "judge.verify",
+    "WholeStride": "asymmetric.shooting",
+    "solve_whole_stride": "asymmetric.newton",
+    "search_asymmetric": "asymmetric.search",
+    "parameter_study": "continuation.study",
+    "ParameterStudy": "continuation.study_result",
     "plot_study": "viz.study",
-    "solution_report": "analysis.report",
-    "gait_descriptors": "analysis.descriptors",
-    "gibbon_likeness": "analysis.gibbon",
-    "judge_stride": "analysis.gibbon",
-    "GIBBON_CRITERIA": "analysis.gibbon:CRITERIA",
-    "Criterion": "analysis.gibbon",
+    "solution_report": "judge.report",
+    "gait_descriptors": "judge.descriptors",
+    "gibbon_likeness": "judge.gibbon",
+    "judge_stride": "judge.gibbon",
+    "GIBBON_CRITERIA": "judge.gibbon:CRITERIA",
+    "Criterion": "judge.gibbon",
     "plot_gallery": "viz.gallery",
-    "report": "analysis.report",
+    "report": "judge.report",
     "plot": "viz",
     "RESULT_NAMES": "hybrid.results",
     "load_solution": "files.solution",
-    "family_dimension": "analysis.family",
-    "floquet": "analysis.floquet",
-    "Floquet": "analysis.floquet",
-    "floquet_along": "analysis.floquet_along",
-    "catch_speed_fit": "analysis.catch_speed",
+    "family_dimension": "stability.family",
+    "floquet": "stability.floquet",
+    "Floquet": "stability.floquet",
+    "floquet_along": "stability.along",
+    "catch_speed_fit": "stride.catch_speed",
     "plot_floquet": "viz.floquet",
-    "sensitivity": "analysis.sensitivity",
-    "Sensitivity": "analysis.sensitivity",
+    "sensitivity": "stability.sensitivity",
+    "Sensitivity": "stability.sensitivity",
     "Continuation": "continuation.branch",
     "Branch": "continuation.branch",
     "Family": "continuation.run",
@@ -175,32 +175,17 @@ _EXPORTS = {
 }
 
 if TYPE_CHECKING:
-    from .analysis.catch_speed import catch_speed_fit as catch_speed_fit
-    from .analysis.descriptors import gait_descriptors as gait_descriptors
-    from .analysis.family import family_dimension as family_dimension
-    from .analysis.floquet import Floquet as Floquet
-    from .analysis.floquet import floquet as floquet
-    from .analysis.floquet_along import floquet_along as floquet_along
-    from .analysis.gibbon import CRITERIA as GIBBON_CRITERIA
-    from .analysis.gibbon import Criterion as Criterion
-    from .analysis.gibbon import gibbon_likeness as gibbon_likeness
-    from .analysis.gibbon import judge_stride as judge_stride
-    from .analysis.report import report as report
-    from .analysis.report import solution_report as solution_report
-    from .analysis.sensitivity import Sensitivity as Sensitivity
-    from .analysis.sensitivity import sensitivity as sensitivity
-    from .analysis.stride import StrideRecord as StrideRecord
-    from .analysis.stride import simulate_strides as simulate_strides
-    from .analysis.study import parameter_study as parameter_study
-    from .analysis.study_result import ParameterStudy as ParameterStudy
-    from .analysis.verify import verify_gait as verify_gait
-    from .analysis.whole_stride_search import search_asymmetric as search_asymmetric
+    from .asymmetric.newton import solve_whole_stride as solve_whole_stride
+    from .asymmetric.search import search_asymmetric as search_asymmetric
+    from .asymmetric.shooting import WholeStride as WholeStride
     from .continuation.branch import Branch as Branch
     from .continuation.branch import Continuation as Continuation
     from .continuation.homotopy import Homotopy as Homotopy
     from .continuation.homotopy import homotopy as homotopy
     from .continuation.run import Family as Family
     from .continuation.run import continue_gait as continue_gait
+    from .continuation.study import parameter_study as parameter_study
+    from .continuation.study_result import ParameterStudy as ParameterStudy
     from .files.solution import load_solution as load_solution
     from .files.solution import save_solution as save_solution
     from .gait.problem import ShootingProblem as ShootingProblem
@@ -208,13 +193,20 @@ if TYPE_CHECKING:
     from .gait.shooting import residual as residual
     from .gait.shooting import shooting_residual as shooting_residual
     from .gait.symmetry import condition_labels as condition_labels
-    from .gait.whole_stride import WholeStride as WholeStride
     from .hybrid.phases import Integrator as Integrator
     from .hybrid.phases import precise as precise
     from .hybrid.results import RESULT_NAMES as RESULT_NAMES
     from .hybrid.results import RESULTS as RESULTS
     from .hybrid.results import result_name as result_name
     from .infra.cache import enable_compilation_cache as enable_compilation_cache
+    from .judge.descriptors import gait_descriptors as gait_descriptors
+    from .judge.gibbon import CRITERIA as GIBBON_CRITERIA
+    from .judge.gibbon import Criterion as Criterion
+    from .judge.gibbon import gibbon_likeness as gibbon_likeness
+    from .judge.gibbon import judge_stride as judge_stride
+    from .judge.report import report as report
+    from .judge.report import solution_report as solution_report
+    from .judge.verify import verify_gait as verify_gait
     from .model.builders import MODELS as MODELS
     from .model.builders import arm_link as arm_link
     from .model.builders import custom_chain as custom_chain
@@ -253,7 +245,15 @@ if TYPE_CHECKING:
     from .solver.solve import jacobian as jacobian
     from .solver.solve import solve as solve
     from .solver.solve import solve_problem as solve_problem
-    from .solver.whole_stride import solve_whole_stride as solve_whole_stride
+    from .stability.along import floquet_along as floquet_along
+    from .stability.family import family_dimension as family_dimension
+    from .stability.floquet import Floquet as Floquet
+    from .stability.floquet import floquet as floquet
+    from .stability.sensitivity import Sensitivity as Sensitivity
+    from .stability.sensitivity import sensitivity as sensitivity
+    from .stride.catch_speed import catch_speed_fit as catch_speed_fit
+    from .stride.reconstruct import StrideRecord as StrideRecord
+    from .stride.reconstruct import simulate_strides as simulate_strides
     from .viz import plot as plot
     from .viz.animation import animate as animate
     from .viz.animation import frame_times as frame_times

@@ -14,7 +14,7 @@ import numpy as np
 
 def main(argv: list[str]) -> int:
     coordinator, n, pid, grid, chunk, out = argv
-    from jaxbrach.searcher.cluster import join, resolve_cluster
+    from jaxbrach.distributed.cluster import join, resolve_cluster
 
     cluster = join(resolve_cluster(coordinator, int(n), int(pid), timeout_s=60))  # first
     from jaxbrach.gait.shooting import Gait

@@ -217,13 +217,13 @@ def test_help_names_the_models_and_gaits_there_are():
     """The help text's literal names (kept light: no diffrax import) are the real ones."""
     from jaxbrach import MODELS
     from jaxbrach.cli.names import CLUSTER_TIMEOUT_S, GAIT_NAMES, MODEL_NAMES
+    from jaxbrach.distributed.join import DEFAULT_TIMEOUT_S
     from jaxbrach.gait.shooting import GAITS
-    from jaxbrach.searcher.cluster_join import DEFAULT_TIMEOUT_S
 
     assert MODEL_NAMES == tuple(MODELS) and GAIT_NAMES == GAITS
     assert CLUSTER_TIMEOUT_S == DEFAULT_TIMEOUT_S
-    from jaxbrach.analysis.simulation import GRID_CHUNK
     from jaxbrach.cli.names import GRID_CHUNK as HELP_GRID_CHUNK
+    from jaxbrach.stride.simulation import GRID_CHUNK
 
     assert HELP_GRID_CHUNK == GRID_CHUNK
 

@@ -230,7 +230,7 @@ def test_newton_step_test_is_off_where_a_tolerance_is_infinite():
 def test_family_dimension_matches_the_counting_argument(name, kind, point, expected):
     """MODELS.md: free variables minus conditions (rigid-body continuous: a one-parameter
     family; two-link continuous: isolated; three-link ricochet: a family in theta_rel)."""
-    from jaxbrach.analysis.family import family_dimension
+    from jaxbrach.stability.family import family_dimension
 
     model = jb.get_model(name)
     gait = Gait(kind)
@@ -247,7 +247,7 @@ def test_family_dimension_matches_the_counting_argument(name, kind, point, expec
 
 
 def test_family_dimension_of_the_two_link_ricochet_family(release_family):
-    from jaxbrach.analysis.family import family_dimension
+    from jaxbrach.stability.family import family_dimension
 
     p = release_family.branch.points[len(release_family.branch.points) // 3]
     dim, sv = family_dimension(jb.two_link(), Gait("ricochet"), p.point)

@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach.analysis.descriptors import FORWARD_MIN_STRIDE, gait_descriptors, motion
-from jaxbrach.analysis.gibbon import CRITERIA, gibbon_likeness, judge_stride
-from jaxbrach.analysis.stride import simulate_strides
 from jaxbrach.gait.shooting import Gait
+from jaxbrach.judge.descriptors import FORWARD_MIN_STRIDE, gait_descriptors, motion
+from jaxbrach.judge.gibbon import CRITERIA, gibbon_likeness, judge_stride
+from jaxbrach.stride.reconstruct import simulate_strides
 
 # name: (model, gait, crossing, starting rates, release in degrees)
 CASES = {

@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach.analysis import simulation
-from jaxbrach.analysis.perturb import Perturbation, parse_perturbation
-from jaxbrach.analysis.simulation import classify, simulate_gait
-from jaxbrach.analysis.stride_map import StrideResult
 from jaxbrach.cli import main
 from jaxbrach.gait.shooting import Gait
 from jaxbrach.hybrid import stages
+from jaxbrach.stride import simulation
+from jaxbrach.stride.map import StrideResult
+from jaxbrach.stride.perturb import Perturbation, parse_perturbation
+from jaxbrach.stride.simulation import classify, simulate_gait
 
 TWO_LINK = [1.5505189108055, 11.733043896405]  # MODELS.md, continuous, 1st crossing
 RIGID_BODY = [9.0, -8.94693865402]
@@ -266,7 +266,7 @@ def _stride(**kw):
 
 
 def test_outcomes():
-    """The documented criteria (`analysis.simulation`): periodic against the gait; bounded
+    """The documented criteria (`stride.simulation`): periodic against the gait; bounded
     without energy lost; settled when the last stride repeats its predecessor to 1e-6;
     decaying otherwise; a fall or a failed integration first."""
     assert classify([_stride(periodicity_error=1e-8)] * 3, True) == "periodic"

@@ -7,9 +7,9 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach import viz as _plot
-from jaxbrach.analysis.stride import FLIGHT, simulate_strides
 from jaxbrach.gait.shooting import Gait
 from jaxbrach.solver.solve import solve
+from jaxbrach.stride.reconstruct import FLIGHT, simulate_strides
 
 
 def _record(model, gait, guess, release_deg=None):

@@ -141,17 +141,21 @@ def test_import_loads_neither_matplotlib_nor_scipy():
 # rank only (README "How it works"); rooms of one rank do not import each other.
 ROOM_RANK = {
     "infra": 0,
+    "distributed": 0,
     "model": 1,
     "hybrid": 2,
     "gait": 3,
     "solver": 4,
-    "analysis": 5,
-    "continuation": 5,
+    "stride": 5,
     "files": 5,
-    "searcher": 6,
-    "viz": 7,
-    "reproduce": 8,
-    "cli": 9,
+    "judge": 6,
+    "stability": 6,
+    "asymmetric": 6,
+    "continuation": 7,
+    "searcher": 7,
+    "viz": 8,
+    "reproduce": 9,
+    "cli": 10,
 }
 
 

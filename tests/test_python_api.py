@@ -215,7 +215,7 @@ def test_search_result_is_short_and_exports_records():
 
 
 def test_reports_say_whether_the_gait_verifies(two):
-    from jaxbrach.analysis.verify import violations
+    from jaxbrach.judge.verify import violations
 
     rep = jb.report(two, strides=1)
     assert rep["verified"] is True and rep["violations"] == []

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach.analysis.sensitivity import QUANTITIES, _implicit, sensitivity
 from jaxbrach.cli import main
 from jaxbrach.gait.shooting import Gait, initial_state
+from jaxbrach.stability.sensitivity import QUANTITIES, _implicit, sensitivity
 
 TWO = (1.5505189108055, 11.733043896405)
 THREE = ((9.991543419533, 3.500844111575, -6.919968841782), 20.0)

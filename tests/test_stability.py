@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach.analysis.catch_speed import catch_speed_fit
-from jaxbrach.analysis.floquet import (
+from jaxbrach.cli import main
+from jaxbrach.gait.shooting import Gait
+from jaxbrach.hybrid import phases as ph
+from jaxbrach.stability.floquet import (
     GaitMap,
     classify,
     floquet,
@@ -20,10 +22,8 @@ from jaxbrach.analysis.floquet import (
     lift,
     section_coordinates,
 )
-from jaxbrach.analysis.stride_map import stride_map
-from jaxbrach.cli import main
-from jaxbrach.gait.shooting import Gait
-from jaxbrach.hybrid import phases as ph
+from jaxbrach.stride.catch_speed import catch_speed_fit
+from jaxbrach.stride.map import stride_map
 
 # Converged by `jb.solve` (residual <= 1e-12; rate 1 held): the published rigid-body
 # continuous gait, a rigid-body ricochet gait at theta_rel = 40 deg, and two more members of

@@ -10,13 +10,13 @@ import optimistix as optx
 import pytest
 
 import jaxbrach as jb
-from jaxbrach.analysis.simulation import simulate_gait
-from jaxbrach.analysis.stride_map import STATUS_OK, _stride_jit, stride_map
 from jaxbrach.cli import main
 from jaxbrach.gait.shooting import Gait
 from jaxbrach.hybrid import stages
 from jaxbrach.infra import stored
 from jaxbrach.model.closed_form import point_mass_continuous, point_mass_ricochet
+from jaxbrach.stride.map import STATUS_OK, _stride_jit, stride_map
+from jaxbrach.stride.simulation import simulate_gait
 
 # The published gaits of MODELS.md: (model, gait, guess, release_deg, fixed rates)
 GAITS = {

@@ -1,5 +1,5 @@
 """The two-link parameter study (issue 13 item 5): gaits followed over a grid of arm.mass x
-arm.com and judged gibbon-like or not (`jaxbrach.analysis.study`), and its figure.
+arm.com and judged gibbon-like or not (`jaxbrach.continuation.study`), and its figure.
 
 One study on a 3 x 3 grid (the published gait of Fig. 6 as the only seed) serves the tests:
 the grid holds the published parameters (its corner, row 2 column 0) and, at 1.4 x the
@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach.analysis.gibbon import judge_stride
-from jaxbrach.analysis.stride import simulate_strides
-from jaxbrach.analysis.study import parameter_study, row_compiles
-from jaxbrach.analysis.study_result import NOT_REACHED, OUTCOMES
+from jaxbrach.continuation.study import parameter_study, row_compiles
+from jaxbrach.continuation.study_result import NOT_REACHED, OUTCOMES
+from jaxbrach.judge.gibbon import judge_stride
+from jaxbrach.stride.reconstruct import simulate_strides
 from jaxbrach.viz.study import plot_study
 
 FIG6 = (1.5505189108055, 11.733043896405)

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach.analysis.stride_map import stride_map
-from jaxbrach.analysis.verify import verify_gait, violations
 from jaxbrach.gait.shooting import initial_state
+from jaxbrach.judge.verify import verify_gait, violations
+from jaxbrach.stride.map import stride_map
 
 TWO_LINK = [1.5505189108055, 11.733043896405]  # MODELS.md, continuous contact
 RIGID = [9.0, -8.94693865402]  # MODELS.md, continuous contact, rate 1 fixed
@@ -94,7 +94,7 @@ def test_release_side_follows_the_shooting_rule():
     """The shooting problem releases where theta_1 rises through +theta_rel, whichever way
     the gait starts; `release_side` = +1 simulates that, 0 the stride's own direction (a
     backward start releases at -theta_rel: the mirror image of the forward stride)."""
-    from jaxbrach.analysis.stride_map import StrideSettings
+    from jaxbrach.stride.map import StrideSettings
 
     model = jb.point_mass_model()
     rel = math.radians(45.0)
@@ -116,7 +116,7 @@ def test_release_side_follows_the_shooting_rule():
 def _runs(errors, missed_at=None):
     """Synthetic strides (`Simulation.strides`): every catch clean, the given periodicity
     errors, stride `missed_at` (1-based) and those with error None misses."""
-    from jaxbrach.analysis.simulation import Simulation
+    from jaxbrach.stride.simulation import Simulation
 
     def one(k, e):
         miss = k == missed_at or e is None
@@ -137,7 +137,7 @@ def test_a_late_failure_after_amplified_round_off_is_the_gaits_instability():
     until a stride misses.  After a clean stride 1 and a 1000-fold growth that is a
     divergence (the gait verifies over the strides before it); without the growth, or at
     stride 2, the miss is the gait's."""
-    from jaxbrach.analysis.verify import _measure
+    from jaxbrach.judge.verify import _measure
 
     m = _measure(_runs([1e-11, 1e-8, None], missed_at=3), 3)
     assert violations(m) == [] and m["stride_failure"] is None
@@ -162,7 +162,7 @@ def test_a_second_stride_off_only_by_amplified_round_off_is_the_gaits_instabilit
     1's error, failing no other check by more than that, the gait verifies over stride 1
     and the divergence says so; a stride 2 that misses, whose error grew less, or whose
     energy is off by more, is the gait's failure."""
-    from jaxbrach.analysis.verify import _measure
+    from jaxbrach.judge.verify import _measure
 
     m = _measure(_runs([2e-9, 5e-5, None], missed_at=3), 3)
     assert violations(m) == [] and m["verified_strides"] == 1
@@ -188,7 +188,7 @@ def test_a_swing_back_before_the_catch_is_no_miss():
     """The stride map flags `missed` when the support link swings back through the vertical
     before a catch (a later swing may still catch): a stride that then catches, cleanly and
     periodically, is no failure; one that never catches is."""
-    from jaxbrach.analysis.verify import _measure
+    from jaxbrach.judge.verify import _measure
 
     sim = _runs([1e-11, 1e-11])
     sim.strides[0]["missed"] = True  # swung back, then caught (caught stays True)
@@ -236,7 +236,7 @@ def test_a_crossing_two_gait_the_stride_map_fails_falls_back_to_the_reconstructi
     """Where the stride map's run of a crossing > 1 gait fails a check (its swing recrosses
     the vertical after the catch, say), the sampled reconstruction verifies it, and
     `verified_on` says why, with what the stride map reported."""
-    import jaxbrach.analysis.verify as verify
+    import jaxbrach.judge.verify as verify
 
     model, gait = jb.two_link(), jb.Gait("continuous", crossing=2)
     sol = jb.solve(model, gait, CROSSING_2)
@@ -258,7 +258,7 @@ def test_a_crossing_two_root_that_touches_the_ceiling_earlier_is_said_so():
     section, t = 0.442 s) and swings on to a second symmetric section at 1.327 s.  The
     stride map catches at the first touch, so the verification says so and verifies the
     crossing-2 reading on the reconstruction."""
-    from jaxbrach.analysis.verify import verification
+    from jaxbrach.judge.verify import verification
 
     model, gait = jb.two_link(), jb.Gait("continuous", crossing=2)
     sol = jb.solve(model, gait, [-3.56058, -10.196])
@@ -274,7 +274,7 @@ def test_a_gait_released_by_rate_is_not_run_on_the_stride_map_by_its_params():
     """`stride_map_first` reads a ricochet root's last parameter as theta_rel; a root
     released by rate carries a rate there, so it declines (None), and the reconstruction's
     `verified_on` says why."""
-    from jaxbrach.analysis.verify import on_reconstruction, stride_map_first
+    from jaxbrach.judge.verify import on_reconstruction, stride_map_first
 
     gait = jb.Gait("ricochet", crossing=2, release_on="rate")
     assert stride_map_first(jb.two_link(), gait, [1.0, 2.0, 0.5], 1, 0.0, 1.0) is None

@@ -197,8 +197,8 @@ def test_preloads_are_the_programs_the_report_runs(tmp_path, monkeypatch):
     """`preload_report` and `preload_family_dimension` load exactly the programs that
     `solution_report` and `family_dimension` then run (the same keys: nothing loaded twice,
     nothing preloaded in vain)."""
-    from jaxbrach.analysis.family import family_dimension, preload_family_dimension
-    from jaxbrach.analysis.report import preload_report, solution_report
+    from jaxbrach.judge.report import preload_report, solution_report
+    from jaxbrach.stability.family import family_dimension, preload_family_dimension
 
     _fresh_process(monkeypatch, tmp_path / "programs")
     sol = _solve()
@@ -356,7 +356,7 @@ def test_building_a_solve_on_the_host_runs_no_jax_program():
         import numpy as np
         import jax
         import jaxbrach as jb
-        from jaxbrach.analysis.stride_map import StrideSettings, _stride_args
+        from jaxbrach.stride.map import StrideSettings, _stride_args
         from jaxbrach.gait.problem import ShootingProblem, unknowns_from_mask
         from jaxbrach.gait.shooting import Gait, initial_state
         from jaxbrach.solver.solve import make_params

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach.analysis.whole_stride_search import deduplicate, orbit_symmetry, verify
-from jaxbrach.gait import whole_stride as ws
+from jaxbrach.asymmetric import shooting as ws
+from jaxbrach.asymmetric.newton import solve_whole_stride_batch
+from jaxbrach.asymmetric.search import deduplicate, orbit_symmetry, verify
 from jaxbrach.gait.shooting import Gait
-from jaxbrach.solver.whole_stride import solve_whole_stride_batch
 
 TWO_LINK = np.array([1.5505189108055, 11.733043896405])  # MODELS.md, published
 THREE_LINK = np.array([9.991543419533, 3.500844111575, -6.919968841782])  # at 20 degrees

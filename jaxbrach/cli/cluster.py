@@ -1,6 +1,6 @@
 """`--distributed`: `jaxbrach search`, `continue FILE...` and `simulate --grid` over several
-processes or hosts (CLI.md, "Several processes or hosts"; the engine: `searcher.cluster`,
-`searcher.distributed` for the search, `searcher.gather` for the others; the commands'
+processes or hosts (CLI.md, "Several processes or hosts"; the engine: `distributed.cluster`,
+`searcher.distributed` for the search, `distributed.gather` for the others; the commands'
 own parts: `cli.cluster_jobs`)."""
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ def check_cluster_args(args) -> None:
 
 def join_cluster(args):
     """Join the cluster `args` name (or JAX detects): a ClusterError is bad input."""
-    from ..searcher.cluster import DEFAULT_TIMEOUT_S, ClusterError, join, resolve_cluster
+    from ..distributed.cluster import DEFAULT_TIMEOUT_S, ClusterError, join, resolve_cluster
 
     timeout = DEFAULT_TIMEOUT_S if args.cluster_timeout is None else args.cluster_timeout
     try:
@@ -94,7 +94,7 @@ def run_on_cluster(args, job: str, work) -> int:
     cluster is left (a call returning the exit status: process 0 prints its output
     there).  A cluster that cannot be joined, or processes given different jobs, are bad
     input (exit 2, one line); a process lost or failed mid-run is one line, exit 1."""
-    from ..searcher.cluster import MESSAGE_PREFIX, ClusterError, PeerLost
+    from ..distributed.cluster import MESSAGE_PREFIX, ClusterError, PeerLost
     from ..searcher.progress import terminate_as_interrupt
 
     cluster = join_cluster(args)

@@ -5,7 +5,7 @@ the join, liveness, failures and their one-line messages, as for `search --distr
 Every process reads the same inputs and runs its `share` of the items -- the solution files
 of `continue` (file k on process k mod P), the grid points of `simulate --grid` (point k on
 process k mod P, in whole compiled batches of its own, padded as one process pads its
-last) -- and hands its per-item results to process 0 as JSON (`searcher.gather`), which
+last) -- and hands its per-item results to process 0 as JSON (`distributed.gather`), which
 prints and writes what one process would (in the input order), plus `processes` in the
 JSON.  The others print one line on stderr and write nothing.  An interrupt stops every
 process (a distributed run keeps no partial result: rerun it).
@@ -44,8 +44,8 @@ def cmd_continue_distributed(args, files: list[str], t0: float) -> int:
     _check_continue_args(args)
 
     def work(cluster, line):
-        from ..searcher.cluster import share
-        from ..searcher.gather import gather_items, job_digest
+        from ..distributed.cluster import share
+        from ..distributed.gather import gather_items, job_digest
         from .continuation import _load
 
         for f in files:  # every file loaded on every process: a bad one is process 0's too
@@ -117,8 +117,8 @@ def cmd_simulate_distributed(args) -> int:
     t0 = time.perf_counter()
 
     def work(cluster, line):
-        from ..searcher.cluster import share
-        from ..searcher.gather import gather_items, job_digest
+        from ..distributed.cluster import share
+        from ..distributed.gather import gather_items, job_digest
         from .simulate import _load, _perturbations, grid_points, head_doc
 
         model, gait, rates, release, release_deg = _load(args)

@@ -150,8 +150,8 @@ class _Failed:
 def _reports(fam, strides: int):
     if isinstance(fam, _Failed):
         return fam.doc()
-    from ..analysis.report import solution_report
     from ..continuation.report import as_solution, family_dict, model_at
+    from ..judge.report import solution_report
 
     final = fam.branch.final
     n_state = 2 * (fam.model.n + 2) if fam.gait.ricochet else 2 * fam.model.n

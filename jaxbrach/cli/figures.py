@@ -12,8 +12,8 @@ from .common import (
 
 
 def _record_from_file(path, strides, samples=65):
-    from ..analysis.report import record_from_solution
     from ..files.solution import load_solution
+    from ..judge.report import record_from_solution
 
     try:
         model, gait, doc = load_solution(path)
@@ -30,7 +30,7 @@ def write_search_gallery(model, gait, solutions, out_dir, *, max_gaits: int = GA
     (best first, at most `max_gaits`), each with its gibbon criteria under it; the labels
     are the solution files' numbers ("gait 3" is solution-3.json).  Returns the path."""
     from .. import viz as _plot
-    from ..analysis.report import record_from_solution
+    from ..judge.report import record_from_solution
 
     ranked = sorted(range(len(solutions)), key=lambda k: -(solutions[k].get("gibbon_score") or 0))
     entries = []

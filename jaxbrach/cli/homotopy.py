@@ -17,7 +17,7 @@ def _progress_bar(enabled: bool):
 
 def _solve_style(model, gait, point, strides):
     """The solve-style object of a target-model gait, verified (by a fresh solve)."""
-    from ..analysis.report import solution_report
+    from ..judge.report import solution_report
     from ..solver.solve import solve
 
     n = model.n

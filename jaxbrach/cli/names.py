@@ -4,5 +4,5 @@ equal to `jaxbrach.MODELS` and `gait.shooting.GAITS`."""
 
 MODEL_NAMES = ("point-mass", "rigid-body", "two-link", "three-link", "five-link")
 GAIT_NAMES = ("continuous", "ricochet")
-CLUSTER_TIMEOUT_S = 60.0  # --cluster-timeout's default: searcher.cluster_join.DEFAULT_TIMEOUT_S
-GRID_CHUNK = 64  # simulate --grid batch size: analysis.simulation.GRID_CHUNK
+CLUSTER_TIMEOUT_S = 60.0  # --cluster-timeout's default: distributed.join.DEFAULT_TIMEOUT_S
+GRID_CHUNK = 64  # simulate --grid batch size: stride.simulation.GRID_CHUNK

@@ -78,7 +78,7 @@ def _load(args):
 
 def _perturbations(args, n):
     """(the combined --perturb, the grid axes) of the arguments."""
-    from ..analysis.perturb import Perturbation, parse_grid_axis, parse_perturbation
+    from ..stride.perturb import Perturbation, parse_grid_axis, parse_perturbation
 
     try:
         base = Perturbation()
@@ -114,7 +114,7 @@ def _grid_chunks(model, gait, rates, release, points, strides, batch, bar, sims:
     `sims` as it finishes (an interrupt keeps them).  The batches are those of one
     `simulate_grid` call (the last padded with its last point: the same program, the same
     numbers)."""
-    from ..analysis.simulation import _batch_size, simulate_grid
+    from ..stride.simulation import _batch_size, simulate_grid
 
     total = len(points)
     bs = _batch_size(total, batch)
@@ -138,7 +138,7 @@ def _grid_doc(head, axes, sims) -> dict:
 def grid_doc(head, axes, entries: list[dict], oks: list[bool]) -> dict:
     """`simulate --grid`'s JSON object of the grid points' `map` entries
     (`Simulation.summary`) and whether each ran (`Simulation.ok`)."""
-    from ..analysis.simulation import OUTCOMES
+    from ..stride.simulation import OUTCOMES
 
     counts = {k: sum(e["outcome"] == k for e in entries) for k in OUTCOMES}
     return {
@@ -162,7 +162,7 @@ def grid_output(args, out: dict, points) -> int:
 
 def grid_points(model, base, axes) -> list:
     """The grid's perturbations, in order."""
-    from ..analysis.perturb import grid_perturbations
+    from ..stride.perturb import grid_perturbations
 
     try:
         return grid_perturbations(axes, model.n, base)
@@ -203,7 +203,7 @@ def _stride_bar(enabled: bool):
 def _strides_doc(model, head, sim) -> dict:
     import numpy as np
 
-    from ..analysis.simulation import finite_or_none
+    from ..stride.simulation import finite_or_none
 
     return {
         **head,
@@ -263,7 +263,7 @@ def cmd_simulate(args) -> int:
 def _run_strides(args, head, model, gait, rates, release, base) -> int:
     import numpy as np
 
-    from ..analysis.simulation import (
+    from ..stride.simulation import (
         Simulation,
         _gait_args,
         classify,

@@ -88,7 +88,7 @@ def _sensitivity_names(model, args):
     """The `--sensitivity` names, checked against the model's (None: not asked for)."""
     if args.sensitivity is None:
         return None
-    from ..analysis.sensitivity import check_parameter_names
+    from ..stability.sensitivity import check_parameter_names
 
     try:
         return check_parameter_names(model, args.sensitivity)
@@ -102,7 +102,7 @@ def _add_sensitivity(rep: dict, model, gait, sol, names, fixed, free_release: bo
     Raises:
         BadInput: a singular Jacobian (a family not held, a fold), with the reason.
     """
-    from ..analysis.sensitivity import sensitivity
+    from ..stability.sensitivity import sensitivity
 
     rep["sensitivity"] = None
     if not rep["converged"]:
@@ -117,11 +117,11 @@ def _add_sensitivity(rep: dict, model, gait, sol, names, fixed, free_release: bo
 
 
 def cmd_solve(args) -> int:
-    from ..analysis.family import preload_family_dimension
-    from ..analysis.report import preload_report, solution_report
     from ..files.solution import save_solution
     from ..gait.shooting import Gait
+    from ..judge.report import preload_report, solution_report
     from ..solver.solve import solve
+    from ..stability.family import preload_family_dimension
 
     model = _model(args.model, args.set)
     _check_gait_args(args)
@@ -153,7 +153,7 @@ def cmd_solve(args) -> int:
         raise BadInput(str(e)) from None
     family = (None, None)
     if bool(sol.converged):  # before the report: its program loads on this thread while
-        from ..analysis.family import family_dimension  # the stride map's loads on the other
+        from ..stability.family import family_dimension  # the stride map's loads on the other
 
         family = family_dimension(model, gait, sol.params)
     rep = solution_report(model, gait, sol, strides=args.strides)

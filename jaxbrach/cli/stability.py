@@ -16,8 +16,8 @@ def _load_gait(path):
 
 
 def _load_branch(path) -> dict:
-    from ..analysis.floquet_along import branch_points
     from ..files.solution import read_json_file
+    from ..stability.along import branch_points
 
     try:
         doc = read_json_file(path, "branch")
@@ -82,7 +82,7 @@ class _NoGait(Exception):
 
 
 def _gait_doc(args) -> dict:
-    from ..analysis.floquet import floquet
+    from ..stability.floquet import floquet
 
     model, gait, rates, rel = _load_gait(args.file)
     try:
@@ -115,7 +115,7 @@ def cmd_stability(args) -> int:
             return EXIT_FAILED
         text.append(_gait_text(out))
     if branch is not None:
-        from ..analysis.floquet_along import floquet_along
+        from ..stability.along import floquet_along
 
         def tick(i, n):
             if not args.no_progress:

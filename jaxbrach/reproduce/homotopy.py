@@ -18,10 +18,10 @@ import time
 
 import numpy as np
 
-from ..analysis.report import solution_report
 from ..continuation.homotopy import homotopy
 from ..gait.shooting import Gait
 from ..hybrid.phases import precise
+from ..judge.report import solution_report
 from ..model.builders import get_model
 from ..searcher.guesses import energy_phase_grid
 from ..searcher.run import search

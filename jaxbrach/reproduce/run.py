@@ -9,10 +9,10 @@ import time
 
 import numpy as np
 
-from ..analysis.report import solution_report
 from ..files.solution import save_solution
 from ..gait.shooting import Gait
 from ..hybrid.phases import precise
+from ..judge.report import solution_report
 from ..model.builders import get_model
 from ..model.closed_form import point_mass_continuous, point_mass_ricochet
 from ..solver.solve import solve
@@ -113,7 +113,7 @@ def closed_form(pub: Published, model) -> dict:
 
 def gibbon_columns(report: dict) -> dict:
     """The gibbon-likeness of a solve-style report as row keys: `gibbon_like`, `gibbon_score`
-    and `because` (the failed criteria; `analysis.gibbon`); None where not converged."""
+    and `because` (the failed criteria; `judge.gibbon`); None where not converged."""
     return {k: report.get(k) for k in ("gibbon_like", "gibbon_score", "because")}
 
 
@@ -233,7 +233,7 @@ def write_figures(out_dir, solved, progress=None) -> list[str]:
         from .. import viz as _plot
     except ImportError:  # plotting not available
         return []
-    from ..analysis.report import record_from_solution
+    from ..judge.report import record_from_solution
 
     files, items = [], []
     for pub, model, gait, report in solved:

@@ -1,15 +1,15 @@
 """What kind of gait a root is: its descriptors, its mirror class's forward member, and
-whether it is gibbon-like (`analysis.descriptors`, `analysis.gibbon`)."""
+whether it is gibbon-like (`judge.descriptors`, `judge.gibbon`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.descriptors import FORWARD_MIN_STRIDE, motion
-from ..analysis.gibbon import judge_stride
-from ..analysis.stride import StrideRecord
 from ..gait.shooting import Gait
+from ..judge.descriptors import FORWARD_MIN_STRIDE, motion
+from ..judge.gibbon import judge_stride
 from ..model.chain import Chain
+from ..stride.reconstruct import StrideRecord
 
 __all__ = ["FORWARD_MIN_STRIDE", "classify", "has_mirror", "mirror", "motion"]
 

@@ -5,7 +5,7 @@ devices, with the usual chunks, sharding and worker threads (`batch_newton`): pr
 P takes rows p, p + P, p + 2P, ... (interleaved, so that the shares cost alike: neighbouring
 guesses of a grid cost alike, far ones do not).  The others hand their per-guess results
 (every `BatchResult` field) to process 0 through the runtime's key-value store
-(`searcher.cluster`); process 0 puts them back in guess order and runs the search's second
+(`distributed.cluster`); process 0 puts them back in guess order and runs the search's second
 half (`finish_search`: deduplication, polish, verification, classification) on the whole
 batch, as one process would.  Every guess is searched by the same program whatever its
 process (rows never interact), so the per-guess codes and roots, and so the gaits, are
@@ -16,7 +16,7 @@ those of a one-process search on the same local devices.
         res = distributed_search(cluster, model, gait, guesses)
     # process 0: a SearchResult; the others: a ShareReport (what they searched)
 
-Liveness and failures: `searcher.cluster` (a process that dies or falls silent stops the
+Liveness and failures: `distributed.cluster` (a process that dies or falls silent stops the
 others within the timeout, with one line).
 """
 
@@ -31,10 +31,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..distributed.cluster import Cluster, PeerLost, share
 from ..gait.shooting import Gait
 from ..model.chain import Chain
 from .batch import BatchResult, SearchSettings, batch_newton
-from .cluster import Cluster, PeerLost, share
 from .progress import FIELDS
 from .run import SearchResult, _warm_verification, finish_search
 

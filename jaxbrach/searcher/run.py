@@ -148,9 +148,9 @@ def _warm_verification(model: Chain, gait: Gait, guesses, release_deg) -> None:
     and compiled (the results are discarded).  A failure here only costs time: the
     programs then compile when the verification first runs them; it is reported as a
     RuntimeWarning (the verification itself reports its own errors)."""
-    from ..analysis.stride import simulate_strides
-    from ..analysis.verify import verify_gait
+    from ..judge.verify import verify_gait
     from ..solver.solve import make_params
+    from ..stride.reconstruct import simulate_strides
 
     if len(guesses) == 0:
         return  # nothing to search, nothing to verify
@@ -176,20 +176,20 @@ def _warm_verification(model: Chain, gait: Gait, guesses, release_deg) -> None:
 
 def on_stride_map(gait: Gait) -> bool:
     """Whether the search's roots are verified on the JAX stride map: where it follows the
-    gait's rule (`analysis.verify.unfollowed`) and the release parameter is an angle (a
+    gait's rule (`judge.verify.unfollowed`) and the release parameter is an angle (a
     search released by rate keeps no release state per root); else on the sampled
     reconstruction."""
-    from ..analysis.verify import unfollowed
+    from ..judge.verify import unfollowed
 
     return unfollowed(gait) is None and (not gait.ricochet or gait.release_on == "angle")
 
 
 def _entry(model: Chain, gait: Gait, batch: BatchResult, i: int, release_deg, count: int):
     """A search result: polished member i of `batch`, verified over VERIFY_STRIDES strides
-    of the JAX stride map (`analysis.verify.verify_gait`) and classified on one sampled
+    of the JAX stride map (`judge.verify.verify_gait`) and classified on one sampled
     stride.  Of a mirror pair (where the mirror is a root of the same problem:
     `classify.has_mirror`) the forward-travelling member is reported (stride length > 0)."""
-    from ..analysis.stride import simulate_strides
+    from ..stride.reconstruct import simulate_strides
 
     n = model.n
     p = np.asarray(batch.params[i], float)
@@ -198,7 +198,7 @@ def _entry(model: Chain, gait: Gait, batch: BatchResult, i: int, release_deg, co
     if rec.stride_length < 0 and has_mirror(gait):  # the same times, mirrored motion
         p = mirror(model, p)
         rec = simulate_strides(model, gait, p, t_r, t_s, strides=VERIFY_STRIDES)
-    from ..analysis.verify import on_reconstruction, stride_map_first, verify_gait, violations
+    from ..judge.verify import on_reconstruction, stride_map_first, verify_gait, violations
 
     if on_stride_map(gait):
         m = verify_gait(model, gait, p[:n], p[n] if gait.ricochet else None, VERIFY_STRIDES)

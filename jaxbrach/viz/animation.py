@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 
-from ..analysis.stride import FLIGHT, StrideRecord
+from ..stride.reconstruct import FLIGHT, StrideRecord
 from .poses import (
     _draw_ceiling,
     _draw_pose,

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..analysis.stride import FLIGHT, StrideRecord
+from ..stride.reconstruct import FLIGHT, StrideRecord
 from .poses import (
     C_CATCH,
     C_FLIGHT,

@@ -1,5 +1,5 @@
 """A gallery of gaits ranked by gibbon-likeness: one snapshot panel per gait, best score
-first, each with its gibbon criteria written under it (`analysis.gibbon`)."""
+first, each with its gibbon criteria written under it (`judge.gibbon`)."""
 
 from __future__ import annotations
 

@@ -29,7 +29,7 @@ __all__ = [
 
 def _record(sol, strides: int = 1):
     """The simulated stride(s) of a converged `Solution` that knows its model and gait."""
-    from ..analysis.stride import simulate_strides
+    from ..stride.reconstruct import simulate_strides
 
     if getattr(sol, "model", None) is None or getattr(sol, "gait", None) is None:
         raise ValueError(

@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..analysis.stride import FLIGHT, StrideRecord
+from ..stride.reconstruct import FLIGHT, StrideRecord
 
 # Colours of the highlighted poses and of the ordinary snapshots.
 

@@ -1,8 +1,8 @@
-"""The picture of a parameter study (`jaxbrach.analysis.study.parameter_study`): a map over
+"""The picture of a parameter study (`jaxbrach.continuation.study.parameter_study`): a map over
 the two parameters per followed gait, and one for the best gait at each point.
 
 Colour: gibbon-like (green), a gait that is not gibbon-like (orange), no gait found (grey).
-Hatching: the failed criterion with the largest deviation (`analysis.gibbon`), one pattern
+Hatching: the failed criterion with the largest deviation (`judge.gibbon`), one pattern
 per criterion, named in the legend.  A dot: the same gait as an earlier panel's seed found
 there.  A star: the model's own parameters (where the seeds were solved).
 """
@@ -15,7 +15,7 @@ from .poses import _new_figure, _save
 from .stability_map import _edges
 
 OUTCOME_COLOURS = ("#1b9e77", "#e6901a", "#c8c8c8")
-"""Fill colours of the outcomes, in the order of `analysis.study_result.OUTCOMES`."""
+"""Fill colours of the outcomes, in the order of `continuation.study_result.OUTCOMES`."""
 
 HATCHES = ("////", "\\\\\\\\", "xxx", "...", "++", "oo", "||", "--", "**", "OO")
 
@@ -75,7 +75,7 @@ def _legend(fig, hatch_of: dict, any_dots: bool) -> None:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    from ..analysis.study_result import OUTCOMES
+    from ..continuation.study_result import OUTCOMES
 
     handles = [Patch(facecolor=c, label=o) for c, o in zip(OUTCOME_COLOURS, OUTCOMES)]
     handles += [
@@ -94,7 +94,7 @@ def plot_study(study, out_path=None, *, per_seed: bool = True, title: str | None
     """Draw a parameter study: the best gait at each point, and each seed's own map.
 
     Arguments:
-        study: a `ParameterStudy` (`jaxbrach.analysis.study.parameter_study`).
+        study: a `ParameterStudy` (`jaxbrach.continuation.study.parameter_study`).
         out_path: where to write the PNG; None: return the figure.
         per_seed: also draw one panel per followed gait (seed).
         title: the figure's title (default: the model and the grid).

@@ -72,9 +72,9 @@ from ..gait.shooting import Gait
 from ..hybrid.phases import Integrator
 from ..infra.jit import jit
 from ..model.chain import Chain
-from .catch_speed import catch_speed_fit
-from .simulation import PERIODIC_TOL
-from .stride_map import STATUS_NAMES, STATUS_OK, StrideSettings, stride_map
+from ..stride.catch_speed import catch_speed_fit
+from ..stride.map import STATUS_NAMES, STATUS_OK, StrideSettings, stride_map
+from ..stride.simulation import PERIODIC_TOL
 
 DEFAULT_TOL = 1e-6
 FD_STEP = 1e-5  # central differences in z (rad, kg m^2/s): error ~1e-10 for the rigid body

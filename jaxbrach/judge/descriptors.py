@@ -28,7 +28,7 @@ import numpy as np
 from ..gait.shooting import Gait
 from ..gait.symmetry import swap_pairs
 from ..model.chain import Chain
-from .stride import FLIGHT, StrideRecord
+from ..stride.reconstruct import FLIGHT, StrideRecord
 
 FORWARD_MIN_STRIDE = 1e-3  # m: a stride this short or shorter is no progress
 FLIP_SLACK = 1e-9  # rad: round-off allowed when counting whole turns (rotation / 2 pi)

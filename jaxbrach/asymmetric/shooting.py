@@ -60,7 +60,7 @@ them (theta_2..n, a time difference) against n + 1 independent equations, so a k
 there (a symmetry-breaking bifurcation) is codimension two: generically absent, even along
 one-parameter families of models (the benchmark measures the odd block's smallest
 singular value).  A held theta_rel adds a row varying along the family tangent.  The
-solver (`solver.whole_stride`) is damped Gauss-Newton: quadratic at a full-rank root.
+solver (`asymmetric.newton`) is damped Gauss-Newton: quadratic at a full-rank root.
 
 A root is *symmetric* when z_M = z (section state in Fix(M), palindromic times:
 `symmetry_error`); a stride crossing Sigma several times has one representative z per

@@ -3,7 +3,7 @@
 `parameter_study(model, gaits, axes={"arm.mass": xs, "arm.com": ys})` follows known gaits
 (seeds, solved at the model's own parameters) over the 2-D grid xs x ys of two named
 parameters (`jaxbrach params MODEL`; every other parameter held at the model's value), and
-judges every gait found with the gibbon criteria of `analysis.gibbon` (`judge_stride` on
+judges every gait found with the gibbon criteria of `judge.gibbon` (`judge_stride` on
 one simulated stride: the same judgement as `solve`'s report).
 
 The method: warm-started Newton, a row at a time, on one compiled program per gait.  A
@@ -48,14 +48,14 @@ from ..gait.shooting import Gait
 from ..hybrid.phases import Integrator
 from ..hybrid.results import RESULT_NAMES, code
 from ..infra.jit import jit
+from ..judge.gibbon import judge_stride
+from ..judge.verify import verify_gait, violations
 from ..model.chain import Chain
 from ..model.parameters import check_names
 from ..solver.newton import Newton, newton_solve
-from .gibbon import judge_stride
-from .stride import simulate_strides
+from ..stride.reconstruct import simulate_strides
 from .study_result import NOT_REACHED, ParameterStudy
 from .study_result import OUTCOMES as OUTCOMES  # re-exported: the study's vocabulary
-from .verify import verify_gait, violations
 
 STUDY_NEWTON = Newton(max_steps=25, method="newton", rate_bound=60.0)
 """The study's Newton: a fresh Jacobian every step (the chord method took 10-24 steps on the
@@ -324,7 +324,7 @@ def _solve_seed(row: _Row, gait: Gait, rates, rel, base, nx: int, label: str) ->
 def _judge_field(model, gait, names, xs, ys, f: _Field) -> dict:
     """Every found gait of a seed judged on one sampled stride (gibbon_like, score,
     because, reason: the failed criterion of largest deviation) and verified on one stride
-    of the JAX stride map (violations: `analysis.verify`)."""
+    of the JAX stride map (violations: `judge.verify`)."""
     ny, nx = f.code.shape
     out = {"gibbon_like": np.zeros((ny, nx), bool), "score": np.zeros((ny, nx)),
            "reason": np.full((ny, nx), "", dtype=object),

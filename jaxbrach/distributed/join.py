@@ -1,4 +1,4 @@
-"""Joining a jax.distributed cluster without the runtime's aborts (`searcher.cluster`).
+"""Joining a jax.distributed cluster without the runtime's aborts (`distributed.cluster`).
 
 The runtime aborts the process (a fatal log and a stack trace, or a crash) when the
 coordinator's port is taken or the join times out, so `initialize` checks first: process 0

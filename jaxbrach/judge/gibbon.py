@@ -1,6 +1,6 @@
 """Is a gait gibbon-like?  Named criteria on the gait descriptors, and a score for ranking.
 
-`gibbon_likeness(descriptors)` judges the output of `analysis.descriptors.gait_descriptors`.
+`gibbon_likeness(descriptors)` judges the output of `judge.descriptors.gait_descriptors`.
 Every criterion turns one descriptor into a *deviation* b >= 0: 0 for a typical gibbon (or
 for none of the quantity), 1 exactly at the threshold, larger beyond it.  A gait is
 gibbon-like when every applicable criterion has b <= 1; `because` lists the others.  The

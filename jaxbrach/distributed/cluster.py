@@ -1,6 +1,6 @@
 """A jax.distributed cluster's processes: joining, liveness, failures, results to process 0
 (for `search --distributed`: `searcher.distributed`; for `continue` and `simulate --grid`:
-`searcher.gather`).
+`distributed.gather`).
 
 JAX's multi-controller runtime (`jax.distributed`) has process 0 host a coordination
 service that every process connects to; its key-value store is what the processes here
@@ -8,7 +8,7 @@ exchange through (no collective: a dead peer can never leave a collective waitin
 arrays may have any shape, and only process 0 receives them).  What the runtime leaves to
 us, and what this module adds:
 
-- Joining (`join`, `searcher.cluster_join`): a port in use, an unreachable coordinator or a
+- Joining (`join`, `distributed.join`): a port in use, an unreachable coordinator or a
   process that never joins is one line (exit 2 for the last: the join cannot be
   interrupted), not the runtime's abort.
 - Liveness.  The service runs in recoverable mode (`jax_enable_recoverability`), so a
@@ -41,13 +41,13 @@ import time
 
 import numpy as np
 
-from .cluster_join import DEFAULT_TIMEOUT_S as DEFAULT_TIMEOUT_S
-from .cluster_join import MESSAGE_PREFIX as MESSAGE_PREFIX
-from .cluster_join import ClusterError as ClusterError
-from .cluster_join import ClusterSpec as ClusterSpec
-from .cluster_join import initialize
-from .cluster_join import parse_address as parse_address
-from .cluster_join import resolve_cluster as resolve_cluster
+from .join import DEFAULT_TIMEOUT_S as DEFAULT_TIMEOUT_S
+from .join import MESSAGE_PREFIX as MESSAGE_PREFIX
+from .join import ClusterError as ClusterError
+from .join import ClusterSpec as ClusterSpec
+from .join import initialize
+from .join import parse_address as parse_address
+from .join import resolve_cluster as resolve_cluster
 
 HEARTBEAT_S = 1.0  # every process but 0 writes its heartbeat this often
 CHECK_S = 1.0  # `Cluster.check` looks at the cluster at most this often

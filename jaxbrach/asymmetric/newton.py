@@ -39,10 +39,10 @@ import lineax as lx
 import optimistix as optx
 from jaxtyping import Array, Float, Int
 
-from ..gait.whole_stride import WholeStride, residual, times
 from ..hybrid.phases import Integrator
 from ..hybrid.results import RESULTS
 from ..infra.jit import jit
+from .shooting import WholeStride, residual, times
 
 
 class LevenbergMarquardt(eqx.Module):

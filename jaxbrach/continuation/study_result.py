@@ -1,4 +1,4 @@
-"""What a parameter study found (`analysis.study.parameter_study`): per seed and grid point
+"""What a parameter study found (`continuation.study.parameter_study`): per seed and grid point
 the result code, the gait and its gibbon judgement; per point the best outcome."""
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ class ParameterStudy:
         reason: (S, ny, nx) the failed criterion with the largest deviation ("" where
             gibbon-like or not found).
         violations: nested lists of the MODELS.md verification checks the gait fails on
-            its simulated stride (`analysis.verify.violations`; None: not found).
+            its simulated stride (`judge.verify.violations`; None: not found).
         duplicate_of: (S, ny, nx) an earlier seed whose gait at that point is the same
             (rates within 1e-6 1/s, the same gait; -1: none): a seed that jumped onto
             another's family, or two seeds of one family.

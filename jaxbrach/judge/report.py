@@ -10,13 +10,13 @@ import numpy as np
 from ..gait.shooting import Gait
 from ..model.chain import Chain
 from ..solver.solve import RESULTS, Solution, result_name
-from .stride import StrideRecord, simulate_strides
+from ..stride.reconstruct import StrideRecord, simulate_strides
 from .verify import verification, violations
 
 
 def sampled_stride(model: Chain, gait: Gait, sol: Solution) -> StrideRecord:
     """One sampled stride of a solved gait (the descriptors' and pictures' samples; the
-    verification is `analysis.verify.verify_gait`'s, on the JAX stride map)."""
+    verification is `judge.verify.verify_gait`'s, on the JAX stride map)."""
     return simulate_strides(
         model, gait, sol.params, float(sol.half.t_release), float(sol.half.t_section), 1
     )
@@ -27,8 +27,8 @@ def preload_report(model: Chain, gait: Gait) -> None:
     caller solves (`infra.stored.preload`): the verification's stride map (where it
     follows the gait), the sampled stride's programs and the descriptors' mass matrix."""
     from ..model.compliance import preload_mid_swing_mass_matrix
-    from .stride import preload_sampled_stride
-    from .stride_map import StrideSettings, preload_stride_map
+    from ..stride.map import StrideSettings, preload_stride_map
+    from ..stride.reconstruct import preload_sampled_stride
     from .verify import on_the_stride_map
 
     if on_the_stride_map(gait):
@@ -91,7 +91,7 @@ def solution_report(model: Chain | str, gait: Gait | str, sol: Solution, strides
 
     Returns:
         A dict: the CLI.md keys, plus `result_name`, `verified` and `violations` (the
-        MODELS.md checks it fails: `analysis.verify`), the gibbon judgement and the
+        MODELS.md checks it fails: `judge.verify`), the gibbon judgement and the
         descriptors.  Verification metrics are filled in only for a converged solution
         (else null); a converged solution that fails a check is warned about
         (`RuntimeWarning`).
@@ -156,7 +156,7 @@ def solution_report(model: Chain | str, gait: Gait | str, sol: Solution, strides
 
 
 def _verify_and_warn(out: dict) -> None:
-    """Set `verified` and `violations` (MODELS.md's checks, `analysis.verify`) and warn
+    """Set `verified` and `violations` (MODELS.md's checks, `judge.verify`) and warn
     about a converged solution that fails them."""
     out["violations"] = violations(out)
     out["verified"] = not out["violations"]

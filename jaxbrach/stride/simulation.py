@@ -36,8 +36,8 @@ from ..gait.inputs import as_gait, as_model
 from ..gait.shooting import Gait, initial_state
 from ..hybrid.phases import Integrator
 from ..model.chain import Chain
+from .map import STATUS_NAMES, STATUS_OK, StrideSettings, stride_map, stride_map_batch
 from .perturb import Perturbation
-from .stride_map import STATUS_NAMES, STATUS_OK, StrideSettings, stride_map, stride_map_batch
 
 PERIODIC_TOL = 1e-7  # a stride repeats the gait when its state is this close (max-abs)
 SETTLED_TOL = 1e-6  # ... and its own previous stride's end state (outcome "settled")

@@ -158,7 +158,7 @@ class StrideRecord:
         state_errors: the periodicity error after each stride.
         angles, rates: (N, n) link angles (rad) and rates (1/s) in each phase's own labels
             (after a catch the hands are relabelled and the new support links' angles
-            wrapped to (-pi, pi]); `analysis.descriptors` reads them.
+            wrapped to (-pi, pi]); `judge.descriptors` reads them.
     """
 
     times: np.ndarray

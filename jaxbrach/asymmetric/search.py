@@ -1,7 +1,7 @@
 """Searching for asymmetric collisionless gaits with the whole-stride formulation
 (`whole_stride`): random guesses, a batched damped Newton, deduplication, a symmetry test
 of every root and its verification by the stride map with a located catch
-(`jaxbrach.analysis.stride_map`).
+(`jaxbrach.stride.map`).
 
 Guesses: a random pinned state on the section theta_1 = 0 (theta_2 uniform in (-pi, pi],
 the other angles in (-pi/2, pi/2), a random rate direction scaled to a total energy drawn
@@ -32,15 +32,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..gait.whole_stride import WholeStride, mirror, summary
 from ..hybrid import stages as st
 from ..hybrid.phases import Integrator, field
 from ..infra.clip_floor import diffeqsolve
 from ..infra.jit import jit
 from ..model.chain import Chain
 from ..model.swap import wrap
-from ..solver.whole_stride import LevenbergMarquardt, solve_whole_stride_batch
-from .stride_map import STATUS_OK, stride_map
+from ..stride.map import STATUS_OK, stride_map
+from .newton import LevenbergMarquardt, solve_whole_stride_batch
+from .shooting import WholeStride, mirror, summary
 
 BATCH_LM = LevenbergMarquardt(max_steps=30, residual_tol=1e-7, rtol=math.inf, atol=math.inf)
 """The batch's settings: the residual test alone at 1e-7 (the polish takes the roots on)."""
@@ -164,7 +164,7 @@ def seeded_guesses(problem: WholeStride, seeds, n: int, seed: int = 0, spread=(0
 
 @jit
 def _flows(model, ys, durations, integ):
-    from ..gait.whole_stride import flow
+    from .shooting import flow
 
     return jax.vmap(lambda y, T: flow(model, False, y, T, integ)[0])(jnp.asarray(ys), durations)
 

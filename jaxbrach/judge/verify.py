@@ -1,9 +1,9 @@
 """What a found gait must satisfy (MODELS.md, "verification"), measured on its strides by
-the JAX stride map (`analysis.stride_map`: the whole stride, the catch located by an event,
+the JAX stride map (`stride.map`: the whole stride, the catch located by an event,
 not assumed by symmetry) and checked: the checks a gait fails, each named with its value.
 
 `verify_gait` runs the strides and measures; `violations` checks the measurements against
-`TOLERANCES`.  The sampled NumPy strides (`analysis.stride.simulate_strides`) draw the
+`TOLERANCES`.  The sampled NumPy strides (`stride.reconstruct.simulate_strides`) draw the
 pictures and feed the gait descriptors; they do not decide whether a gait verifies.
 """
 
@@ -74,7 +74,7 @@ def verification(model, gait, sol, strides: int = 3) -> dict:
     """`verify_gait`'s measurements of a solved gait (`Solution`), and `verified_on`: "stride
     map", or where the stride map may not follow the gait (`unfollowed`: crossing > 1) and
     its run fails there (`stride_map_first`), the reason and what failed, and the
-    measurements of its sampled reconstruction (`analysis.stride.simulate_strides`: the
+    measurements of its sampled reconstruction (`stride.reconstruct.simulate_strides`: the
     catch assumed at the symmetric time)."""
     import numpy as np
 
@@ -88,7 +88,7 @@ def verification(model, gait, sol, strides: int = 3) -> dict:
     m = stride_map_first(model, gait, p, strides, float(sol.residual_max), t_s)
     if m is not None and m["verified_on"] == "stride map":
         return m
-    from .stride import simulate_strides
+    from ..stride.reconstruct import simulate_strides
 
     rec = simulate_strides(model, gait, p, t_r, t_s, strides)
     extra = {"state_errors": rec.state_errors, "catch_times": [rec.t_catch] * strides}
@@ -184,8 +184,8 @@ def verify_gait(
         fail: {"stride", "what", "growth_per_stride"}; the measurements are then those of
         the strides before it: `_measure`).
     """
-    from .simulation import simulate_gait
-    from .stride_map import StrideSettings
+    from ..stride.map import StrideSettings
+    from ..stride.simulation import simulate_gait
 
     if strides < 1:
         raise ValueError(f"strides={strides}: verify at least one stride")
@@ -208,7 +208,7 @@ def _diverged(per: list[dict], errors: list[float], good: int) -> float | None:
     kept its hands below the ceiling but ended too far from the start grew by its own error
     over stride 1's: a gait that multiplies a deviation ~1e4-fold in a stride cannot pass
     a 1e-6 bar after a 1e-9 stride 1 (an unstable gait; or massive hands' tangential
-    catch, where a deviation d moves the catch by ~sqrt(d): `analysis.floquet`).  Its
+    catch, where a deviation d moves the catch by ~sqrt(d): `stability.floquet`).  Its
     other checks may fail by as much as that deviation (its start's energy is off by
     about as much), no more."""
     floor = max(errors[0], 1e-300)  # stride 1's periodicity error (0 would divide)

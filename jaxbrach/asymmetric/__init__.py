@@ -1,0 +1,2 @@
+"""Gaits without assumed symmetry: whole-stride shooting, its damped Newton and its batched
+search."""

@@ -1,0 +1,1 @@
+"""The jax.distributed runtime: joining a cluster, liveness and failures, results to process 0."""

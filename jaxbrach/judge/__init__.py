@@ -1,0 +1,3 @@
+"""Judging a solved gait: verification on its simulated stride, descriptors, gibbon-likeness and
+the solution report.
+"""
