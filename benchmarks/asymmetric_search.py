@@ -33,7 +33,7 @@ import numpy as np
 import jaxbrach as jb
 from jaxbrach.asymmetric import shooting as ws
 from jaxbrach.asymmetric.search import search_asymmetric
-from jaxbrach.gait.shooting import Gait
+from jaxbrach.gait.gaits import Gait
 
 CONTINUOUS_GUESS = [9.74058, -7.12903, -28.9644]
 RICOCHET_GUESS = [9.991543419533, 3.500844111575, -6.919968841782]

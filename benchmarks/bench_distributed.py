@@ -19,7 +19,8 @@ persistent compilation cache is off in every process (JAXBRACH_CACHE_DIR=off), s
 configurations trace and compile everything, as a first run does.
 
 `--simulate`: the same for `jaxbrach simulate GAIT --grid energy=-1e-3:1e-3:K --grid
-rate=2:0:0.002:K --strides 2 --json` (the two-link gait of MODELS.md, a K x K grid, K = 6 by
+rate=2:0:0.002:K --strides 2 --json` (the two-link gait of docs/published-gaits.md, a K x K
+grid, K = 6 by
 default: `--simulate-grid K`): 1 process (one compiled batch of the next power of two >= K^2
 points) against 2 (each process its half, in a batch of its own); the maps must be equal
 (every point's outcome and numbers).  The CPU seconds of every process of a run (user +
@@ -53,7 +54,7 @@ SIZES = (20000, 100000)
 ENERGY = (1.0, 40.0)  # mid-swing kinetic energy range of the grid (J), as bench_search.py
 TARGETS = {20000: 1.4, 100000: 1.6}  # speed-up 2 processes / 1 process, whole command
 SAME_RATES_ATOL = 1e-10
-TWO_LINK = [1.5505189108055, 11.733043896405]  # MODELS.md, continuous, 1st crossing
+TWO_LINK = [1.5505189108055, 11.733043896405]  # docs/published-gaits.md, continuous, 1st crossing
 SIM_STRIDES = 2
 
 

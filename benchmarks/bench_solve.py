@@ -16,13 +16,13 @@ What is compared
    first call minus the warm median.  No persistent compilation cache is used here.
 
    The scipy way, written below in plain numpy: the closed-form equations of motion
-   of MODELS.md (K = A^T diag(m) A, b = A^T m, M_jk = K_jk cos(th_j - th_k) + delta_jk I_j,
-   f = -(K o sin(th_j - th_k)) thd^2 - g b o sin th; free flight with the shoulder as
-   base), `scipy.integrate.solve_ivp(method="DOP853", rtol=atol=1e-12)` with terminal
-   events, and `scipy.optimize.root(method="hybr")` (MINPACK, finite-difference
-   Jacobian, Broyden updates) with xtol = 1e-12.  Lever matrices, masses, inertias and
-   g are taken from the jaxbrach model, so both solve exactly the same problem.  The
-   median of --repeats solves is reported.
+   of docs/physics.md, "Equations of motion" (K = A^T diag(m) A, b = A^T m,
+   M_jk = K_jk cos(th_j - th_k) + delta_jk I_j, f = -(K o sin(th_j - th_k)) thd^2 - g b o sin th;
+   free flight with the shoulder as base), `scipy.integrate.solve_ivp(method="DOP853",
+   rtol=atol=1e-12)` with terminal events, and `scipy.optimize.root(method="hybr")`
+   (MINPACK, finite-difference Jacobian, Broyden updates) with xtol = 1e-12.  Lever
+   matrices, masses, inertias and g are taken from the jaxbrach model, so both solve
+   exactly the same problem.  The median of --repeats solves is reported.
 
    Both roots are compared (max |difference| of the rates) and both residuals are
    reported, plus the scipy residual evaluated at the jax root (an independent check

@@ -1,5 +1,5 @@
-"""The plain scipy way, for the benchmarks: the closed-form equations of motion of MODELS.md
-in numpy, `scipy.integrate.solve_ivp` (DOP853) with terminal events and
+"""The plain scipy way, for the benchmarks: the closed-form equations of motion (docs/physics.md,
+"Equations of motion") in numpy, `scipy.integrate.solve_ivp` (DOP853) with terminal events and
 `scipy.optimize.root` (hybr) on the same shooting residual as jaxbrach's (bench_solve.py's
 docstring says what is compared).  Split out of bench_solve.py; bench_solve re-exports it."""
 
@@ -21,7 +21,7 @@ FAIL = 1e3  # residual returned by the scipy shooting when an event is missed
 
 @dataclasses.dataclass(frozen=True)
 class NumpyChain:
-    """The generic planar chain of MODELS.md in plain numpy.
+    """The generic planar chain (docs/physics.md, "Equations of motion") in plain numpy.
 
     Fields: pinned levers `A` (bodies x links, from the support hand), body masses `m`,
     the shoulder's lever `shoulder`, link inertias, total mass and gravity.

@@ -99,7 +99,7 @@ _EXPORTS = {
     "Integrator": "hybrid.phases",
     "precise": "hybrid.phases",
     "condition_labels": "gait.symmetry",
-    "Gait": "gait.shooting",
+    "Gait": "gait.gaits",
     "residual": "gait.shooting",
     "shooting_residual": "gait.shooting",
     "Newton": "solver.newton",
@@ -140,9 +140,9 @@ _EXPORTS = {
     "plot_floquet": "viz.floquet",
     "sensitivity": "stability.sensitivity",
     "Sensitivity": "stability.sensitivity",
-    "Continuation": "continuation.branch",
-    "Branch": "continuation.branch",
-    "Family": "continuation.run",
+    "Continuation": "continuation.points",
+    "Branch": "continuation.points",
+    "Family": "continuation.family",
     "continue_gait": "continuation.run",
     "Homotopy": "continuation.homotopy",
     "homotopy": "continuation.homotopy",
@@ -178,18 +178,18 @@ if TYPE_CHECKING:
     from .asymmetric.newton import solve_whole_stride as solve_whole_stride
     from .asymmetric.search import search_asymmetric as search_asymmetric
     from .asymmetric.shooting import WholeStride as WholeStride
-    from .continuation.branch import Branch as Branch
-    from .continuation.branch import Continuation as Continuation
+    from .continuation.family import Family as Family
     from .continuation.homotopy import Homotopy as Homotopy
     from .continuation.homotopy import homotopy as homotopy
-    from .continuation.run import Family as Family
+    from .continuation.points import Branch as Branch
+    from .continuation.points import Continuation as Continuation
     from .continuation.run import continue_gait as continue_gait
     from .continuation.study import parameter_study as parameter_study
     from .continuation.study_result import ParameterStudy as ParameterStudy
     from .files.solution import load_solution as load_solution
     from .files.solution import save_solution as save_solution
+    from .gait.gaits import Gait as Gait
     from .gait.problem import ShootingProblem as ShootingProblem
-    from .gait.shooting import Gait as Gait
     from .gait.shooting import residual as residual
     from .gait.shooting import shooting_residual as shooting_residual
     from .gait.symmetry import condition_labels as condition_labels

@@ -15,7 +15,8 @@ MODEL_NAMES = ("point-mass", "rigid-body", "two-link", "three-link", "five-link"
 @pytest.fixture(scope="session")
 def reproduced():
     """Every published gait solved once (shared by the tests that check them)."""
-    from jaxbrach.reproduce.run import PUBLISHED, reproduce_one
+    from jaxbrach.reproduce.published import PUBLISHED
+    from jaxbrach.reproduce.run import reproduce_one
 
     out = {}
     for pub in PUBLISHED:

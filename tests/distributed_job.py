@@ -17,7 +17,7 @@ def main(argv: list[str]) -> int:
     from jaxbrach.distributed.cluster import join, resolve_cluster
 
     cluster = join(resolve_cluster(coordinator, int(n), int(pid), timeout_s=60))  # first
-    from jaxbrach.gait.shooting import Gait
+    from jaxbrach.gait.gaits import Gait
     from jaxbrach.model.builders import get_model
     from jaxbrach.searcher import SearchSettings, energy_phase_grid
     from jaxbrach.searcher.distributed import distributed_search

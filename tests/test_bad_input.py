@@ -7,13 +7,14 @@ import os
 import pytest
 
 from jaxbrach.cli import main
+from jaxbrach.reproduce.published import published_rates
 
 GOOD = {
     "format": "jaxbrach-solution/2",
     "model": "two-link",
     "gait": "continuous",
     "crossing": 1,
-    "rates": [1.5505189108055, 11.733043896405],
+    "rates": list(published_rates("two-link", "continuous")),
     "release_deg": None,
     "converged": True,
 }

@@ -1,4 +1,4 @@
-"""The command line: CLI.md keys, exit codes, one-line errors."""
+"""The command line: the JSON keys of docs/json.md, exit codes, one-line errors."""
 
 import json
 import subprocess
@@ -7,6 +7,7 @@ import sys
 import pytest
 
 from jaxbrach.cli import main
+from jaxbrach.reproduce.published import published_rates
 
 from .test_params import EXPECTED_LINKS, PUBLISHED
 
@@ -152,7 +153,7 @@ def test_solve_json_keys_and_save(tmp_path, capsys):
     }
     assert keys <= set(doc)
     assert doc["converged"] and doc["residual"] < 1e-10 and doc["release_deg"] is None
-    assert doc["rates"] == pytest.approx([1.5505189108055, 11.733043896405], abs=1e-10)
+    assert doc["rates"] == pytest.approx(list(published_rates("two-link", "continuous")), abs=1e-10)
     assert doc["stride_period"] == pytest.approx(2 * doc["section_time"], rel=1e-12)
     saved = json.loads(f.read_text())
     assert saved["rates"] == doc["rates"] and saved["model_params"]["parameters"]["arm.mass"]
@@ -210,7 +211,9 @@ def test_negative_guess_and_console_script():
     )
     assert p.returncode == 0, p.stderr
     doc = json.loads(p.stdout)  # exactly one JSON object on stdout
-    assert doc["rates"][1] == pytest.approx(-8.94693865402, abs=1e-10)
+    assert doc["rates"][1] == pytest.approx(
+        published_rates("rigid-body", "continuous")[1], abs=1e-10
+    )
 
 
 def test_help_names_the_models_and_gaits_there_are():
@@ -218,7 +221,7 @@ def test_help_names_the_models_and_gaits_there_are():
     from jaxbrach import MODELS
     from jaxbrach.cli.names import CLUSTER_TIMEOUT_S, GAIT_NAMES, MODEL_NAMES
     from jaxbrach.distributed.join import DEFAULT_TIMEOUT_S
-    from jaxbrach.gait.shooting import GAITS
+    from jaxbrach.gait.gaits import GAITS
 
     assert MODEL_NAMES == tuple(MODELS) and GAIT_NAMES == GAITS
     assert CLUSTER_TIMEOUT_S == DEFAULT_TIMEOUT_S
@@ -236,7 +239,9 @@ def test_the_solve_summary_says_how_far_a_diverging_gait_verified():
     div = {"stride": 2, "what": "periodicity error 2.5e-05 (allowed 1e-06)",
            "growth_per_stride": 2.84e4}  # fmt: skip
     line = _verified_line({"verified": True, "verified_strides": 1, "divergence": div})
-    assert line.startswith("yes (MODELS.md's checks, over 1 stride); then stride 2 failed")
+    assert line.startswith(
+        "yes (the checks of docs/physics.md, over 1 stride); then stride 2 failed"
+    )
     assert "x2.84e+04 per stride" in line
     two = _verified_line({"verified": True, "verified_strides": 2, "divergence": div})
     assert "over 2 strides)" in two

@@ -1,5 +1,5 @@
-"""Continuation of gait families: pseudo-arclength on the shooting problem (MODELS.md,
-"Continuous contact as the zero-flight end of a ricochet family").
+"""Continuation of gait families: pseudo-arclength on the shooting problem (docs/physics.md,
+"Continuous contact as the end of a ricochet family").
 
 Every point is checked by an independent evaluation of the shooting residual, not by the
 corrector's own report."""
@@ -14,11 +14,13 @@ import pytest
 import jaxbrach as jb
 from jaxbrach.cli import main
 from jaxbrach.continuation.run import continue_gait
-from jaxbrach.gait.shooting import Gait, shooting_residual
+from jaxbrach.gait.gaits import Gait
+from jaxbrach.gait.shooting import shooting_residual
+from jaxbrach.reproduce.published import published_rates
 
-TWO_CONT = (1.5505189108055, 11.733043896405)
-RIGID = (9.0, -8.94693865402)
-THREE = ((9.991543419533, 3.500844111575, -6.919968841782), 20.0)
+TWO_CONT = tuple(published_rates("two-link", "continuous"))
+RIGID = tuple(published_rates("rigid-body", "continuous"))
+THREE = (tuple(published_rates("three-link", "ricochet")), 20.0)
 
 
 def _residual(model, gait, point):
@@ -94,7 +96,7 @@ def test_dynamic_similarity_along_a_branch_in_g():
 def test_natural_parameter_continuation_follows_the_same_family():
     """Natural-parameter steps (g held at each step) give the same family in g as
     pseudo-arclength: rates sqrt(g / 9.81) times the published ones at every point."""
-    from jaxbrach.continuation.branch import Continuation
+    from jaxbrach.continuation.points import Continuation
 
     fam = continue_gait(jb.two_link(), Gait("continuous"), TWO_CONT, "g", 9.81 * 1.5,
                         settings=Continuation(method="natural"))  # fmt: skip
@@ -107,6 +109,26 @@ def test_natural_parameter_continuation_follows_the_same_family():
     assert np.all(steps > 0)  # the parameter moves monotonically
     with pytest.raises(ValueError, match="method"):
         Continuation(method="newton")
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(ds=0.01, ds_min=0.1), "ds_min <= \\|ds\\| <= ds_max"),
+        (dict(ds=1.0), "ds_max"),
+        (dict(ds_min=0.0), "0 < ds_min"),
+        (dict(theta=1.5), "theta"),
+        (dict(grow=0.9), "grow"),
+        (dict(max_points=0), "max_points"),
+        (dict(max_turn_deg=0.0), "max_turn_deg"),
+    ],
+)
+def test_continuation_settings_validate_themselves_when_built(kw, match):
+    """Settings that cannot work are refused where they are made, with what is wrong;
+    the defaults and a step at the largest bound are accepted."""
+    with pytest.raises(ValueError, match=match):
+        jb.Continuation(**kw)
+    assert jb.Continuation().ds == 0.05 and jb.Continuation(ds=0.4).ds_max == 0.4
 
 
 def test_rigid_body_family_in_a_held_rate_satisfies_the_residual_at_every_point():
@@ -228,8 +250,9 @@ def test_newton_step_test_is_off_where_a_tolerance_is_infinite():
     ],
 )
 def test_family_dimension_matches_the_counting_argument(name, kind, point, expected):
-    """MODELS.md: free variables minus conditions (rigid-body continuous: a one-parameter
-    family; two-link continuous: isolated; three-link ricochet: a family in theta_rel)."""
+    """docs/physics.md, "The symmetry conditions": free variables minus conditions (rigid-body
+    continuous: a one-parameter family; two-link continuous: isolated; three-link ricochet: a
+    family in theta_rel)."""
     from jaxbrach.stability.family import family_dimension
 
     model = jb.get_model(name)
@@ -257,8 +280,9 @@ def test_family_dimension_of_the_two_link_ricochet_family(release_family):
 # ------------------------------------------------------------------------------ homotopy
 def test_homotopy_two_to_three_link_reaches_the_published_three_link_gait():
     """A two-link ricochet gait at 20 degrees carried to the three-link model (torso.com
-    0 -> p_t, MODELS.md 'Homotopies'): the endpoint is an exact three-link gait and it is
-    the published one; the first point is the lifted two-link gait itself."""
+    0 -> p_t; docs/physics.md, 'Homotopies between models'): the endpoint is an exact
+    three-link gait and it is the published one; the first point is the lifted two-link gait
+    itself."""
     from jaxbrach.continuation.homotopy import homotopy
 
     two = jb.two_link()
@@ -281,7 +305,6 @@ def test_homotopy_three_to_five_link_ends_at_an_exact_five_link_gait():
     being singular at 0): every point of the leg is a gait of its model, the endpoint one
     of the free five-link model, and the leg starts O(C_START) from the lifted gait."""
     from jaxbrach.continuation.homotopy import C_START, homotopy
-    from jaxbrach.continuation.report import model_at
 
     three = jb.three_link()
     sol = jb.solve(three, "ricochet", THREE[0], release_deg=THREE[1])
@@ -295,7 +318,7 @@ def test_homotopy_three_to_five_link_ends_at_an_exact_five_link_gait():
         first.point, [a, a, b, b, c, rel], atol=5 * C_START * 10
     )  # O(C_START)
     for p in fam.branch.points[:: max(1, len(fam.branch.points) // 6)]:
-        r, _ = _residual(model_at(fam, p), Gait("ricochet"), p.point)
+        r, _ = _residual(fam.model_at(p), Gait("ricochet"), p.point)
         assert r <= 1e-10
     model, gait, point = h.final
     assert float(model.params["elbow.compliance"]) == 1.0
@@ -325,8 +348,9 @@ def test_branch_point_detection_and_the_other_direction():
     jumping sheets at a non-smooth point, which the distance guard now refuses, and one at
     elbow.compliance ~ 0.047 a sign change across a singular point that no corrector trial
     could locate, now refused too.)"""
-    from jaxbrach.continuation.branch import Point, _changes
+    from jaxbrach.continuation.branch import _changes
     from jaxbrach.continuation.corrector import Metric, tangent
+    from jaxbrach.continuation.points import Point
     from jaxbrach.continuation.special import other_direction
 
     rng = np.random.default_rng(0)
@@ -355,8 +379,9 @@ def _walker_across_a_det_sign_change(trials_converge: bool):
     """A Walker at p (det +1) handed a corrector step q (det -1): a sign change of the
     bordered determinant.  The fake follower's trials between them converge (det linear in
     the arclength: a located branch point) or all fail (nothing between the points)."""
-    from jaxbrach.continuation.branch import Continuation, Point, Walker
+    from jaxbrach.continuation.branch import Walker
     from jaxbrach.continuation.corrector import Metric, Step
+    from jaxbrach.continuation.points import Continuation, Point
     from jaxbrach.hybrid.results import RESULTS
 
     tau = np.array([0.0, 1.0])
@@ -410,7 +435,7 @@ def test_distance_guard_keeps_the_branch_at_a_non_smooth_point():
     used to jump to another sheet (stride length 0.245 -> 0.138 m in one step).  Now every
     point stays on the sheet (the stride length changes smoothly) and the branch stops
     short of the point, saying why."""
-    from jaxbrach.continuation.branch import Continuation
+    from jaxbrach.continuation.points import Continuation
 
     g3 = jb.solve(jb.two_link(), "continuous", (8.54, -16.07))
     three0 = jb.three_link().replace({"torso.com": 0.0})

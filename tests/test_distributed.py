@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from jaxbrach.reproduce.published import published_rates
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 GRID, CHUNK = 120, 16  # two-link energy x phase grid: small, several chunks per process
@@ -85,7 +87,7 @@ def reference(launched):
     """The one-process search of the grid (this process; the compilation cache on, as the
     command line has it)."""
     import jaxbrach as jb
-    from jaxbrach.gait.shooting import Gait
+    from jaxbrach.gait.gaits import Gait
     from jaxbrach.model.builders import get_model
     from jaxbrach.searcher import SearchSettings, energy_phase_grid, search
 
@@ -267,7 +269,7 @@ def test_bad_cluster_arguments(args, message, capsys):
 
 
 # --- continue FILE... and simulate --grid across processes ------------------------------
-RIGID = [9.0, -8.94693865402]  # the rigid-body's continuous gait (test_continuation.py)
+RIGID = list(published_rates("rigid-body", "continuous"))
 STARTS = (RIGID, [10.0, -9.9], [9.5, -9.4])  # corrected at their rate 1: 3 families
 CONTINUE = ["--param", "rate:1", "--to", "9.7", "--strides", "1", "--max-points", "6"]
 SIM_GRID = ["--grid", "energy=-1e-3:1e-3:2", "--grid", "rate=2:0:0.002:2", "--strides", "1"]

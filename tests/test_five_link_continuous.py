@@ -1,6 +1,7 @@
-"""A continuous-contact five-link gait (MODELS.md predicts them; the publication did not
-simulate one), found as the zero-flight end of a five-link ricochet family: a 2000-guess
-five-link ricochet search at 22.3 deg (box -20..20 1/s per rate) finds
+"""A continuous-contact five-link gait (docs/physics.md, "The symmetry conditions", predicts
+them; the publication did not simulate one), found as the zero-flight end of a five-link
+ricochet family: a 2000-guess five-link ricochet search at 22.3 deg (box -20..20 1/s per
+rate) finds
 (31.9186, -48.2982, -1.97887, 12.0102, 6.96304), whose release family, continued upwards,
 runs into zero flight at 165.37 deg.  With a two-link support arm theta_1 still moves at
 the continuous section, so the flight time is linear in theta_rel there: the family ends
@@ -72,7 +73,7 @@ at it)."""
 
 
 def test_a_continuous_five_link_gait_with_a_real_stride_verifies_over_three_strides():
-    """An isolated gait (family dimension 0, MODELS.md's prediction), forward 0.8298 m a
+    """An isolated gait (family dimension 0, the prediction of docs/physics.md), forward 0.8298 m a
     stride, elbows bent up to 62 deg at the catch: on the stride map its catch is located
     at the solved section stride after stride, the round-off growing only ~5x a stride."""
     five, gait = jb.five_link(), jb.Gait("continuous", crossing=3)

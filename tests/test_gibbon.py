@@ -2,9 +2,10 @@
 
 The publication calls its two-link gaits of Figs. 6 and 7 and its five-link gait of Fig. 14
 gibbon-like and the crossing-2 two-link gait of Fig. 8 "a somewhat wild non-gibbon-like
-solution".  Each is solved here from its MODELS.md starting point (jb.solve) and judged.
-MODELS.md does not say which gait Fig. 7 shows; both candidates are tested: the second
-two-link continuous gait (3.5606, 10.196) and a member of Fig. 6's ricochet family (45 deg).
+solution".  Each is solved here from its published starting point (docs/published-gaits.md;
+jb.solve) and judged.  The published numbers do not say which gait Fig. 7 shows; both
+candidates are tested: the second two-link continuous gait (3.5606, 10.196) and a member of
+Fig. 6's ricochet family (45 deg).
 The publication's second, non-gibbon-like five-link gait at 22.3 deg is not available yet
 (the homotopy issue looks for it): it is not tested.  The five-link search of the issue
 (`search five-link --gait ricochet --release 22.3 --box 5:20,-10:5,0:15,-10:5,-15:0 --grid
@@ -19,14 +20,15 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach.gait.shooting import Gait
+from jaxbrach.gait.gaits import Gait
 from jaxbrach.judge.descriptors import FORWARD_MIN_STRIDE, gait_descriptors, motion
 from jaxbrach.judge.gibbon import CRITERIA, gibbon_likeness, judge_stride
+from jaxbrach.reproduce.published import published_rates
 from jaxbrach.stride.reconstruct import simulate_strides
 
 # name: (model, gait, crossing, starting rates, release in degrees)
 CASES = {
-    "fig6": ("two-link", "continuous", 1, (1.5505189108055, 11.733043896405), None),
+    "fig6": ("two-link", "continuous", 1, tuple(published_rates("two-link", "continuous")), None),
     "fig7_continuous": ("two-link", "continuous", 1, (3.5606, 10.196), None),
     "fig7_ricochet": ("two-link", "ricochet", 1, (2.4477, 11.361), 45.0),
     "fig8": ("two-link", "continuous", 2, (-6.5333, 15.2405), None),  # the forward member

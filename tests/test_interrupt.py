@@ -22,9 +22,10 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach.cli.main import main
+from jaxbrach.reproduce.published import published_rates
 
 TIMEOUT_S = 240
-TWO_CONT = (1.5505189108055, 11.733043896405)
+TWO_CONT = tuple(published_rates("two-link", "continuous"))
 
 # The console script, with Ctrl-C's usual handler: a child of a background job inherits
 # SIGINT ignored, and Python then installs none.

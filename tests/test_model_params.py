@@ -1,5 +1,6 @@
 """Named physical parameters: names, validation, derivatives, and the exact embeddings of
-MODELS.md ("Homotopies") that start the two-link -> three-link -> five-link homotopies."""
+docs/physics.md ("Homotopies between models") that start the two-link -> three-link ->
+five-link homotopies."""
 
 import dataclasses
 import json
@@ -12,8 +13,9 @@ import pytest
 import jaxbrach as jb
 from jaxbrach.cli import main
 from jaxbrach.gait.shooting import shooting_residual
+from jaxbrach.reproduce.published import published_rates
 
-NAMES = {  # CLI.md: `params --json` lists these under "parameters"
+NAMES = {  # docs/json.md, "params": `params --json` lists these under "parameters"
     "point-mass": ["arm.length", "mass.mass", "g"],
     "rigid-body": ["arm.length", *[f"body.{f}" for f in ("length", "mass", "com", "inertia")], "g"],
     "two-link": [*[f"arm.{f}" for f in ("length", "mass", "com", "inertia")], "shoulder.mass", "g"],
@@ -32,9 +34,9 @@ NAMES = {  # CLI.md: `params --json` lists these under "parameters"
     ],
 }
 INTEG = jb.Integrator()
-THREE = ([9.991543419533, 3.500844111575, -6.919968841782], 20.0)
+THREE = (list(published_rates("three-link", "ricochet")), 20.0)
 FIVE = ([13.7, -2.48, 7.93, -1.70, -5.64], 22.3)
-TWO_CONT = [1.5505189108055, 11.733043896405]
+TWO_CONT = list(published_rates("two-link", "continuous"))
 TWO_RIC = ([5.9292926, 4.52618269], 35.36)  # a two-link ricochet gait (found by solve)
 
 
@@ -157,7 +159,8 @@ def _half(model, gait, p):
 @pytest.mark.parametrize("kind", ["continuous", "ricochet"])
 def test_two_link_is_three_link_with_torso_hinged_at_its_com(kind):
     """Two-link gait (a, b) lifted to (a, b, 0) in the three-link model with torso.com = 0:
-    the same arm motion to 1e-10, a residual <= 1e-10 (MODELS.md 'Homotopies')."""
+    the same arm motion to 1e-10, a residual <= 1e-10 (docs/physics.md, 'Homotopies between
+    models')."""
     two = jb.two_link()
     three = jb.three_link().replace({"torso.com": 0.0})
     if kind == "continuous":

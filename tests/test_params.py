@@ -1,4 +1,5 @@
-"""Derived parameters equal the published values of MODELS.md (computed, not typed in)."""
+"""Derived parameters equal the published values of docs/published-gaits.md (computed, not
+typed in)."""
 
 import math
 
@@ -7,7 +8,8 @@ import pytest
 
 import jaxbrach as jb
 
-# MODELS.md, "Published derived values": (length, mass, COM from the shoulder-side end, I_cm)
+# docs/published-gaits.md, "Derived link parameters": (length, mass, COM from the
+# shoulder-side end, I_cm)
 PUBLISHED = {
     "two-link arm": (0.61, 3.083276839957533, 6.376870661657008e-2, 5.386568898408416e-2),
     "three-link arm": (0.61, 8.325220532012952e-1, 2.361698113207547e-1, 1.996877403975391e-2),
@@ -50,7 +52,8 @@ def test_rigid_body_inertia_from_cylinder():
 
 
 def test_segment_masses_and_foot_volume():
-    # the foot mass uses rho pi r^2 L (MODELS.md note), 0.04398 kg
+    # the foot mass uses rho pi r^2 L, 0.04398 kg (docs/published-gaits.md, "Derived link
+    # parameters")
     assert jb.segment("foot").mass == pytest.approx(0.04398, abs=1e-5)
     assert jb.segment("foot").mass == pytest.approx(1000 * math.pi * 0.01**2 * 0.14, rel=1e-15)
 

@@ -1,4 +1,4 @@
-"""Perfectly plastic catches (MODELS.md "Perturbed motion") and `simulate --perturb/--grid`.
+"""Perfectly plastic catches (docs/physics.md, "Plastic catches") and `simulate --perturb/--grid`.
 
 Cheap models only: the impulse on random states (small jitted programs; massless arms: the
 point mass and the rigid body) and the two-link gait from its published rates (no solve; one
@@ -17,15 +17,16 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach.cli import main
-from jaxbrach.gait.shooting import Gait
+from jaxbrach.gait.gaits import Gait
 from jaxbrach.hybrid import stages
+from jaxbrach.reproduce.published import published_rates
 from jaxbrach.stride import simulation
 from jaxbrach.stride.map import StrideResult
 from jaxbrach.stride.perturb import Perturbation, parse_perturbation
 from jaxbrach.stride.simulation import classify, simulate_gait
 
-TWO_LINK = [1.5505189108055, 11.733043896405]  # MODELS.md, continuous, 1st crossing
-RIGID_BODY = [9.0, -8.94693865402]
+TWO_LINK = list(published_rates("two-link", "continuous"))
+RIGID_BODY = list(published_rates("rigid-body", "continuous"))
 
 
 @pytest.fixture(scope="module", autouse=True)

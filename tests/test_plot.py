@@ -7,7 +7,7 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach import viz as _plot
-from jaxbrach.gait.shooting import Gait
+from jaxbrach.gait.gaits import Gait
 from jaxbrach.solver.solve import solve
 from jaxbrach.stride.reconstruct import FLIGHT, simulate_strides
 

@@ -10,12 +10,13 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach.gait.problem import ShootingProblem
+from jaxbrach.reproduce.published import published_rates
 from jaxbrach.searcher import SearchSettings, batch_newton
 from jaxbrach.solver.results import RESULT_NAMES, RESULTS, result_name
 from jaxbrach.solver.solve import solve_problem
 
-TWO = [1.5505189108055, 11.733043896405]
-THREE = ([9.991543419533, 3.500844111575, -6.919968841782], 20.0)
+TWO = list(published_rates("two-link", "continuous"))
+THREE = (list(published_rates("three-link", "ricochet")), 20.0)
 
 
 def test_results_extend_optimistix_and_name_every_item():

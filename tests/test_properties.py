@@ -10,7 +10,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import jaxbrach as jb
-from jaxbrach.gait.shooting import Gait, initial_state, shooting_residual
+from jaxbrach.gait.gaits import Gait
+from jaxbrach.gait.shooting import initial_state, shooting_residual
 from jaxbrach.gait.symmetry import apply_sm, wrap
 from jaxbrach.searcher.dedup import deduplicate
 

@@ -10,9 +10,10 @@ import pytest
 from matplotlib.figure import Figure
 
 import jaxbrach as jb
+from jaxbrach.reproduce.published import published_rates
 
-TWO_LINK = (1.5505189108055, 11.733043896405)  # the published two-link gait (MODELS.md)
-THREE_LINK = (9.991543419533, 3.500844111575, -6.919968841782)  # at release 20 degrees
+TWO_LINK = tuple(published_rates("two-link", "continuous"))
+THREE_LINK = tuple(published_rates("three-link", "ricochet"))  # at release 20 degrees
 
 
 @pytest.fixture(scope="module")

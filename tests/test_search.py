@@ -14,7 +14,8 @@ import pytest
 from jax.sharding import PartitionSpec as P
 
 import jaxbrach as jb
-from jaxbrach.gait.shooting import Gait
+from jaxbrach.gait.gaits import Gait
+from jaxbrach.reproduce.published import published_rates
 from jaxbrach.searcher import (
     CONVERGED,
     DEDUP_BATCH_TOL,
@@ -32,7 +33,7 @@ from jaxbrach.searcher import (
 )
 from jaxbrach.searcher.pool import _run_pool
 
-PUBLISHED_TWO_LINK = np.array([1.5505189108055, 11.733043896405])
+PUBLISHED_TWO_LINK = published_rates("two-link", "continuous")
 SETTINGS = SearchSettings(chunk=64)
 
 
@@ -153,9 +154,10 @@ def test_box_sample_and_ricochet_batch():
     assert np.sum(res.converged) >= 8
     reps, _, _ = deduplicate(res.params[res.converged][:, :3], tol=1e-5)
     assert len(reps) == 1
-    # the published three-link ricochet (MODELS.md) to the batch's accuracy (max |residual|
-    # <= 1e-6 from Tsit5 at 1e-7: the rates to ~1e-5; the search's polish gives 1e-10)
-    published = [9.991543419533, 3.500844111575, -6.919968841782]
+    # the published three-link ricochet (docs/published-gaits.md) to the batch's accuracy
+    # (max |residual| <= 1e-6 from Tsit5 at 1e-7: the rates to ~1e-5; the search's polish
+    # gives 1e-10)
+    published = list(published_rates("three-link", "ricochet"))
     np.testing.assert_allclose(reps[0], published, atol=1e-5)
 
 
@@ -592,9 +594,9 @@ def test_fixed_angle_ricochet_keeps_roots_whose_mirror_is_no_root():
     """A ricochet released at theta_1 = theta_rel: the mirror image of a root (rates negated)
     releases at -theta_rel, no root of the problem, so roots are not merged with (and not
     replaced by) their mirror images before the polish (they were: a root with rate 1 < 0
-    was polished from its mirror and lost).  And MODELS.md's verification on the JAX stride
-    map: the root with rate 1 < 0 (released, as the shooting problem releases it, where
-    theta_1 rises through +theta_rel) swings its hand up into the ceiling before the
+    was polished from its mirror and lost).  And the verification of docs/physics.md on the
+    JAX stride map: the root with rate 1 < 0 (released, as the shooting problem releases it,
+    where theta_1 rises through +theta_rel) swings its hand up into the ceiling before the
     gait's catch (its sampled symmetric motion rises above it), so the located catch hits
     at metres per second: it is reported, but as no valid gait."""
     guesses = np.array([[-2.64, 13.44], [-2.6, 13.5], [7.7, 7.55]])

@@ -15,11 +15,13 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach.cli import main
-from jaxbrach.gait.shooting import Gait, initial_state
+from jaxbrach.gait.gaits import Gait
+from jaxbrach.gait.shooting import initial_state
+from jaxbrach.reproduce.published import published_rates
 from jaxbrach.stability.sensitivity import QUANTITIES, _implicit, sensitivity
 
-TWO = (1.5505189108055, 11.733043896405)
-THREE = ((9.991543419533, 3.500844111575, -6.919968841782), 20.0)
+TWO = tuple(published_rates("two-link", "continuous"))
+THREE = (tuple(published_rates("three-link", "ricochet")), 20.0)
 TWO_NAMES = ("arm.length", "arm.mass", "arm.com", "arm.inertia", "shoulder.mass", "g")
 REL_STEP = 1e-5  # central differences at p (1 +- REL_STEP): truncation and noise ~1e-9
 RTOL = 1e-5  # the agreement (measured: ~1e-9)

@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 
 import jaxbrach as jb
-from jaxbrach.gait.shooting import Gait, half_stride
+from jaxbrach.gait.gaits import Gait
+from jaxbrach.gait.shooting import half_stride
 from jaxbrach.gait.symmetry import condition_labels, section_label
 from jaxbrach.hybrid.phases import Integrator
-from jaxbrach.reproduce.run import PUBLISHED
+from jaxbrach.reproduce.published import PUBLISHED, published_rates
 from jaxbrach.solver.solve import RESULTS, Newton, jacobian, solve
 
-# MODELS.md, "The conditions at the section"
+# docs/physics.md, "Sections and conditions"
 TABLE = {
     "rigid-body": ["θ2 = 0"],
     "two-link": ["θ1 + θ2 = π", "θ̇1 = θ̇2"],
@@ -27,7 +28,7 @@ TABLE = {
 def test_conditions_from_symmetry_match_table(name):
     model = jb.get_model(name)
     assert sorted(condition_labels(model)) == sorted(TABLE[name])
-    # continuous-contact section: theta1 rate for one-link support arms (MODELS.md table)
+    # continuous-contact section: theta1 rate for one-link support arms (docs/physics.md table)
     assert section_label(model, "continuous") == (
         "θ̇1 = 0" if name != "five-link" else "ẏ_shoulder = 0 (swing)"
     )
@@ -73,7 +74,7 @@ def test_reconstructed_stride(pub, reproduced):
 
 
 def two_link_cc():
-    return jb.two_link(), Gait("continuous"), jnp.array([1.5505189108055, 11.733043896405])
+    return jb.two_link(), Gait("continuous"), jnp.asarray(published_rates("two-link", "continuous"))
 
 
 def three_link_ric():

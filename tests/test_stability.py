@@ -12,8 +12,9 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach.cli import main
-from jaxbrach.gait.shooting import Gait
+from jaxbrach.gait.gaits import Gait
 from jaxbrach.hybrid import phases as ph
+from jaxbrach.reproduce.published import published_rates
 from jaxbrach.stability.floquet import (
     GaitMap,
     classify,
@@ -33,7 +34,7 @@ RB_CONT = [9.0, -8.946938654016703]
 RB_RIC = [9.0, -6.748056055976321]
 RB_RIC_REL = math.radians(40.0)
 RB_FAMILY = [(10.117121727787653, -10.680286404162441), (11.758076545467935, -13.441831332234132)]
-TWO_LINK = [1.5505189108055, 11.733043896405]
+TWO_LINK = list(published_rates("two-link", "continuous"))
 
 
 @pytest.fixture(scope="module")

@@ -11,18 +11,19 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach.cli import main
-from jaxbrach.gait.shooting import Gait
+from jaxbrach.gait.gaits import Gait
 from jaxbrach.hybrid import stages
 from jaxbrach.infra import stored
 from jaxbrach.model.closed_form import point_mass_continuous, point_mass_ricochet
+from jaxbrach.reproduce.published import published_rates
 from jaxbrach.stride.map import STATUS_OK, _stride_jit, stride_map
 from jaxbrach.stride.simulation import simulate_gait
 
-# The published gaits of MODELS.md: (model, gait, guess, release_deg, fixed rates)
+# The published gaits of docs/published-gaits.md: (model, gait, guess, release_deg, fixed rates)
 GAITS = {
-    "rigid-body": ("continuous", [9, -8.94693865402], None, (0,)),
-    "two-link": ("continuous", [1.5505189108055, 11.733043896405], None, ()),
-    "three-link": ("ricochet", [9.991543419533, 3.500844111575, -6.919968841782], 20.0, ()),
+    "rigid-body": ("continuous", list(published_rates("rigid-body", "continuous")), None, (0,)),
+    "two-link": ("continuous", list(published_rates("two-link", "continuous")), None, ()),
+    "three-link": ("ricochet", list(published_rates("three-link", "ricochet")), 20.0, ()),
     "five-link": ("ricochet", [13.7, -2.48, 7.93, -1.70, -5.64], 22.3, ()),
 }
 RECONSTRUCTED = ("rigid-body", "two-link", "three-link")

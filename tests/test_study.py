@@ -18,10 +18,11 @@ import jaxbrach as jb
 from jaxbrach.continuation.study import parameter_study, row_compiles
 from jaxbrach.continuation.study_result import NOT_REACHED, OUTCOMES
 from jaxbrach.judge.gibbon import judge_stride
+from jaxbrach.reproduce.published import published_rates
 from jaxbrach.stride.reconstruct import simulate_strides
 from jaxbrach.viz.study import plot_study
 
-FIG6 = (1.5505189108055, 11.733043896405)
+FIG6 = tuple(published_rates("two-link", "continuous"))
 SEEDS = {"fig6": ("continuous", FIG6)}
 MASS = (1.0, 1.2, 1.4)  # x the published arm mass
 COM = (0.6, 0.8, 1.0)  # x the published arm COM (from the shoulder)

@@ -1,4 +1,4 @@
-"""The verification engine (MODELS.md "What a found gait must satisfy"): the checks
+"""The verification engine (docs/physics.md, "What a found gait must satisfy"): the checks
 measured on the JAX stride map, the catch located, not assumed by symmetry."""
 
 import math
@@ -9,10 +9,11 @@ import pytest
 import jaxbrach as jb
 from jaxbrach.gait.shooting import initial_state
 from jaxbrach.judge.verify import verify_gait, violations
+from jaxbrach.reproduce.published import published_rates
 from jaxbrach.stride.map import stride_map
 
-TWO_LINK = [1.5505189108055, 11.733043896405]  # MODELS.md, continuous contact
-RIGID = [9.0, -8.94693865402]  # MODELS.md, continuous contact, rate 1 fixed
+TWO_LINK = list(published_rates("two-link", "continuous"))
+RIGID = list(published_rates("rigid-body", "continuous"))
 
 
 @pytest.fixture(scope="module")

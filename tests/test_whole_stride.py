@@ -12,10 +12,11 @@ import jaxbrach as jb
 from jaxbrach.asymmetric import shooting as ws
 from jaxbrach.asymmetric.newton import solve_whole_stride_batch
 from jaxbrach.asymmetric.search import deduplicate, orbit_symmetry, verify
-from jaxbrach.gait.shooting import Gait
+from jaxbrach.gait.gaits import Gait
+from jaxbrach.reproduce.published import published_rates
 
-TWO_LINK = np.array([1.5505189108055, 11.733043896405])  # MODELS.md, published
-THREE_LINK = np.array([9.991543419533, 3.500844111575, -6.919968841782])  # at 20 degrees
+TWO_LINK = published_rates("two-link", "continuous")
+THREE_LINK = published_rates("three-link", "ricochet")  # at 20 degrees
 REL = math.radians(20.0)
 
 
@@ -103,7 +104,7 @@ def test_recovers_the_published_three_link_gait(gaits):
     assert np.max(np.asarray(sol.residual_max)) <= 1e-10
     v = np.asarray(sol.value)
     np.testing.assert_allclose(v[:, 2:5], np.tile(gaits["rates3"], (2, 1)), atol=1e-8)
-    # the published rates are ~1e-6 from the root (MODELS.md): six significant digits
+    # the published rates are ~1e-6 from the root (docs/published-gaits.md): six digits
     np.testing.assert_allclose(v[:, 2:5], np.tile(THREE_LINK, (2, 1)), rtol=2e-6)
     assert all(float(ws.symmetry_error(problem, u)) <= 1e-9 for u in v)
 

@@ -294,7 +294,8 @@ def _dense(model, x0, T):
 
 def verify(problem: WholeStride, zs, summaries: list[dict]) -> list[dict]:
     """Each root simulated over one stride by the stride map with a located catch
-    (`stride_map`, released at the root's own theta_rel), against MODELS.md's bars:
+    (`stride_map`, released at the root's own theta_rel), against the bars of docs/physics.md,
+    "What a found gait must satisfy":
     periodic to 1e-8, catch speed <= 1e-8, no hand above the ceiling (1e-9), the located
     catch at the root's catch time and the stride's period.
 

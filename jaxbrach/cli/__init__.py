@@ -1,4 +1,4 @@
-"""The `jaxbrach` command line: one module per command (contract: shared/spec/CLI.md)."""
+"""The `jaxbrach` command line: one module per command (JSON keys: docs/json.md)."""
 
 from .main import build_parser as build_parser
 from .main import entry as entry

@@ -1,7 +1,7 @@
 """`--distributed`: `jaxbrach search`, `continue FILE...` and `simulate --grid` over several
-processes or hosts (CLI.md, "Several processes or hosts"; the engine: `distributed.cluster`,
-`searcher.distributed` for the search, `distributed.gather` for the others; the commands'
-own parts: `cli.cluster_jobs`)."""
+processes or hosts (docs/guides/big-search.md, "Several processes or hosts"; the engine:
+`distributed.cluster`, `searcher.distributed` for the search, `distributed.gather` for the
+others; the commands' own parts: `cli.cluster_jobs`)."""
 
 from __future__ import annotations
 

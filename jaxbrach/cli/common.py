@@ -38,7 +38,8 @@ def _floats(text: str, what: str) -> list[float]:
 
 
 def _emit(obj: dict, as_json: bool, text: str, environment: bool = False) -> None:
-    """Print one JSON object (non-finite numbers as null, CLI.md) or the readable text;
+    """Print one JSON object (non-finite numbers as null: docs/json.md, "Conventions") or the
+    readable text;
     `environment`: the JSON also says the library versions and the device (a result)."""
     if as_json:
         from ..files.solution import _clean

@@ -55,7 +55,7 @@ def _progress_bar(enabled: bool, label: str):
 
 
 def _settings(args):
-    from ..continuation.branch import Continuation
+    from ..continuation.points import Continuation
 
     kw = {"max_points": args.max_points, "method": args.method}
     if args.ds is not None:
@@ -66,7 +66,12 @@ def _settings(args):
         raise BadInput(f"--max-points must be >= 2, got {args.max_points}")
     if args.ds is not None and not (math.isfinite(args.ds) and args.ds > 0):
         raise BadInput(f"--ds must be a positive number, got {args.ds}")
-    return Continuation(**kw)
+    if args.ds is not None:  # a first step above the default largest one raises that bound
+        kw.update(ds_max=max(Continuation.ds_max, args.ds))
+    try:
+        return Continuation(**kw)
+    except ValueError as exc:  # e.g. --ds-min above --ds
+        raise BadInput(f"{exc} (set by --ds and --ds-min)") from None
 
 
 def _fixed(items, n) -> tuple[int, ...]:
@@ -150,14 +155,12 @@ class _Failed:
 def _reports(fam, strides: int):
     if isinstance(fam, _Failed):
         return fam.doc()
-    from ..continuation.report import as_solution, family_dict, model_at
+    from ..continuation.family import as_solution, family_dict
     from ..judge.report import solution_report
 
     final = fam.branch.final
     n_state = 2 * (fam.model.n + 2) if fam.gait.ricochet else 2 * fam.model.n
-    final_rep = solution_report(
-        model_at(fam, final), fam.gait, as_solution(final, n_state), strides
-    )
+    final_rep = solution_report(fam.model_at(final), fam.gait, as_solution(final, n_state), strides)
     end_rep = None
     if fam.end_gait is not None:
         end_rep = solution_report(fam.end_model, fam.end_gait_def, fam.end_gait, strides)
@@ -171,18 +174,17 @@ def family_files(fam, doc: dict, args) -> dict:
     "points" (--out DIR --save-points) when asked."""
     if isinstance(fam, _Failed):
         return {"failed": True}
-    from ..continuation.report import model_at
     from ..files.solution import solution_document
 
     out: dict = {"failed": False}
     if args.save and doc["final"] is not None:
-        out["final"] = solution_document(model_at(fam, fam.branch.final), fam.gait, doc["final"])
+        out["final"] = solution_document(fam.model_at(fam.branch.final), fam.gait, doc["final"])
     if args.out and doc["end_gait"] is not None:  # the continuous gait at zero flight
         out["end_gait"] = solution_document(fam.end_model, fam.end_gait_def, doc["end_gait"])
     if args.out and args.save_points:
         out["points"] = [
             solution_document(
-                model_at(fam, p), fam.gait, {**d, "converged": True, "crossing": fam.gait.crossing}
+                fam.model_at(p), fam.gait, {**d, "converged": True, "crossing": fam.gait.crossing}
             )
             for p, d in zip(fam.branch.points, doc["branch"], strict=True)
         ]
@@ -270,7 +272,7 @@ def _partial_doc(fam) -> dict:
     its last point, unverified, `end_gait` null."""
     if isinstance(fam, _Failed):
         return fam.doc()
-    from ..continuation.report import family_dict, point_dict
+    from ..continuation.family import family_dict, point_dict
 
     final = point_dict(fam, fam.branch.final)
     final.update(converged=True, crossing=fam.gait.crossing, verified=False, partial=True)
@@ -283,7 +285,7 @@ def _interrupted(args, fams: list, exc: KeyboardInterrupt, n_files: int, t0) -> 
     marked partial; one line on stderr; exit 130."""
     import argparse
 
-    from ..continuation.branch import Interrupted
+    from ..continuation.points import Interrupted
 
     done = len(fams)
     if isinstance(exc, Interrupted) and not any(f is exc.partial for f in fams):

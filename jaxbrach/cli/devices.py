@@ -35,7 +35,7 @@ def environment() -> dict:
 
 
 def describe() -> dict:
-    """The devices document of CLI.md (`jaxbrach devices --json`)."""
+    """The devices document (`jaxbrach devices --json`; docs/json.md, "devices")."""
     import jax
 
     from ..infra.exported import _cache_dir

@@ -27,7 +27,7 @@ def _solve_style(model, gait, point, strides):
 
 
 def _doc(h, strides) -> dict:
-    from ..continuation.report import family_dict
+    from ..continuation.family import family_dict
 
     legs = [{"name": leg.name, **family_dict(leg.family, None, None)} for leg in h.legs]
     steps, folds, bps = [], [], []
@@ -92,8 +92,8 @@ def _interrupted(args, h, t0, source: str = "") -> int:
 
 
 def cmd_homotopy(args) -> int:
-    from ..continuation.branch import Interrupted
     from ..continuation.homotopy import check_path, homotopy
+    from ..continuation.points import Interrupted
     from ..searcher.progress import terminate_as_interrupt
 
     t0 = time.perf_counter()
@@ -152,10 +152,11 @@ def add_parser(sub) -> None:
         "homotopy",
         help="carry a gait to a richer model (two-link -> three-link -> five-link)",
         description="Carry the gait in FILE to the model --to through the exact embeddings "
-        "of MODELS.md (torso.com from 0 for two -> three links; elbow.compliance from ~0 for "
-        "three -> five links), each a continuation with the rates solved; with --release, "
-        "the path also continues the release angle (a continuous-contact source first "
-        "follows its ricochet family). Exit 0 when a target-model gait was reached. " + NO_RESUME,
+        "(docs/physics.md, 'Homotopies between models': torso.com from 0 for two -> three "
+        "links; elbow.compliance from ~0 for three -> five links), each a continuation with "
+        "the rates solved; with --release, the path also continues the release angle (a "
+        "continuous-contact source first follows its ricochet family). Exit 0 when a "
+        "target-model gait was reached. " + NO_RESUME,
     )
     sp.add_argument("file", metavar="FILE", help="a solution file of the source model")
     sp.add_argument("--to", required=True, metavar="MODEL", help="three-link or five-link")

@@ -1,4 +1,4 @@
-"""The `jaxbrach` command line (contract: shared/spec/CLI.md): parser, dispatch, exit codes."""
+"""The `jaxbrach` command line (docs/cli.md, docs/json.md): parser, dispatch, exit codes."""
 
 from __future__ import annotations
 

@@ -17,7 +17,7 @@ def _only(items) -> tuple[str, ...] | None:
     """The models of --only (repeatable, or comma-separated), checked; None: every one."""
     if not items:
         return None
-    from ..reproduce.run import PUBLISHED
+    from ..reproduce.published import PUBLISHED
 
     names = tuple(n.strip() for item in items for n in item.split(",") if n.strip())
     models = list(dict.fromkeys(pub.model for pub in PUBLISHED))
@@ -60,7 +60,7 @@ def add_parser(sub) -> None:
     sp = sub.add_parser(
         "reproduce",
         help="solve every published gait and compare (the main job)",
-        description="Solve every published gait of MODELS.md from 3-significant-digit "
+        description="Solve every published gait (docs/published-gaits.md) from 3-significant-digit "
         "guesses; print published vs. found rates; write solution files and figures.",
     )
     sp.add_argument(

@@ -240,7 +240,7 @@ def _interrupted(args, model, gait, guesses, store, settings, t0) -> int:
 
 def _setup(args):
     """The search `args` ask for, checked: (model, gait, guesses, energy, phase, settings)."""
-    from ..gait.shooting import Gait
+    from ..gait.gaits import Gait
     from ..searcher import SearchSettings
 
     model = _model(args.model, args.set)
@@ -265,7 +265,7 @@ def _check_args(args) -> None:
 
 def _result_doc(args, model, gait, res, processes: int = 1) -> dict:
     """The search's JSON document (search.json, `--json`), files still to be listed:
-    `devices` counts those of every process (`processes`, CLI.md)."""
+    `devices` counts those of every process (`processes`; docs/json.md, "search")."""
     from .devices import environment
 
     out = {}

@@ -53,10 +53,10 @@ def _verified_line(rep: dict) -> str:
         return "NO: " + "; ".join(rep["violations"])
     div = rep.get("divergence")
     if not div:
-        return "yes (MODELS.md's checks)"
+        return "yes (the checks of docs/physics.md)"
     return (
-        f"yes (MODELS.md's checks, over {_strides(rep['verified_strides'])}); then stride "
-        f"{div['stride']} failed ({div['what']}) as the round-off grew "
+        f"yes (the checks of docs/physics.md, over {_strides(rep['verified_strides'])}); then "
+        f"stride {div['stride']} failed ({div['what']}) as the round-off grew "
         f"x{div['growth_per_stride']:.3g} per stride: the gait amplifies deviations "
         "(`jaxbrach stability` says how: its multipliers, or a non-smooth catch)"
     )
@@ -118,7 +118,7 @@ def _add_sensitivity(rep: dict, model, gait, sol, names, fixed, free_release: bo
 
 def cmd_solve(args) -> int:
     from ..files.solution import save_solution
-    from ..gait.shooting import Gait
+    from ..gait.gaits import Gait
     from ..judge.report import preload_report, solution_report
     from ..solver.solve import solve
     from ..stability.family import preload_family_dimension
@@ -182,7 +182,7 @@ def add_parser(sub) -> None:
         "--guess",
         required=True,
         metavar="R1,R2,...",
-        help="initial rates (1/s), one per link, MODELS.md order",
+        help="initial rates (1/s), one per link, in the link order of docs/physics.md",
     )
     sp.add_argument(
         "--free-release",

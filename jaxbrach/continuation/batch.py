@@ -20,9 +20,11 @@ from ..gait.problem import ShootingProblem
 from ..hybrid.phases import Integrator
 from ..infra.jit import jit
 from ..solver.newton import Newton
-from .branch import Continuation, Walker
+from .branch import Walker
 from .corrector import CORRECTOR, Metric, Step, correct_one
-from .run import Family, Prepared, finish, param_range, prepare
+from .family import Family
+from .points import Continuation
+from .run import Prepared, finish, param_range, prepare
 
 
 @jit

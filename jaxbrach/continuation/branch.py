@@ -25,189 +25,21 @@ import dataclasses
 import math
 from collections.abc import Callable
 
-import jax.numpy as jnp
 import numpy as np
 
-from ..gait.problem import ShootingProblem
-from ..hybrid.phases import Integrator
 from ..solver.results import RESULTS, result_name
-from .corrector import CORRECTOR, Metric, Step, correct
-
-ENDED = ("reached", "zero_flight", "left_range", "ds_min", "max_steps", "interrupted")
-
-
-class Interrupted(KeyboardInterrupt):
-    """Ctrl-C (or SIGTERM under `searcher.progress.terminate_as_interrupt`) while following:
-    a KeyboardInterrupt that carries what was done so far in `partial` (`follow`: the
-    `Branch` of the points accepted, ended "interrupted"; `continue_gait`: that branch's
-    `Family`; `homotopy`: the `Homotopy` of the legs run)."""
-
-    def __init__(self, partial):
-        super().__init__("interrupted")
-        self.partial = partial
-
-
-@dataclasses.dataclass(frozen=True)
-class Continuation:
-    """Continuation settings (scaled units: each unknown divided by its `scale`).
-
-    Arguments:
-        ds: the first arclength step.
-        ds_min: the smallest step before the branch gives up ("ds_min").
-        ds_max: the largest step.
-        theta: weight of the state against the parameter in the arclength (BifurcationKit's
-            theta: `<dx, tau_x> theta/N + dp tau_p (1 - theta) = ds`).
-        max_points: points per branch at most.
-        max_turn_deg: a step whose tangent turned by more than this is retried at ds/2.
-        grow: ds *= grow after a correction of at most `fast_steps` Newton steps.
-        fast_steps: see `grow`.
-        zero_flight_s: a ricochet branch whose flight time falls below this (s) while
-            shrinking has reached its zero-flight end.
-        locate_iters: regula falsi iterations to locate a fold or branch point.
-        max_correction: a correction that moved the point by more than this times ds from
-            its prediction (w-norm, scaled units) is a jump to another branch: retried at
-            ds/2 (with the angle guard, what keeps the path on its branch).
-        method: "palc" (pseudo-arclength: passes folds) or "natural" (natural-parameter
-            continuation: the parameter stepped by ds * its scale, the rest predicted along
-            the tangent and corrected at that parameter; it cannot pass a fold, where it
-            stops with ds_min).
-    """
-
-    ds: float = 0.05
-    ds_min: float = 1e-4
-    ds_max: float = 0.4
-    theta: float = 0.5
-    max_points: int = 300
-    max_turn_deg: float = 10.0
-    grow: float = 1.5
-    fast_steps: int = 3
-    zero_flight_s: float = 1e-3
-    locate_iters: int = 10
-    max_correction: float = 0.5
-    method: str = "palc"
-
-    def __post_init__(self):
-        if self.method not in ("palc", "natural"):
-            raise ValueError(f"method must be 'palc' or 'natural', got {self.method!r}")
-
-
-@dataclasses.dataclass
-class Point:
-    """One point of a branch (NumPy)."""
-
-    x: np.ndarray  # the problem's unknowns (parameter last)
-    point: np.ndarray  # the gait's point: rates..., release (rad)
-    residual: float
-    steps: int
-    ds: float  # the step that reached it (0 for the start)
-    tau: np.ndarray  # tangent (scaled units)
-    det: float
-    J_z: np.ndarray
-    t_release: float
-    t_section: float
-    release_rate: float
-    stride_length: float
-
-    @property
-    def param(self) -> float:
-        return float(self.x[-1])
-
-    @property
-    def flight_time(self) -> float:
-        return self.t_section - self.t_release
-
-
-@dataclasses.dataclass
-class Special:
-    """A located fold or branch point: `kind`, the point, and for a branch point the other
-    branch's direction (scaled units), from the 2-d kernel of J_z."""
-
-    kind: str  # "fold" or "branch_point"
-    at: Point
-    after: int  # index of the branch point before it
-    direction: np.ndarray | None = None
-    located: bool = True  # a corrector trial between the two points converged
-
-
-@dataclasses.dataclass
-class Branch:
-    """A followed branch: its points, the special points on it, and why it ended.
-
-    Attributes:
-        problem: the `ShootingProblem` continued (its last unknown is the parameter).
-        metric: the scaled, weighted inner product of the arclength (`Metric`).
-        points: the accepted points, in order (`Point`: unknowns `x`, the gait's `point`,
-            residual, tangent, flight and section times, stride length).
-        folds: located folds (`Special`: the parameter's tangent component changes sign).
-        branch_points: located branch points (det [J; tau^T] changes sign), each with the
-            other branch's direction.
-        ended: why it stopped, one of `ENDED`: "reached", "zero_flight", "left_range",
-            "ds_min", "max_steps", "interrupted" (`Interrupted`).
-        message: the same, for a reader.
-        final: the point at `to` when reached, else the last point.
-    """
-
-    problem: ShootingProblem
-    metric: Metric
-    points: list[Point]
-    folds: list[Special]
-    branch_points: list[Special]
-    ended: str
-    message: str
-    final: Point | None = None  # the point at `to` when reached, else the last point
-
-
-def _to_point(s: Step, ds: float) -> Point:
-    f = lambda a: float(np.asarray(a))  # noqa: E731
-    return Point(
-        np.asarray(s.x), np.asarray(s.point), f(s.residual_max), int(s.steps), ds,
-        np.asarray(s.tau), f(s.det), np.asarray(s.J_z), f(s.t_release), f(s.t_section),
-        f(s.release_rate), f(s.stride_length),
-    )  # fmt: skip
-
-
-class Follower:
-    """The corrector calls of one branch (one problem, one metric, one integrator)."""
-
-    def __init__(self, problem: ShootingProblem, point, metric: Metric, integ: Integrator):
-        self.problem, self.metric, self.integ = problem, metric, integ
-        self.point = jnp.asarray(point, float)
-        self.K = len(problem.unknowns)
-
-    def call(self, x_pred, a, b, tau_ref) -> Step:
-        return correct(
-            self.problem, jnp.asarray(x_pred), jnp.asarray(a), jnp.asarray(b),
-            jnp.asarray(tau_ref), self.point, self.metric, CORRECTOR, self.integ,
-        )  # fmt: skip
-
-    def arclength_args(self, p: Point, ds: float, tau=None):
-        """(x_pred, a, b, tau_ref): predict from p along tau (default p.tau) by ds; the
-        arclength equation <a, x> = b."""
-        tau = p.tau if tau is None else tau
-        scale, w = np.asarray(self.metric.scale), np.asarray(self.metric.weight)
-        a = w * tau / scale
-        return p.x + ds * scale * tau, a, float(a @ p.x) + ds, tau
-
-    def arclength(self, p: Point, ds: float, tau=None) -> Step:
-        """Predict from p along tau (default p.tau) by ds and correct on the arclength."""
-        return self.call(*self.arclength_args(p, ds, tau))
-
-    def natural_args(self, p: Point, ds: float):
-        """(x_pred, a, b, tau_ref) of a natural-parameter step: the parameter moves by
-        ds * its scale along the tangent's direction, the prediction along the tangent."""
-        scale = np.asarray(self.metric.scale)
-        tp = p.tau[-1] if abs(p.tau[-1]) > 1e-12 else 1e-12
-        h = ds / abs(tp)  # the tangent step whose parameter change is ds (scaled)
-        x_pred = p.x + h * scale * p.tau
-        a = np.zeros(self.K)
-        a[-1] = 1.0
-        return x_pred, a, float(x_pred[-1]), p.tau
-
-    def natural(self, x_pred, value: float, tau_ref) -> Step:
-        """Correct from x_pred at the parameter held at `value`."""
-        a = np.zeros(self.K)
-        a[-1] = 1.0
-        return self.call(x_pred, a, value, tau_ref)
+from .corrector import Step
+from .points import (
+    Branch,
+    Continuation,
+    Follower,
+    Interrupted,
+    Point,
+    Special,
+    distance,
+    to_point,
+)
+from .special import locate
 
 
 def start(follower: Follower, x0, direction: float = 1.0) -> Point:
@@ -224,7 +56,7 @@ def start(follower: Follower, x0, direction: float = 1.0) -> Point:
         raise RuntimeError(
             f"the start is not a solution ({result_name(s.result)}: {RESULTS[s.result]})"
         )
-    return _to_point(s, 0.0)
+    return to_point(s, 0.0)
 
 
 def _ok(s: Step, cos_min: float) -> bool:
@@ -283,16 +115,14 @@ class Walker:
 
     def accept(self, s: Step) -> bool:
         """Take the corrector's step; True when a point was added."""
-        from .special import locate
-
         st, settings = self.st, self.settings
-        jump = _distance(self.follower.metric, np.asarray(s.x), self._pred) > (
+        jump = distance(self.follower.metric, np.asarray(s.x), self._pred) > (
             settings.max_correction * st.ds
         )
         if jump or not _ok(s, self.cos_min):
             name = result_name(s.result)
             return self._refuse(name if name != "successful" else ("jump" if jump else "turn"))
-        p, q = st.points[-1], _to_point(s, st.ds)
+        p, q = st.points[-1], to_point(s, st.ds)
         found = [locate(self.follower, p, q, k, settings, len(st.points) - 1)
                  for k in _changes(p, q)]  # fmt: skip
         if any(sp.kind == "branch_point" and not sp.located for sp in found):
@@ -377,12 +207,6 @@ def _changes(p: Point, q: Point) -> list[str]:
     return out
 
 
-def _distance(metric, x, y) -> float:
-    """The w-norm of x - y in scaled units."""
-    d = (np.asarray(x) - np.asarray(y)) / np.asarray(metric.scale)
-    return float(np.sqrt(np.sum(np.asarray(metric.weight) * d**2)))
-
-
 def _at_target(follower: Follower, p: Point, q: Point, to: float) -> Point | None:
     """The solution at the parameter `to`, between p and q (linear predictor); None when
     the corrector fails or lands farther from the prediction than p is from q (another
@@ -390,8 +214,8 @@ def _at_target(follower: Follower, p: Point, q: Point, to: float) -> Point | Non
     lam = (to - p.param) / (q.param - p.param)
     x_pred = p.x + lam * (q.x - p.x)
     s = follower.natural(x_pred, to, q.tau)
-    near = _distance(follower.metric, s.x, x_pred) <= _distance(follower.metric, p.x, q.x)
-    return _to_point(s, 0.0) if result_name(s.result) == "successful" and near else None
+    near = distance(follower.metric, s.x, x_pred) <= distance(follower.metric, p.x, q.x)
+    return to_point(s, 0.0) if result_name(s.result) == "successful" and near else None
 
 
 def _target_ahead(follower: Follower, p: Point, ds: float, to: float | None) -> Point | None:
@@ -408,8 +232,8 @@ def _target_ahead(follower: Follower, p: Point, ds: float, to: float | None) -> 
     lam = (to - p.param) / (ahead - p.param)
     x_pred = p.x + lam * (q_x - p.x)
     s = follower.natural(x_pred, to, p.tau)
-    near = _distance(follower.metric, s.x, x_pred) <= max(ds, 1e-12)
-    return _to_point(s, 0.0) if result_name(s.result) == "successful" and near else None
+    near = distance(follower.metric, s.x, x_pred) <= max(ds, 1e-12)
+    return to_point(s, 0.0) if result_name(s.result) == "successful" and near else None
 
 
 def _zero_flight(points: list[Point], settings: Continuation) -> bool:

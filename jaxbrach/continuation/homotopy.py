@@ -1,5 +1,5 @@
-"""Homotopy between models (MODELS.md "Homotopies"): a gait carried to a richer model as a
-chain of continuations ("legs"), each in one parameter with the rates solved:
+"""Homotopy between models (docs/physics.md, "Homotopies between models"): a gait carried
+to a richer model as a chain of continuations ("legs"), each in one parameter with the rates solved:
 
 - two-link -> three-link: the two-link model *is* the three-link model with the torso
   hinged at its own COM (torso.com = 0); the gait (a, b) lifts to (a, b, 0) exactly, then
@@ -25,13 +25,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.problem import RELEASE
-from ..gait.shooting import Gait
 from ..model.builders import get_model
 from ..model.chain import Chain
-from .branch import Branch, Continuation, Interrupted
-from .run import Family, continue_gait, switch_branch
+from .family import Family
+from .points import Branch, Continuation, Interrupted
+from .run import continue_gait, switch_branch
 
 PATHS = {
     ("two-link", "three-link"): ("three-link",),
@@ -102,9 +103,7 @@ def _point_of(fam: Family) -> np.ndarray:
 
 
 def _model_of(fam: Family) -> Chain:
-    from .report import model_at
-
-    return model_at(fam, fam.branch.final)
+    return fam.model_at(fam.branch.final)
 
 
 SAFE_FLIGHT_S = 0.01

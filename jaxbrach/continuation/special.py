@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..solver.results import result_name
-from .branch import Continuation, Follower, Point, Special, _distance, _to_point
+from .points import Continuation, Follower, Point, Special, distance, to_point
 
 
 def _quantity(kind: str, pt: Point) -> float:
@@ -28,10 +28,10 @@ def locate(
         sigma = lo[0] - lo[1] * (hi[0] - lo[0]) / (hi[1] - lo[1])
         args = follower.arclength_args(p, sigma)
         s = follower.call(*args)
-        far = _distance(follower.metric, s.x, args[0]) > settings.max_correction * max(sigma, 1e-12)
+        far = distance(follower.metric, s.x, args[0]) > settings.max_correction * max(sigma, 1e-12)
         if result_name(s.result) != "successful" or far:  # failed, or jumped off the branch
             break
-        trial = _to_point(s, sigma)
+        trial = to_point(s, sigma)
         located = True
         v = _quantity(kind, trial)
         if abs(v) < abs(_quantity(kind, best)):

@@ -19,12 +19,12 @@ from a converged neighbour in its row until a pass gains nothing.
 
 Why not a search at every grid point (`jaxbrach.search`)?  It finds every family, but
 costs ~10^3 Newton runs per point, a dedup and a judgement of every distinct root (most no
-valid gaits: 12 of 13 two-link 20 deg roots fail MODELS.md's verification).  Following the
-published gaits answers the question asked (do the publication's gibbon-like gaits survive
-another arm?) at one compile per gait kind and a few Newton steps per point.  The price:
-"no gait" means that no followed family reached the point (a fold, or a step the warm start
-could not bridge), not that the model has none there; and a Newton run may land on another
-family's gait (`duplicate_of` shows where two seeds found the same gait).
+valid gaits: 12 of 13 two-link 20 deg roots fail the verification of docs/physics.md).
+Following the published gaits answers the question asked (do the publication's gibbon-like
+gaits survive another arm?) at one compile per gait kind and a few Newton steps per point.
+The price: "no gait" means that no followed family reached the point (a fold, or a step
+the warm start could not bridge), not that the model has none there; and a Newton run may
+land on another family's gait (`duplicate_of` shows where two seeds found the same gait).
 
 Failures are result codes (`RESULTS` names; `NOT_REACHED` where no start was available),
 never NaN disguised as data: where no gait was found the numbers are NaN and `found` is
@@ -42,9 +42,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.problem import ShootingProblem, unknowns_from_mask
-from ..gait.shooting import Gait
 from ..hybrid.phases import Integrator
 from ..hybrid.results import RESULT_NAMES, code
 from ..infra.jit import jit
@@ -74,10 +74,11 @@ TWO_LINK_SEEDS: dict[str, tuple] = {
     "fig7 continuous": ("continuous", (3.5606, 10.196), None),
     "ricochet 20 deg": ("ricochet", (7.7266, 7.5508), 20.0),
 }
-"""The default seeds for the two-link model: (gait, rates, release_deg).  MODELS.md's
-published continuous gait (the publication's Fig. 6), the second continuous gait (a Fig. 7
-candidate, tests/test_gibbon.py) and the dominant gibbon-like ricochet gait at 20 deg (the
-start of the homotopy to the three-link model, `reproduce.homotopy`); all gibbon-like."""
+"""The default seeds for the two-link model: (gait, rates, release_deg).  The
+published continuous gait (docs/published-gaits.md; the publication's Fig. 6), the second
+continuous gait (a Fig. 7 candidate, tests/test_gibbon.py) and the dominant gibbon-like
+ricochet gait at 20 deg (the start of the homotopy to the three-link model,
+`reproduce.homotopy`); all gibbon-like."""
 
 
 # ----------------------------------------------------------------------------- the row program

@@ -42,7 +42,7 @@ class ParameterStudy:
         because: nested lists `[seed][row][column]` of the failed criteria (None: not found).
         reason: (S, ny, nx) the failed criterion with the largest deviation ("" where
             gibbon-like or not found).
-        violations: nested lists of the MODELS.md verification checks the gait fails on
+        violations: nested lists of the verification checks (docs/physics.md) the gait fails on
             its simulated stride (`judge.verify.violations`; None: not found).
         duplicate_of: (S, ny, nx) an earlier seed whose gait at that point is the same
             (rates within 1e-6 1/s, the same gait; -1: none): a seed that jumped onto

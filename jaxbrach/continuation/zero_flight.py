@@ -1,5 +1,5 @@
-"""The zero-flight end of a ricochet family (MODELS.md "Continuous contact as the
-zero-flight end"): a continuous-contact gait released at its own section is a ricochet
+"""The zero-flight end of a ricochet family (docs/physics.md, "Continuous contact as the
+end of a ricochet family"): a continuous-contact gait released at its own section is a ricochet
 of no flight.  How that end is met depends on the support arm:
 
 - one link (the two- and three-link models): the continuous section is theta_1's rate
@@ -20,8 +20,8 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.gaits import Gait
 from ..gait.problem import ShootingProblem, rate_name
-from ..gait.shooting import Gait
 from ..gait.symmetry import continuous_section_uses_rate
 from ..hybrid.phases import Integrator
 from ..infra.jit import jit
@@ -29,8 +29,9 @@ from ..model.chain import Chain
 from ..solver.newton import Newton, newton_solve
 from ..solver.results import RESULTS
 from ..solver.solve import Solution, solve
-from .branch import Branch, Continuation, Follower, Point, start
+from .branch import start
 from .corrector import Metric, unit_scales
+from .points import Branch, Continuation, Follower, Point
 
 ZERO_FLIGHT_EPS = (0.01, 0.03, 0.1)
 """Start of a continuous -> ricochet family (one-link support arm): released at rate

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..gait.shooting import Gait
+from ..gait.gaits import Gait
 from ..model.builders import MODELS
 from ..model.chain import Chain
 from ..model.parameters import Structure

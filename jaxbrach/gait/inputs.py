@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from ..model.builders import MODELS, get_model
 from ..model.chain import Chain
-from .shooting import GAITS, Gait
+from .gaits import GAITS, Gait
 
 
 def as_model(model) -> Chain:

@@ -1,10 +1,10 @@
 """The shooting problem: any selection of unknowns -> the symmetry residual at the section.
 
-A gait's *point* is the vector p = (rates..., theta_rel in rad for ricochet) of MODELS.md
-plus the model's named physical parameters.  A `ShootingProblem` picks which of them are
-unknowns (any of the rates, the release angle and named parameters: square or not) and
-holds the others at given values, so that one residual serves Newton (square), the search
-(square, batched) and continuation (k conditions in k + 1 unknowns).
+A gait's *point* is the vector p = (rates..., theta_rel in rad for ricochet; docs/physics.md,
+"Sections and conditions") plus the model's named physical parameters.  A `ShootingProblem`
+picks which of them are unknowns (any of the rates, the release angle and named parameters:
+square or not) and holds the others at given values, so that one residual serves Newton
+(square), the search (square, batched) and continuation (k conditions in k + 1 unknowns).
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from jaxtyping import Array, Float
 from ..hybrid.phases import Integrator
 from ..infra.arrays import host_array, host_stack, traced
 from ..model.chain import Chain
-from .shooting import Gait, HalfStride, residual
+from .gaits import Gait
+from .shooting import HalfStride, residual
 from .symmetry import condition_labels, n_conditions
 
 RELEASE = "release"

@@ -1,4 +1,5 @@
-"""Symmetry conditions derived from the chain's structure (MODELS.md).
+"""Symmetry conditions derived from the chain's structure (docs/physics.md, "The symmetry
+conditions").
 
 M ("mirror + time reversal"): theta -> -theta, dtheta -> dtheta.
 S ("swap the hands"): the support arm becomes the swing arm and vice versa,
@@ -51,7 +52,7 @@ def fix_conditions(chain: Chain, theta, dtheta):
 
 
 def condition_labels(chain: Chain) -> list[str]:
-    """Human-readable conditions in MODELS.md notation (1-based link numbers).
+    """Human-readable conditions in the notation of docs/physics.md (1-based link numbers).
 
     Arguments:
         chain: the model.
@@ -76,7 +77,8 @@ def continuous_section_uses_rate(chain: Chain) -> bool:
     On Fix(S o M) the swing hand's horizontal velocity vanishes and its vertical
     velocity is 2 * (d/dt of the shoulder height) = 2 sum_support l_j sin(theta_j) dtheta_j.
     With a one-link support arm that is 2 l sin(theta_1) dtheta_1: the section is
-    the k-th zero of dtheta_1 (MODELS.md).  With a longer support arm it does not
+    the k-th zero of dtheta_1 (docs/physics.md, "Sections and conditions").  With a longer
+    support arm it does not
     factor, and the section is the k-th zero of the shoulder's vertical velocity.
     """
     return chain.n_arm == 1

@@ -367,7 +367,7 @@ def _inverse_mass_times(model: Chain, q, free: bool, F):
 
 
 def plastic_impulse(model: Chain, y, free: bool, jh):
-    """The perfectly plastic catch (e = 0, MODELS.md "Perturbed motion"): an impulse Jh^T lam
+    """The perfectly plastic catch (e = 0; docs/physics.md, "Plastic catches"): an impulse Jh^T lam
     at the grabbing point brings its velocity Jh dq to zero.  Returns (state after the
     impulse, energy lost):
 

@@ -6,11 +6,12 @@ record must carry the link angles and rates (`simulate_strides` records them).  
 a plain float, int, bool, list or None (JSON-ready); None where the model lacks the part
 (no elbow in the two-link model, no swing hand in the massless-arm models).
 
-Conventions (MODELS.md): link angles are absolute, from the downward vertical, counter-
-clockwise positive; support-side links point towards the shoulder, swing-side links away
-from it.  The descriptors are measured *along the direction of travel* (the sign of the
-stride length), so a gait and its mirror image (all rates negated: the same gait travelling
-the other way) have the same descriptors, apart from `stride_length` and `direction`.
+Conventions (docs/physics.md, "Coordinates"): link angles are absolute, from the downward
+vertical, counter-clockwise positive; support-side links point towards the shoulder,
+swing-side links away from it.  The descriptors are measured *along the direction of
+travel* (the sign of the stride length), so a gait and its mirror image (all rates
+negated: the same gait travelling the other way) have the same descriptors, apart from
+`stride_length` and `direction`.
 
 The swing hand's path uses the gait's symmetry: the hand that catches the next handhold at
 the catch time t_c let go of the previous one at -t_c (it is free over [-t_c, t_c]), and
@@ -25,7 +26,7 @@ import math
 
 import numpy as np
 
-from ..gait.shooting import Gait
+from ..gait.gaits import Gait
 from ..gait.symmetry import swap_pairs
 from ..model.chain import Chain
 from ..stride.reconstruct import FLIGHT, StrideRecord

@@ -62,10 +62,10 @@ Froude scaling of Alexander & Jayes 1983):
   returns (Fig. 8's swing hand goes 0.91 stride behind the support hand).
 - `below_ceiling` (the smallest distance below the ceiling of any body point) >= 0 and
   `hands_below_ceiling` (the highest any hand rises) <= 1 um: the ceiling is solid and a
-  hand that touches it grabs (MODELS.md), so a body or hand above it is not a motion of the
-  model's world.  b = 1 - clearance / (l / 2) (0 with the body half an arm's reach or more
-  below the ceiling) and b = height / 1 um (the gaits' own hands peak at the ceiling,
-  +-1e-12 m), beyond 1 um growing by 1 per tenth of an arm's reach.
+  hand that touches it grabs (docs/physics.md, "The setting"), so a body or hand above it is
+  not a motion of the model's world.  b = 1 - clearance / (l / 2) (0 with the body half an
+  arm's reach or more below the ceiling) and b = height / 1 um (the gaits' own hands peak at
+  the ceiling, +-1e-12 m), beyond 1 um growing by 1 per tenth of an arm's reach.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 
-from ..gait.shooting import Gait
+from ..gait.gaits import Gait
 from ..model.chain import Chain
 from ..solver.solve import RESULTS, Solution, result_name
 from ..stride.reconstruct import StrideRecord, simulate_strides
@@ -81,7 +81,7 @@ def _check_match(model: Chain, gait: Gait, sol: Solution) -> None:
 
 
 def solution_report(model: Chain | str, gait: Gait | str, sol: Solution, strides: int = 3) -> dict:
-    """The CLI's solve-style JSON object (CLI.md keys, SI units, release in degrees).
+    """The CLI's solve-style JSON object (docs/json.md, "solve"; SI units, release in degrees).
 
     Arguments:
         model, gait: the solution's model and gait (objects or names); refused where they
@@ -90,11 +90,11 @@ def solution_report(model: Chain | str, gait: Gait | str, sol: Solution, strides
         strides: strides of the JAX stride map that verify it (`verify_gait`).
 
     Returns:
-        A dict: the CLI.md keys, plus `result_name`, `verified` and `violations` (the
-        MODELS.md checks it fails: `judge.verify`), the gibbon judgement and the
-        descriptors.  Verification metrics are filled in only for a converged solution
-        (else null); a converged solution that fails a check is warned about
-        (`RuntimeWarning`).
+        A dict: the keys of docs/json.md, "solve", among them `result_name`, `verified` and
+        `violations` (the checks of docs/physics.md that it fails: `judge.verify`), the gibbon
+        judgement and the descriptors.  Verification metrics are filled in only for a
+        converged solution (else null); a converged solution that fails a check is warned
+        about (`RuntimeWarning`).
 
     Raises:
         ValueError: a model or gait that does not match the solution.
@@ -156,7 +156,7 @@ def solution_report(model: Chain | str, gait: Gait | str, sol: Solution, strides
 
 
 def _verify_and_warn(out: dict) -> None:
-    """Set `verified` and `violations` (MODELS.md's checks, `judge.verify`) and warn
+    """Set `verified` and `violations` (the checks of docs/physics.md, `judge.verify`) and warn
     about a converged solution that fails them."""
     out["violations"] = violations(out)
     out["verified"] = not out["violations"]

@@ -1,4 +1,5 @@
-"""What a found gait must satisfy (MODELS.md, "verification"), measured on its strides by
+"""What a found gait must satisfy (docs/physics.md, "What a found gait must satisfy"),
+measured on its strides by
 the JAX stride map (`stride.map`: the whole stride, the catch located by an event,
 not assumed by symmetry) and checked: the checks a gait fails, each named with its value.
 
@@ -19,7 +20,8 @@ TOLERANCES = {
     "max_hand_height": 1e-8,  # m: no hand rises above the ceiling during the stride
     "periodicity_error": 1e-6,  # state mismatch after a stride (angles mod 2 pi)
 }
-"""MODELS.md's bars (the last, periodicity, has no printed number: 1e-6 in state units)."""
+"""The bars of docs/physics.md, "What a found gait must satisfy" (periodicity: 1e-6 in state
+units, angles mod 2 pi)."""
 
 _WHAT = {
     "residual": "symmetry residual {v:.2g}",
@@ -32,7 +34,8 @@ _WHAT = {
 
 
 def violations(metrics: dict) -> list[str]:
-    """The MODELS.md verification checks that a gait's measurements fail.
+    """The checks (docs/physics.md, "What a found gait must satisfy") that a gait's
+    measurements fail.
 
     Arguments:
         metrics: measurements by name (`verify_gait`'s, plus `residual`); the names of
@@ -152,7 +155,7 @@ def release_angle(gait, sol) -> tuple[float | None, float]:
 def verify_gait(
     model, gait, rates, release: float | None = None, strides: int = 3, release_side: float = 1.0
 ) -> dict:
-    """MODELS.md's verification measured on `strides` strides of the JAX stride map, from
+    """The verification of docs/physics.md measured on `strides` strides of the stride map, from
     the gait's start (all angles 0, `rates`), each stride from the last one's end.
 
     Arguments:

@@ -1,4 +1,4 @@
-"""The embedded models of MODELS.md, built from the body-segment table."""
+"""The embedded models (docs/physics.md, "The models"), built from the body-segment table."""
 
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ def arm_link() -> Link:
     """Upper arm + forearm + hand in a straight line from the shoulder (0.61 m).
 
     Returns:
-        The three-link arm `Link` (MODELS.md "Arm"), COM from the shoulder.
+        The three-link arm `Link` (docs/physics.md, "The models"), COM from the shoulder.
     """
     return glue("arm", segment("upper arm"), segment("forearm"), segment("hand"))
 
@@ -88,7 +88,8 @@ def two_link() -> Chain:
     """Two arms; each carries half the torso link's mass as a point mass at the shoulder.
 
     Parameters: `arm.*` are the bare (three-link) arm's, `shoulder.mass` the whole torso
-    link's mass; the links are the combined published two-link arm (MODELS.md).
+    link's mass; the links are the combined published two-link arm
+    (docs/published-gaits.md, "Derived link parameters").
 
     Returns:
         The "two-link" `Chain` (state: support arm, swing arm).
@@ -116,8 +117,8 @@ def five_link(compliance: float = 1.0) -> Chain:
 
     Arguments:
         compliance: the elbows' `elbow.compliance` in [0, 1]: 1 = free pin joints (the
-            five-link model), 0 = locked (the three-link arm exactly; MODELS.md
-            "Homotopies").
+            five-link model), 0 = locked (the three-link arm exactly; docs/physics.md,
+            "Homotopies between models").
 
     Returns:
         The "five-link" `Chain` (state: support forearm, support upper arm, swing upper
@@ -213,7 +214,7 @@ MODELS: dict[str, Callable[[], Chain]] = {
     "three-link": three_link,
     "five-link": five_link,
 }
-"""The embedded models of MODELS.md: CLI name -> builder (called with no arguments)."""
+"""The embedded models (docs/physics.md, "The models"): CLI name -> builder (no arguments)."""
 
 
 def get_model(name: str, parameters: dict | None = None) -> Chain:

@@ -30,7 +30,7 @@ from jaxtyping import Array, Float
 from ..infra.arrays import host_array
 from . import compliance as _compliance
 from . import derived as _derived
-from .compliance import COMPLIANCE_DIRECT_MIN as COMPLIANCE_DIRECT_MIN  # re-exported
+from .compliance import COMPLIANCE_DIRECT_MIN
 from .linalg import _spd
 from .linalg import solve_spd as solve_spd  # re-exported (tests import it from here)
 from .parameters import G as G  # re-exported (m/s^2)
@@ -51,12 +51,12 @@ class Chain(eqx.Module):
     Build one with `Chain.build` (or a builder such as `jaxbrach.five_link()`); read its
     parameters with `chain.parameters()` and replace them by name with `chain.replace(...)`
     (`jaxbrach.model.parameters` describes the names).  Derived (properties, one entry per
-    *state* link in MODELS.md order): `lengths`, `masses`, `coms` (from the link's
+    *state* link in the link order of docs/physics.md): `lengths`, `masses`, `coms` (from the link's
     shoulder-side end), `inertias`; and `shoulder_mass`, `arm_reach` (one whole arm), `g`.
 
     Attributes:
         name: the model's name ("five-link"); static, like every field but `params`.
-        link_names: the state's links in MODELS.md order ("support forearm", ...).
+        link_names: the state's links in order (docs/physics.md, "Coordinates").
         joint_names: the arm's joints from the shoulder outward, the hand last.
         n_arm: links per arm.
         has_swing_arm: whether the swing arm is in the state (not for massless arms).
@@ -170,7 +170,7 @@ class Chain(eqx.Module):
 
     # ------------------------------------------------------------- parameters
     def parameters(self) -> dict[str, float]:
-        """The named physical parameters as floats (CLI.md names, display order)."""
+        """The named physical parameters as floats (docs/json.md, "params"; display order)."""
         return {k: float(self.params[k]) for k in self.structure.names()}
 
     def replace(self, values: dict | None = None, /, **named) -> Chain:

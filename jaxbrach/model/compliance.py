@@ -1,7 +1,8 @@
 """The compliant joint (the five-link elbows): a relative-rotation inertia between two
 arm links, J = J_ref (1 - c) / c at compliance c (1 = free pin joint, 0 = locked).
 
-Module functions of a `Chain`; the chain's methods of the same names delegate here.
+Module functions of a `Chain` (`chain: eqx.Module` below); the chain's methods of the same
+names delegate here: model/chain.py imports this module, never the reverse.
 
 Two exact forms of the equations: the direct one (M + J D^T D) q'' = f for c >=
 COMPLIANCE_DIRECT_MIN and the null-space Schur one (`compliant_accelerations`) below it.  A
@@ -12,8 +13,7 @@ the host, so that programs where it is held fixed compile only one.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -27,9 +27,6 @@ from .linalg import (
     solve_spd,
 )
 from .parameters import compliance_reference
-
-if TYPE_CHECKING:
-    from .chain import Chain
 
 COMPLIANCE_DIRECT_MIN = 0.05  # compliant joints: the direct form of the equations above this
 ELBOW_FORMS = ("cond", "direct", "schur")
@@ -48,7 +45,7 @@ def known_form(structure, params: dict, unknowns=()) -> str:
     return "direct" if float(c) >= COMPLIANCE_DIRECT_MIN else "schur"
 
 
-def check_form(chain: Chain) -> None:
+def check_form(chain: eqx.Module) -> None:
     """Refuse an unknown form, or the direct form at a concrete c < COMPLIANCE_DIRECT_MIN
     (where it would solve other equations); "schur" and "cond" are exact for every c."""
     form = chain.elbow_form
@@ -65,7 +62,7 @@ def check_form(chain: Chain) -> None:
         )
 
 
-def joint_rates_matrix(chain: Chain, free: bool = False) -> np.ndarray:
+def joint_rates_matrix(chain: eqx.Module, free: bool = False) -> np.ndarray:
     """D (joints x nq): D q' is the relative rate of each compliant joint (one per arm,
     both alike by the hand-swap symmetry); zero rows if there is none."""
     s, k = chain.structure, chain.n_arm
@@ -81,7 +78,7 @@ def joint_rates_matrix(chain: Chain, free: bool = False) -> np.ndarray:
     return D
 
 
-def joint_inertia(chain: Chain):
+def joint_inertia(chain: eqx.Module):
     """(J, c): the compliant joints' relative-rotation inertia J = J_ref (1 - c) / c
     (inf at c = 0, the locked joint) and the compliance c."""
     c = chain.params[chain.structure.compliance_param]
@@ -89,7 +86,7 @@ def joint_inertia(chain: Chain):
     return j_ref * (1 - c) / c, c
 
 
-def compliant_accelerations(chain: Chain, M, f, free: bool):
+def compliant_accelerations(chain: eqx.Module, M, f, free: bool):
     """q'' with a relative-rotation inertia J = J_ref (1 - c)/c at the compliant joints:
     (M + J D^T D) q'' = f, written so that c = 0 (J = inf, locked) is regular.
 
@@ -119,7 +116,7 @@ def compliant_accelerations(chain: Chain, M, f, free: bool):
     return _rows(N, Aifa - AiB @ b) + _rows(R, b)
 
 
-def joint_energy(chain: Chain, sq):
+def joint_energy(chain: eqx.Module, sq):
     """1/2 J sq for the squared relative rates sq at the compliant joints.  At c = 0 (J = inf)
     it is 0 for sq = 0 and inf otherwise, with finite derivatives (the compliance is made
     safe before the division: no 0 * inf in reverse mode)."""
@@ -130,18 +127,18 @@ def joint_energy(chain: Chain, sq):
 
 
 @jit(store="mass-matrix-zero")  # stored: a warm process loads it with the rest (`infra.ahead`)
-def _mass_matrix_zero(chain: Chain):
+def _mass_matrix_zero(chain: eqx.Module):
     return chain.mass_matrix(jnp.zeros(chain.n))
 
 
-def preload_mid_swing_mass_matrix(chain: Chain) -> None:
+def preload_mid_swing_mass_matrix(chain: eqx.Module) -> None:
     """Have `mid_swing_mass_matrix`'s program loaded on a background thread (nothing runs)."""
     from ..infra.stored import preload
 
     preload(_mass_matrix_zero, chain)
 
 
-def mid_swing_mass_matrix(chain: Chain) -> np.ndarray:
+def mid_swing_mass_matrix(chain: eqx.Module) -> np.ndarray:
     """M(0) of the pinned chain (all angles 0), as NumPy: one compiled call.  With a
     compliant joint at 0 < c <= 1 it includes J D^T D, so that 1/2 w^T M(0) w is the
     kinetic energy; at c = 0 (locked) only rates with equal rates across the joint

@@ -15,12 +15,11 @@ params were replaced afterwards (`eqx.tree_at`, `dataclasses.replace`) or that w
 through a flatten/unflatten into a new trace (new tracers) falls back to recomputing, so a
 stale `Derived` is never read.
 
-Module functions of a `Chain`; the chain's methods of the same names delegate here.
+Module functions of a `Chain` (`chain: eqx.Module` below); the chain's methods of the same
+names delegate here: model/chain.py imports this module, never the reverse.
 """
 
 from __future__ import annotations
-
-from typing import TYPE_CHECKING
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -28,9 +27,6 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .parameters import state_arrays
-
-if TYPE_CHECKING:
-    from .chain import Chain
 
 
 class Derived(eqx.Module):
@@ -53,7 +49,7 @@ class Derived(eqx.Module):
     frames: tuple
 
 
-def compute(chain: Chain) -> Derived:
+def compute(chain: eqx.Module) -> Derived:
     """Every derived array of `chain`, from its params (state_arrays called once)."""
     arrays = state_arrays(chain.structure, chain.params)
     sh = shoulder_lever(chain, arrays[0])
@@ -63,7 +59,7 @@ def compute(chain: Chain) -> Derived:
     return Derived(dict(chain.params), arrays, total, sh, levers, frames)
 
 
-def current(chain: Chain) -> Derived | None:
+def current(chain: eqx.Module) -> Derived | None:
     """The chain's `Derived` if it was computed from exactly its params, else None."""
     d = chain.derived
     if d is None:
@@ -74,14 +70,14 @@ def current(chain: Chain) -> Derived | None:
     return d
 
 
-def shoulder_lever(chain: Chain, lengths) -> Float[Array, " n"]:
+def shoulder_lever(chain: eqx.Module, lengths) -> Float[Array, " n"]:
     """Lever vector of the shoulder from the support hand."""
     mask = np.zeros(chain.n)
     mask[: chain.n_arm] = 1.0
     return lengths * mask
 
 
-def body_levers(chain: Chain, arrays, sh) -> tuple[Float[Array, "nb n"], Float[Array, " nb"]]:
+def body_levers(chain: eqx.Module, arrays, sh) -> tuple[Float[Array, "nb n"], Float[Array, " nb"]]:
     """Levers A (bodies x links) of every mass from the support hand, and the masses, from
     `state_arrays` and the shoulder lever `sh` (`Chain.body_levers`)."""
     lengths, masses, coms, _, shoulder_mass = arrays
@@ -117,7 +113,7 @@ def frame(levers, sh, free: bool):
     return L.T @ (m[:, None] * L), L.T @ m
 
 
-def point_levers(chain: Chain) -> dict[str, Float[Array, " n"]]:
+def point_levers(chain: eqx.Module) -> dict[str, Float[Array, " n"]]:
     """Lever vectors (from the support hand) of the named points of the chain."""
     n, k = chain.n, chain.n_arm
     lengths = chain.lengths

@@ -2,7 +2,7 @@
 
 A model is a `Structure` (static: which parts exist, which are massless, where the torso
 and the shoulder point mass are, which arm joint has a relative-rotation inertia) and a
-flat parameter pytree `{NAME: 0-d array}` with names `PART.FIELD` (CLI.md):
+flat parameter pytree `{NAME: 0-d array}` with names `PART.FIELD` (docs/json.md, "params"):
 
 - an arm part (`arm`; `upper` and `forearm` for the five-link model) is *one* part used by
   both arms, so the hand-swap symmetry holds by construction: `PART.length`, and where it
@@ -10,7 +10,7 @@ flat parameter pytree `{NAME: 0-d array}` with names `PART.FIELD` (CLI.md):
   its own COM);
 - the torso (`torso`; `body` for the rigid-body model), hinged at the shoulder: `.length`,
   `.mass`, `.com` (distance of its COM from the hinge; 0 = hinged at its COM, its rotation
-  decoupled: MODELS.md "Homotopies"), `.inertia`;
+  decoupled: docs/physics.md, "Homotopies between models"), `.inertia`;
 - `shoulder.mass` (`mass.mass` for the point-mass model): a point mass at the shoulder;
 - `elbow.compliance` (five-link): c in [0, 1] sets the elbows' relative-rotation inertia
   J = J_ref (1 - c) / c: c = 0 locks the elbows (the three-link arm), c = 1 frees them;

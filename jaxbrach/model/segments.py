@@ -1,7 +1,7 @@
 """Body segments and the rules that combine them into links.
 
 Everything here is plain Python floats: these are the *inputs* from which the
-model parameters are derived, exactly as MODELS.md describes (cylinders of
+model parameters are derived, as docs/physics.md, "The models" describes (cylinders of
 density 1000 kg/m^3, straight glued segments, collapsed point masses, the
 parallel-axis theorem).  Nothing is typed in twice: the published derived
 values are reproduced by computation.
@@ -61,7 +61,7 @@ def cylinder(name: str, length: float, radius: float, density: float = DENSITY) 
         name: the link's label.
         length: L (m).
         radius: r (m).
-        density: rho (kg/m^3; default 1000, MODELS.md).
+        density: rho (kg/m^3; default 1000, docs/physics.md, "The models").
 
     Returns:
         The `Link`.
@@ -138,7 +138,7 @@ def glue(name: str, *parts: Link | tuple[Link, float]) -> Link:
     return Link(name, end, mass, com, inertia)
 
 
-# --- The body-segment table of MODELS.md (lengths and radii in m) -------------
+# --- The body-segment table of docs/physics.md (lengths and radii in m) --------
 
 SEGMENTS: dict[str, tuple[float, float]] = {
     "hand": (0.11, 0.01),
@@ -149,7 +149,7 @@ SEGMENTS: dict[str, tuple[float, float]] = {
     "shank": (0.17, 0.0175),
     "foot": (0.14, 0.01),
 }
-"""The body-segment table of MODELS.md: name -> (length, radius) in m, cylinders of density
+"""The body-segment table of docs/physics.md: name -> (length, radius) in m, cylinders of density
 1000 kg/m^3 (`segment(name)` is one as a `Link`)."""
 
 

@@ -19,13 +19,14 @@ import time
 import numpy as np
 
 from ..continuation.homotopy import homotopy
-from ..gait.shooting import Gait
+from ..gait.gaits import Gait
 from ..hybrid.phases import precise
 from ..judge.report import solution_report
 from ..model.builders import get_model
 from ..searcher.guesses import energy_phase_grid
 from ..searcher.run import search
 from ..solver.solve import solve
+from .published import PUBLISHED, digits_matched
 
 GRID = 1000  # two-link search at the target release angle
 ENERGY = (0.5, 30.0)  # J: the search's default energy range
@@ -42,7 +43,6 @@ def two_link_start(release_deg: float = 20.0) -> tuple[list[float], dict]:
 
 
 def _row(model, gait, point, published, route: str, t0: float, strides: int):
-    from .run import digits_matched
 
     n = model.n
     release = math.degrees(point[n]) if gait.ricochet else None
@@ -67,7 +67,6 @@ def _row(model, gait, point, published, route: str, t0: float, strides: int):
 
 def reproduce_by_homotopy(strides: int = 3, progress=None) -> list[tuple[dict, tuple]]:
     """The three- and five-link rows reached by homotopy: (row, (model, gait, report)) each."""
-    from .run import PUBLISHED
 
     pub = {(p.model, p.gait): p for p in PUBLISHED}
     t0 = time.perf_counter()

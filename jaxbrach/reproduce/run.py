@@ -1,8 +1,7 @@
-"""The main job: solve every published gait of MODELS.md from 3-digit guesses."""
+"""The main job: solve every published gait (docs/published-gaits.md) from 3-digit guesses."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import time
@@ -10,97 +9,13 @@ import time
 import numpy as np
 
 from ..files.solution import save_solution
-from ..gait.shooting import Gait
+from ..gait.gaits import Gait
 from ..hybrid.phases import precise
 from ..judge.report import solution_report
 from ..model.builders import get_model
 from ..model.closed_form import point_mass_continuous, point_mass_ricochet
 from ..solver.solve import solve
-
-
-@dataclasses.dataclass(frozen=True)
-class Published:
-    """One published gait: the printed rates as strings (their digits count)."""
-
-    model: str
-    gait: str
-    rates: tuple[str, ...]
-    release_deg: float | None = None
-    fix_rates: tuple[int, ...] = ()
-    rough: bool = False  # a rough reading (five-link): compare to its own digits only
-    note: str = ""
-
-    @property
-    def values(self) -> list[float]:
-        return [float(r) for r in self.rates]
-
-    def guess(self) -> list[float]:
-        """3 significant digits of the published rates (fixed rates kept exact)."""
-        return [v if i in self.fix_rates else float(f"{v:.3g}") for i, v in enumerate(self.values)]
-
-
-PUBLISHED: tuple[Published, ...] = (
-    Published(
-        "point-mass",
-        "continuous",
-        ("5.0",),
-        fix_rates=(0,),
-        note="closed form: pendulum arc to rest",
-    ),
-    Published(
-        "point-mass",
-        "ricochet",
-        ("7.0",),
-        release_deg=45.0,
-        fix_rates=(0,),
-        note="closed form: arc + parabola to the apex",
-    ),
-    Published("rigid-body", "continuous", ("9", "-8.94693865402"), fix_rates=(0,)),
-    Published("two-link", "continuous", ("1.5505189108055", "11.733043896405")),
-    Published(
-        "three-link",
-        "ricochet",
-        ("9.991543419533", "3.500844111575", "-6.919968841782"),
-        release_deg=20.0,
-        note="published digits ~1e-6 from the root (MODELS.md)",
-    ),
-    Published(
-        "five-link",
-        "ricochet",
-        ("13.7", "-2.48", "7.93", "-1.70", "-5.64"),
-        release_deg=22.3,
-        rough=True,
-        note="published as a rough reading",
-    ),
-)
-
-
-def significant_digits(text: str) -> int:
-    digits = text.lstrip("+-").replace(".", "").lstrip("0")
-    return max(len(digits), 1)
-
-
-def digits_matched(found, published: Published) -> int:
-    """Leading significant digits in which found and published rates agree (min over rates),
-    capped at the digits printed."""
-    out = []
-    for i, (x, text) in enumerate(zip(found, published.rates)):
-        if i in published.fix_rates:  # held at the published value, not solved for
-            continue
-        p = float(text)
-        cap = significant_digits(text)
-        err = abs(x - p) / abs(p)
-        out.append(cap if err == 0 else max(0, min(cap, math.floor(-math.log10(err)))))
-    return min(out) if out else 16
-
-
-def digits_between(a, b) -> int:
-    """Significant digits in which two vectors agree (min over entries)."""
-    out = []
-    for x, y in zip(a, b):
-        err = abs(x - y) / max(abs(y), 1e-300)
-        out.append(16 if err == 0 else max(0, min(16, math.floor(-math.log10(err)))))
-    return min(out)
+from .published import PUBLISHED, Published, digits_between, digits_matched, significant_digits
 
 
 def closed_form(pub: Published, model) -> dict:

@@ -25,8 +25,8 @@ import equinox as eqx
 import jax
 import numpy as np
 
+from ..gait.gaits import Gait
 from ..gait.problem import ShootingProblem, unknowns_from_mask
-from ..gait.shooting import Gait
 from ..hybrid.phases import Integrator
 from ..infra.compat import sharding_blind_structure_checks
 from ..infra.exported import exported_program

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..gait.shooting import Gait
+from ..gait.gaits import Gait
 from ..judge.descriptors import FORWARD_MIN_STRIDE, motion
 from ..judge.gibbon import judge_stride
 from ..model.chain import Chain

@@ -32,7 +32,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..distributed.cluster import Cluster, PeerLost, share
-from ..gait.shooting import Gait
+from ..gait.gaits import Gait
 from ..model.chain import Chain
 from .batch import BatchResult, SearchSettings, batch_newton
 from .progress import FIELDS

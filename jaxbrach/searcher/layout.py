@@ -7,7 +7,7 @@ import math
 import jax
 import numpy as np
 
-from ..gait.shooting import Gait
+from ..gait.gaits import Gait
 from ..model.chain import Chain
 from ..solver.solve import check_unknowns
 

@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..gait.shooting import Gait
+from ..gait.gaits import Gait
 from ..model.chain import Chain
 from .batch import CONVERGED, DEDUP_BATCH_TOL, BatchResult, SearchSettings, batch_newton
 from .classify import classify, has_mirror, mirror

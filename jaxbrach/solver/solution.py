@@ -7,7 +7,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..gait.shooting import Gait, HalfStride, initial_state
+from ..gait.gaits import Gait
+from ..gait.shooting import HalfStride, initial_state
 from ..infra.arrays import traced
 from ..model.chain import Chain
 from .results import RESULTS, code, result_name

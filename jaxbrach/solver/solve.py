@@ -11,9 +11,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.problem import ShootingProblem, unknowns_from_mask
-from ..gait.shooting import Gait, residual
+from ..gait.shooting import residual
 from ..hybrid.phases import Integrator
 from ..infra.arrays import host_stack, traced
 from ..infra.jit import jit, reverse_mode_traced

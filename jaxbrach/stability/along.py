@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ..gait.shooting import Gait
+from ..gait.gaits import Gait
 from ..model.builders import MODELS, get_model
 from ..model.chain import Chain
 from .floquet import Floquet, floquet

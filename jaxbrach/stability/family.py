@@ -8,8 +8,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
-from ..gait.shooting import Gait, residual
+from ..gait.shooting import residual
 from ..hybrid.phases import Integrator
 from ..infra.jit import jit
 from ..model.chain import Chain

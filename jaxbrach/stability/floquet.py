@@ -1,6 +1,6 @@
 """Floquet multipliers of a gait's stride map, where that map is smooth.
 
-Massless arms (point mass, rigid body; MODELS.md "Perturbed motion"): every catch of a
+Massless arms (point mass, rigid body; docs/physics.md, "Massless arms"): every catch of a
 perturbed motion stays collisionless, so the stride map (`stride_map`) is smooth and
 conserves energy, and `jax.jacfwd` through it (events included) is exact.
 
@@ -67,8 +67,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
-from ..gait.shooting import Gait
 from ..hybrid.phases import Integrator
 from ..infra.jit import jit
 from ..model.chain import Chain
@@ -361,7 +361,7 @@ class Floquet:
         return None if self.catch_speed_fit is None else self.catch_speed_fit["exponent"]
 
     def to_dict(self) -> dict:
-        """JSON-ready (CLI.md's keys first)."""
+        """JSON-ready (the keys of docs/json.md, "stability", first)."""
         mu = self.multipliers
         out = {
             "smooth": self.smooth,

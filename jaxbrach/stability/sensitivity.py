@@ -34,9 +34,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.problem import ShootingProblem, unknowns_from_mask
-from ..gait.shooting import Gait, initial_state, residual
+from ..gait.shooting import initial_state, residual
 from ..hybrid.phases import Integrator
 from ..hybrid.results import RESULTS
 from ..infra.jit import jit
@@ -91,7 +92,7 @@ class Sensitivity:
     condition: float
 
     def of(self, name: str) -> dict:
-        """One parameter's derivatives as plain data (CLI.md units: release in degrees per
+        """One parameter's derivatives as plain data (docs/json.md, "solve": release in degrees per
         unit of the parameter, None for continuous contact)."""
         j = self.names.index(name)
         return {

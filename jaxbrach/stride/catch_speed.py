@@ -24,8 +24,8 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
-from ..gait.shooting import Gait
 from ..hybrid import stages as st
 from ..hybrid.phases import Integrator, run_to_event
 from ..infra.jit import jit

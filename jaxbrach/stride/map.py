@@ -39,13 +39,14 @@ Catch events.
   shoulder sinking to one arm length below the ceiling (no hold within reach), or no
   catch within t_max, is a fall.  In ON the catch is disarmed (the new swing hand has just
   let go).
-  Massless arms (point mass, rigid body; MODELS.md "Perturbed motion"): in continuous
+  Massless arms (point mass, rigid body; docs/physics.md, "Massless arms"): in continuous
   contact the new arm grabs when dtheta_1 = 0 (the shoulder at rest), in flight when the
   ceiling is one arm length from the shoulder along the upward normal to the shoulder's
   velocity; the arm is placed there (no radial speed: collisionless, and smooth in the
   state: `jax.jacfwd` of the map works, with `diffrax.ForwardMode`).
 
-Every catch is perfectly plastic (`stages.plastic_impulse`, MODELS.md): the impulse at the
+Every catch is perfectly plastic (`stages.plastic_impulse`; docs/physics.md, "Plastic
+catches"): the impulse at the
 grabbing hand (massless arms: along the new arm, at the shoulder) zeroes its velocity, the
 energy lost is reported, and the hands swap with the grabbing hand at rest.  The gaits'
 catches are at zero speed (nothing changes); a perturbed motion that reaches the ceiling

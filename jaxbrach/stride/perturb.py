@@ -1,9 +1,9 @@
-"""Perturbations of a gait's mid-swing start (CLI.md `simulate --perturb` / `--grid`).
+"""Perturbations of a gait's mid-swing start (`simulate --perturb` / `--grid`; docs/json.md).
 
 `energy=REL` scales the rates so that the kinetic energy changes by the relative amount REL:
 the start has all angles 0, so the potential energy is fixed and the kinetic energy,
 quadratic in the rates, scales as the square of the factor: rates * sqrt(1 + REL).
-`rate=I:DELTA` adds DELTA (1/s) to rate I (1-based, MODELS.md's link order).  Several
+`rate=I:DELTA` adds DELTA (1/s) to rate I (1-based, in the link order of docs/physics.md).  Several
 combine into one start: the energy factors multiply (applied to the gait's rates), then the
 deltas are added (so the order of the specs does not matter).  A grid is the Cartesian
 product of axes `energy=LO:HI:N` and `rate=I:LO:HI:N`, each point combined with the fixed

@@ -17,7 +17,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..gait.shooting import Gait, initial_state
+from ..gait.gaits import Gait
+from ..gait.shooting import initial_state
 from ..gait.symmetry import swap_pairs
 from ..hybrid.phases import Integrator, run_to_time
 from ..infra.arrays import host_array
@@ -314,7 +315,8 @@ def simulate_strides(
         samples: samples per phase (for energy, ceiling clearance and pictures).
 
     Returns:
-        A `StrideRecord`: the samples and the verification metrics (MODELS.md).
+        A `StrideRecord`: the samples and the verification metrics (docs/physics.md,
+        "What a found gait must satisfy").
     """
     if integ is None:
         integ = VERIFY

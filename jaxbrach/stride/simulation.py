@@ -1,9 +1,9 @@
 """A gait simulated stride after stride on the compiled stride map (`stride_map`), from its
 own start or a perturbed one, one at a time or a whole grid of perturbations at once.
 
-Outcomes (CLI.md, `classify`), per run of N strides:
+Outcomes (docs/json.md, "simulate"; `classify`), per run of N strides:
 
-- "failed": an integration failed (exit 1; not one of CLI.md's outcomes, which all assume a
+- "failed": an integration failed (exit 1; unlike the other outcomes, which all assume a
   simulation that ran);
 - "fell": a stride fell (in flight, no hand holds and none can catch);
 - "periodic": every stride's `periodicity_error` (distance from the gait's start state,
@@ -32,8 +32,9 @@ from collections.abc import Callable
 import jax
 import numpy as np
 
+from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
-from ..gait.shooting import Gait, initial_state
+from ..gait.shooting import initial_state
 from ..hybrid.phases import Integrator
 from ..model.chain import Chain
 from .map import STATUS_NAMES, STATUS_OK, StrideSettings, stride_map, stride_map_batch
@@ -45,7 +46,7 @@ LOST_TOL = 1e-12  # energy lost below this (relative to max(|E_start|, 1 J)) cou
 OUTCOMES = ("periodic", "bounded", "settled", "decaying", "fell", "failed")
 GRID_CHUNK = 64  # largest batch of one compiled grid program (smaller grids: next 2^k)
 
-# Per-stride keys, in the order the CLI prints them (CLI.md's first, then extras).
+# Per-stride keys, in the order the CLI prints them (docs/json.md, "simulate").
 STRIDE_KEYS = (
     "energy",
     "energy_lost",

@@ -183,6 +183,6 @@ def stability_map(doc: dict) -> Figure:
 def _family_doc(family) -> dict:
     if isinstance(family, dict):
         return family
-    from ..continuation.report import family_dict
+    from ..continuation.family import family_dict
 
     return family_dict(family, None, None)
