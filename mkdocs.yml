@@ -100,6 +100,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - The physics: physics.md
+  - Published gaits: published-gaits.md
   - How-to guides:
       - A model of your own: guides/own-model.md
       - Follow a family: guides/continue.md
@@ -115,7 +116,9 @@ nav:
       - notebooks/04_build_your_own.ipynb
       - notebooks/05_homotopy.ipynb
       - notebooks/06_stability.ipynb
-  - Command line: cli.md
+  - Command line:
+      - cli.md
+      - JSON output: json.md
   - API reference:
       - reference/index.md
       - Models: reference/model.md
@@ -131,6 +134,8 @@ nav:
       - Files: reference/files.md
       - Pictures: reference/viz.md
       - Infrastructure: reference/infra.md
+  - Architecture: architecture.md
+  - Benchmarks: benchmarks.md
 
 validation:
   anchors: warn

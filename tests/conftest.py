@@ -7,7 +7,21 @@ import pytest
 
 import jaxbrach  # noqa: F401  (switches on float64)
 
+# As diffrax's own tests: no implicit rank promotion, no implicit dtype promotion (an int
+# array meeting a float one, float32 meeting float64, must be converted on purpose).
 jax.config.update("jax_numpy_rank_promotion", "raise")
+jax.config.update("jax_numpy_dtype_promotion", "strict")
+
+# One compilation cache for the whole test session, never the user's (~/.cache/jaxbrach):
+# the controller makes a temporary folder before any worker starts and every worker, and
+# every subprocess a test starts, inherits it through JAXBRACH_CACHE_DIR (CI sets its own,
+# which stands).  The fixtures that switch the persistent cache on honour the variable.
+_SESSION_CACHE = "JAXBRACH_TEST_SESSION_CACHE"  # set when the folder is this session's own
+if "JAXBRACH_CACHE_DIR" not in os.environ and not os.environ.get("PYTEST_XDIST_WORKER"):
+    import tempfile
+
+    os.environ["JAXBRACH_CACHE_DIR"] = tempfile.mkdtemp(prefix="jaxbrach-test-cache-")
+    os.environ[_SESSION_CACHE] = os.environ["JAXBRACH_CACHE_DIR"]
 
 MODEL_NAMES = ("point-mass", "rigid-body", "two-link", "three-link", "five-link")
 
@@ -23,6 +37,16 @@ def reproduced():
         row, (model, gait, report) = reproduce_one(pub)
         out[(pub.model, pub.gait)] = (pub, row, model, gait, report)
     return out
+
+
+def pytest_unconfigure(config):
+    """The session's own cache folder goes with the session (the controller's, once every
+    worker has finished)."""
+    folder = os.environ.get(_SESSION_CACHE)
+    if folder and not os.environ.get("PYTEST_XDIST_WORKER"):
+        import shutil
+
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def pytest_configure(config):

@@ -9,6 +9,7 @@ import pytest
 from jaxbrach.cli import main
 from jaxbrach.reproduce.published import published_rates
 
+from .pictures import assert_picture
 from .test_params import EXPECTED_LINKS, PUBLISHED
 
 
@@ -160,7 +161,8 @@ def test_solve_json_keys_and_save(tmp_path, capsys):
     # the solution file rebuilds the gait: plot and animate from it
     png, gif = tmp_path / "two.png", tmp_path / "two.gif"
     assert run(["plot", str(f), "--out", str(png)], capsys)[0] == 0
-    assert png.stat().st_size > 10_000 and (tmp_path / "two-hand.png").exists()
+    assert_picture(png)
+    assert_picture(tmp_path / "two-hand.png")
     assert (
         run(["animate", str(f), "--out", str(gif), "--strides", "1", "--fps", "10"], capsys)[0] == 0
     )

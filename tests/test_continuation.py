@@ -18,6 +18,8 @@ from jaxbrach.gait.gaits import Gait
 from jaxbrach.gait.shooting import shooting_residual
 from jaxbrach.reproduce.published import published_rates
 
+from .pictures import assert_picture
+
 TWO_CONT = tuple(published_rates("two-link", "continuous"))
 RIGID = tuple(published_rates("rigid-body", "continuous"))
 THREE = (tuple(published_rates("three-link", "ricochet")), 20.0)
@@ -204,7 +206,7 @@ def test_continue_json_keys_and_branch_figure(two_file, tmp_path, capsys):
     for p in doc["branch"]:
         assert set(p) >= {"param", "rates", "residual", "release_deg", "flight_time"}
         assert p["param"] == pytest.approx(p["release_deg"], abs=1e-12)
-    assert (out / "branch.png").stat().st_size > 10_000
+    assert_picture(out / "branch.png")
     model, gait, saved = jb.load_solution(tmp_path / "final.json")
     assert gait.ricochet and saved["release_deg"] == pytest.approx(45.0, abs=1e-10)
 

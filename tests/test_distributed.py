@@ -17,6 +17,8 @@ import pytest
 
 from jaxbrach.reproduce.published import published_rates
 
+from .pictures import assert_picture
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 GRID, CHUNK = 120, 16  # two-link energy x phase grid: small, several chunks per process
@@ -374,7 +376,7 @@ def test_simulate_grid_on_two_processes_matches_one_process(batched_jobs, tmp_pa
     (out0, err0), (out1, err1) = _finish(procs)
     got = json.loads(out0)
     assert got["processes"] == 2 and got["figure"] == str(two / "stability-map.png")
-    assert (two / "stability-map.png").stat().st_size > 10_000
+    assert_picture(two / "stability-map.png")
     assert [e["outcome"] for e in got["map"]] == [e["outcome"] for e in ref["map"]]
     for key in ("map", "outcomes", "grid", "result", "rates"):
         _same_numbers(ref[key], got[key])

@@ -17,13 +17,16 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach.cli import main
+from jaxbrach.cli.perturb_specs import parse_perturbation
 from jaxbrach.gait.gaits import Gait
 from jaxbrach.hybrid import stages
 from jaxbrach.reproduce.published import published_rates
 from jaxbrach.stride import simulation
 from jaxbrach.stride.map import StrideResult
-from jaxbrach.stride.perturb import Perturbation, parse_perturbation
-from jaxbrach.stride.simulation import classify, simulate_gait
+from jaxbrach.stride.perturb import Perturbation
+from jaxbrach.stride.simulation import run_outcome, simulate_gait
+
+from .pictures import assert_picture
 
 TWO_LINK = list(published_rates("two-link", "continuous"))
 RIGID_BODY = list(published_rates("rigid-body", "continuous"))
@@ -270,14 +273,14 @@ def test_outcomes():
     """The documented criteria (`stride.simulation`): periodic against the gait; bounded
     without energy lost; settled when the last stride repeats its predecessor to 1e-6;
     decaying otherwise; a fall or a failed integration first."""
-    assert classify([_stride(periodicity_error=1e-8)] * 3, True) == "periodic"
-    assert classify([_stride(), _stride(missed=True, caught=False)], True) == "bounded"
+    assert run_outcome([_stride(periodicity_error=1e-8)] * 3, True) == "periodic"
+    assert run_outcome([_stride(), _stride(missed=True, caught=False)], True) == "bounded"
     lossy = [_stride(energy_lost=1e-3), _stride(energy_lost=1e-9)]
-    assert classify([*lossy, _stride(repeat_error=5e-7)], True) == "settled"
-    assert classify([*lossy, _stride(repeat_error=5e-6)], True) == "decaying"
-    assert classify([*lossy, _stride(repeat_error=0.0, caught=False)], True) == "decaying"
-    assert classify([*lossy, _stride(fell=True)], True) == "fell"
-    assert classify([_stride(status="integrator_failed")], False) == "failed"
+    assert run_outcome([*lossy, _stride(repeat_error=5e-7)], True) == "settled"
+    assert run_outcome([*lossy, _stride(repeat_error=5e-6)], True) == "decaying"
+    assert run_outcome([*lossy, _stride(repeat_error=0.0, caught=False)], True) == "decaying"
+    assert run_outcome([*lossy, _stride(fell=True)], True) == "fell"
+    assert run_outcome([_stride(status="integrator_failed")], False) == "failed"
 
 
 def test_grid_members_stop_on_their_own(monkeypatch):
@@ -336,7 +339,7 @@ def test_grid_equals_one_perturbation_at_a_time(gait_file, tmp_path, capsys):
     assert rc == 0
     doc = json.loads(out)
     assert doc["grid"]["shape"] == [2, 2] and len(doc["map"]) == 4
-    assert (tmp_path / "stability-map.png").stat().st_size > 10_000
+    assert_picture(tmp_path / "stability-map.png")
     for entry in doc["map"]:
         specs = entry["perturbation"]["spec"]
         rc, one, _ = _run([*argv, *(a for s in specs for a in ("--perturb", s))], capsys)

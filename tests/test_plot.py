@@ -11,6 +11,8 @@ from jaxbrach.gait.gaits import Gait
 from jaxbrach.solver.solve import solve
 from jaxbrach.stride.reconstruct import FLIGHT, simulate_strides
 
+from .pictures import assert_picture
+
 
 def _record(model, gait, guess, release_deg=None):
     s = solve(model, gait, guess, release_deg=release_deg)
@@ -201,3 +203,24 @@ def test_animate_mp4(cases, tmp_path, monkeypatch):
     with open(out, "rb") as f:
         head = f.read(64)
     assert b"ftyp" in head
+
+
+def test_assert_picture_refuses_a_blank_image(tmp_path):
+    """The check can fail: a blank figure of the right size is refused, a drawn one passes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    blank = Figure(figsize=(4, 4), dpi=100)
+    blank.savefig(tmp_path / "blank.png")
+    drawn = Figure(figsize=(4, 4), dpi=100)
+    drawn.add_subplot().plot(np.sin(np.linspace(0, 6, 50)))
+    drawn.savefig(tmp_path / "drawn.png")
+    assert_picture(tmp_path / "drawn.png")
+    try:
+        assert_picture(tmp_path / "blank.png")
+    except AssertionError as e:
+        assert "colours" in str(e) or "background" in str(e)
+    else:
+        raise AssertionError("a blank image passed")

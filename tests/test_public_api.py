@@ -138,8 +138,9 @@ def test_import_loads_neither_matplotlib_nor_scipy():
 
 
 # The rooms in data-flow order: a module may import from its own room and rooms of a lower
-# rank only (README "How it works"); rooms of one rank do not import each other.
+# rank only (docs/architecture.md); rooms of one rank do not import each other.
 ROOM_RANK = {
+    "_compat": -1,  # the library workarounds: below everything, importing no room
     "infra": 0,
     "distributed": 0,
     "model": 1,
@@ -162,7 +163,7 @@ ROOM_RANK = {
 def test_imports_point_down_the_rooms():
     package = INIT.parent
     rooms = {p.name for p in package.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
-    assert rooms == set(ROOM_RANK), "a new room needs its place in ROOM_RANK (and README)"
+    assert rooms == set(ROOM_RANK), "a new room needs a ROOM_RANK (and docs/architecture.md)"
     upward = []
     for path in package.glob("*/*.py"):
         room = path.parent.name
@@ -175,3 +176,94 @@ def test_imports_point_down_the_rooms():
                 if top in ROOM_RANK and top != room and ROOM_RANK[top] >= ROOM_RANK[room]:
                     upward.append(f"{path.relative_to(package)} imports {target}")
     assert not upward, upward
+
+
+def _package_imports() -> list[tuple[str, str, str, int]]:
+    """(importing module, imported module, imported name, line) of every `from ... import`
+    inside the package, function-local and TYPE_CHECKING imports included, the imported
+    module resolved to its dotted name relative to `jaxbrach` ("" for the package)."""
+    package = INIT.parent
+    modules = {}
+    for path in package.rglob("*.py"):
+        parts = path.relative_to(package).with_suffix("").parts
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    out = []
+    for name, path in modules.items():
+        home = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            if node.level:
+                base = home.split(".") if home else []
+                base = base[: len(base) - (node.level - 1)] if node.level > 1 else base
+                target = ".".join(base + ([node.module] if node.module else []))
+            elif (node.module or "").split(".")[0] == "jaxbrach":
+                target = node.module.partition(".")[2]
+            else:
+                continue
+            for alias in node.names:
+                sub = f"{target}.{alias.name}" if target else alias.name
+                if sub in modules:  # `from . import module`
+                    out.append((name, sub, "", node.lineno))
+                else:
+                    out.append((name, target, alias.name, node.lineno))
+    return out
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    cycles, index, low, stack, on = [], {}, {}, [], set()
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for v in list(graph):
+        if v not in index:
+            visit(v)
+    return cycles
+
+
+def test_no_import_cycles_between_modules():
+    """No module imports, directly or through others, a module that imports it: not at the
+    top, not inside a function, not under TYPE_CHECKING (a cycle hidden in a function is a
+    cycle all the same).  The reader sees function-local imports (cli.main's of
+    cli.cluster_jobs) and the detector finds a cycle through three modules."""
+    imports = _package_imports()
+    assert any(a == "cli.main" and b == "cli.cluster_jobs" for a, b, _, _ in imports)
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    graph: dict[str, set[str]] = {}
+    for a, b, _, _ in imports:
+        if a != b and b != "":
+            graph.setdefault(a, set()).add(b)
+    assert not _cycles(graph), _cycles(graph)
+
+
+def test_no_private_names_imported_across_modules():
+    """A helper two modules share is a public name of one of them (a private module, named
+    with a leading underscore, may export it: `from ._draw import draw`); no module imports
+    another's `_private` name.  The package's own `__init__` and the deprecation aliases are
+    the only readers of lazily loaded names, and import none."""
+    found = [
+        f"jaxbrach.{a} imports {name} from jaxbrach.{b} (line {line})"
+        for a, b, name, line in _package_imports()
+        if name.startswith("_") and not name.startswith("__") and a != b
+    ]
+    assert not found, found

@@ -31,7 +31,9 @@ from jaxbrach.searcher import (
     mid_swing_kinetic_energy,
     search,
 )
-from jaxbrach.searcher.pool import _run_pool
+from jaxbrach.searcher.pool import run_pool
+
+from .pictures import assert_picture
 
 PUBLISHED_TWO_LINK = published_rates("two-link", "continuous")
 SETTINGS = SearchSettings(chunk=64)
@@ -240,9 +242,9 @@ def test_device_choices_follow_the_devices_searched_on():
     dev = jax.devices("cpu")[0]
     assert SearchSettings().resolved_strategy("cpu") == "map"
     assert SearchSettings().resolved_strategy("gpu") == "vmap"
-    from jaxbrach.searcher.batch import _cpu_cores
+    from jaxbrach.searcher.batch import cpu_cores
 
-    assert SearchSettings().resolved_workers([dev]) == _cpu_cores()  # one device: every core
+    assert SearchSettings().resolved_workers([dev]) == cpu_cores()  # one device: every core
     with pytest.raises(ValueError, match="distinct JAX devices"):
         batch_newton(jb.two_link(), Gait("continuous"), np.ones((2, 2)), devices=[dev, dev])
 
@@ -264,7 +266,7 @@ def test_vmap_strategy_gives_the_map_results():
 
 
 def test_run_pool_yields_every_task_once_and_raises_errors():
-    got = sorted(i for i, r in _run_pool(lambda i: i * i, 9, 3) if r == i * i)
+    got = sorted(i for i, r in run_pool(lambda i: i * i, 9, 3) if r == i * i)
     assert got == list(range(9))
 
     def bad(i):
@@ -273,14 +275,14 @@ def test_run_pool_yields_every_task_once_and_raises_errors():
         return i
 
     with pytest.raises(RuntimeError, match="task 4"):
-        list(_run_pool(bad, 9, 2))
+        list(run_pool(bad, 9, 2))
 
     def no_program():
         raise RuntimeError("compile failed")
 
     ran = []
     with pytest.raises(RuntimeError, match="compile failed"):
-        list(_run_pool(ran.append, 9, 2, prepare=no_program))
+        list(run_pool(ran.append, 9, 2, prepare=no_program))
     assert ran == []  # no task starts without its program
 
 
@@ -333,15 +335,15 @@ def test_progress_and_forward_are_separate_facts(small_search):
 def test_verification_warm_up_reports_its_failure(small_search):
     """A warm-up that fails says so (it only costs compile time later); one that works is
     silent."""
-    from jaxbrach.searcher.run import _warm_verification
+    from jaxbrach.searcher.run import warm_verification
 
     model, rates, *_ = small_search
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        _warm_verification(model, Gait("continuous"), rates, None)
-        _warm_verification(model, Gait("continuous"), rates[:0], None)  # nothing to warm
+        warm_verification(model, Gait("continuous"), rates, None)
+        warm_verification(model, Gait("continuous"), rates[:0], None)  # nothing to warm
     with pytest.warns(RuntimeWarning, match="warming up the verification.*ValueError.*3"):
-        _warm_verification(model, Gait("continuous"), np.zeros((1, 3)), None)
+        warm_verification(model, Gait("continuous"), np.zeros((1, 3)), None)
 
 
 def _sharded_structs():
@@ -362,7 +364,7 @@ def test_sharding_blind_checks_wrap_the_library_functions_and_are_scoped():
     import lineax._solve
     import lineax._solver.misc
 
-    from jaxbrach.infra.compat import sharding_blind_structure_checks
+    from jaxbrach._compat.structure_checks import sharding_blind_structure_checks
 
     def fields(s):
         return (s.shape, s.dtype, s.weak_type, s.manual_axis_type, s.is_ref)
@@ -401,7 +403,7 @@ def test_sharding_blind_checks_warn_when_the_libraries_change(monkeypatch):
     import equinox._ad
     import lineax._misc
 
-    from jaxbrach.infra.compat import sharding_blind_structure_checks
+    from jaxbrach._compat.structure_checks import sharding_blind_structure_checks
 
     original = equinox._ad._strip_weak_dtype
     monkeypatch.delattr(lineax._misc, "strip_weak_dtype")
@@ -452,8 +454,8 @@ def test_cli_search_json(tmp_path, capsys):
     assert doc["n_guesses"] == 60 and doc["devices"] >= 1
     for s in doc["solutions"]:
         assert {"rates", "residual", "crossing", "stride_length", "energy"} <= set(s)
-    assert (tmp_path / "map.png").stat().st_size > 10_000
-    assert (tmp_path / "gallery.png").stat().st_size > 10_000
+    assert_picture(tmp_path / "map.png")
+    assert_picture(tmp_path / "gallery.png")
     assert (tmp_path / "solution-1.json").exists()
     # bad input at the edge
     assert main(["search", "five-link", "--gait", "ricochet", "--release", "22.3"]) == 2

@@ -17,14 +17,16 @@ from jaxbrach.hybrid import phases as ph
 from jaxbrach.reproduce.published import published_rates
 from jaxbrach.stability.floquet import (
     GaitMap,
-    classify,
     floquet,
     krein_signs,
     lift,
+    multiplier_kind,
     section_coordinates,
 )
 from jaxbrach.stride.catch_speed import catch_speed_fit
 from jaxbrach.stride.map import stride_map
+
+from .pictures import assert_picture
 
 # Converged by `jb.solve` (residual <= 1e-12; rate 1 held): the published rigid-body
 # continuous gait, a rigid-body ricochet gait at theta_rel = 40 deg, and two more members of
@@ -170,10 +172,13 @@ def test_classify_and_krein_sign():
     rot = np.array([[math.cos(t), math.sin(t)], [-math.sin(t), math.cos(t)]])
     mu, krein = krein_signs(rot, 1e-6)
     assert dict(zip(np.round(np.angle(mu), 12), krein, strict=True)) == {t: 1, -t: -1}
-    assert classify(np.exp(1j * np.array([t, -t])), 1e-6) == ("elliptic", "neutral")
-    assert classify(np.array([-1.0 + 1e-5j, -1.0 - 1e-5j]), 1e-6) == ("parabolic", "marginal")
-    assert classify(np.array([2.0, 0.5]), 1e-6) == ("hyperbolic", "unstable")
-    assert classify(np.array([0.9, 0.5]), 1e-6) == ("hyperbolic", "asymptotically stable")
+    assert multiplier_kind(np.exp(1j * np.array([t, -t])), 1e-6) == ("elliptic", "neutral")
+    assert multiplier_kind(np.array([-1.0 + 1e-5j, -1.0 - 1e-5j]), 1e-6) == (
+        "parabolic",
+        "marginal",
+    )
+    assert multiplier_kind(np.array([2.0, 0.5]), 1e-6) == ("hyperbolic", "unstable")
+    assert multiplier_kind(np.array([0.9, 0.5]), 1e-6) == ("hyperbolic", "asymptotically stable")
 
 
 def _solution_file(tmp_path, model, gait, rates, release_deg=None):
@@ -218,7 +223,7 @@ def test_cli_along(rigid, tmp_path, capsys):
     (t,) = doc["transitions"]  # through mu = -1, between the 2nd and 3rd points
     assert t["from"] == "elliptic" and t["to"] == "hyperbolic" and t["at"] == -1.0
     assert 10.117 < t["param"] < 11.758
-    assert (tmp_path / "floquet.png").stat().st_size > 10_000
+    assert_picture(tmp_path / "floquet.png")
 
 
 @pytest.mark.parametrize(

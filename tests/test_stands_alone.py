@@ -10,7 +10,8 @@ The project's physics, conventions and JSON keys are documented in its own pages
   file points to a file of the repository, or to one the documentation build generates
   (docs/hooks/figures.py: the figures; docs/hooks/notebooks.py: notebooks/*.ipynb as the
   pages notebooks/NAME.ipynb); a documentation page's link stays inside docs/ (where mkdocs
-  resolves it), and its anchor into another page is one of that page's headings.
+  resolves it), and its anchor (into another page or its own) is one of that page's
+  headings, as mkdocs makes them (`mkdocs build --strict` validates anchors too).
 
 "The repository" is what `git ls-files` lists, plus new files not yet added that git does
 not ignore (they are committed with the change that made them).  No jax: a few file reads.
@@ -190,10 +191,10 @@ def test_relative_links_point_to_files_of_the_repository():
         here = PurePosixPath(page).parent
         in_docs = page.startswith("docs/")
         for number, target in links(text):
-            if SCHEME.match(target) or target.startswith(("#", "/")):
-                continue  # a web address, an anchor of this page, a site-absolute path
+            if SCHEME.match(target) or target.startswith("/"):
+                continue  # a web address, a site-absolute path
             path, _, anchor = target.partition("#")
-            resolved = normalise(here / path)
+            resolved = normalise(here / path) if path else PurePosixPath(page)
             where = f"{page}:{number}: {target}"
             if resolved is None:
                 broken.append(f"{where}: leaves the repository")

@@ -22,6 +22,8 @@ from jaxbrach.reproduce.published import published_rates
 from jaxbrach.stride.reconstruct import simulate_strides
 from jaxbrach.viz.study import plot_study
 
+from .pictures import assert_picture
+
 FIG6 = tuple(published_rates("two-link", "continuous"))
 SEEDS = {"fig6": ("continuous", FIG6)}
 MASS = (1.0, 1.2, 1.4)  # x the published arm mass
@@ -125,7 +127,8 @@ def test_the_figure(study, tmp_path):
     assert fig.axes[0].get_xlabel() == "arm.mass (kg)"
     assert fig.axes[0].get_ylabel().startswith("arm.com (m")
     path = plot_study(st, tmp_path / "study.png")
-    assert path.endswith("study.png") and (tmp_path / "study.png").stat().st_size > 1000
+    assert path.endswith("study.png")
+    assert_picture(tmp_path / "study.png")
 
 
 def test_a_solution_is_a_seed_and_failures_stay_codes(study):

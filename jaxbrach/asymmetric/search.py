@@ -32,9 +32,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._compat.clip_floor import diffeqsolve
 from ..hybrid import stages as st
 from ..hybrid.phases import Integrator, field
-from ..infra.clip_floor import diffeqsolve
 from ..infra.jit import jit
 from ..model.chain import Chain
 from ..model.swap import wrap

@@ -78,9 +78,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._compat.clip_floor import diffeqsolve
 from ..hybrid import stages as st
 from ..hybrid.phases import Integrator, field
-from ..infra.clip_floor import diffeqsolve
 from ..model.chain import Chain
 from ..model.swap import wrap
 

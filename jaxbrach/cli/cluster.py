@@ -1,11 +1,12 @@
 """`--distributed`: `jaxbrach search`, `continue FILE...` and `simulate --grid` over several
-processes or hosts (docs/guides/big-search.md, "Several processes or hosts"; the engine:
-`distributed.cluster`, `searcher.distributed` for the search, `distributed.gather` for the
-others; the commands' own parts: `cli.cluster_jobs`)."""
+processes or hosts (docs/guides/big-search.md, "Several processes or hosts"): the flags, their
+checks and the run of one command's work on a cluster, whatever the command (the engine:
+`distributed.cluster`; the commands' own parts: `cli.cluster_jobs`)."""
 
 from __future__ import annotations
 
-from .common import EXIT_FAILED, EXIT_OK, BadInput, _emit, _progress
+from .common import EXIT_FAILED, EXIT_OK, BadInput, status_line
+from .progress import ProgressLine
 
 CLUSTER_FLAGS = ("coordinator", "num_processes", "process_id", "cluster_timeout")
 
@@ -63,31 +64,6 @@ def join_cluster(args):
         raise BadInput(str(e)) from None
 
 
-class ProgressLine:
-    """Whether a progress line (\\r) is left open on stderr, and `end` that ends it (so that
-    a message after a failure starts a line of its own)."""
-
-    def __init__(self):
-        self.open = False
-
-    def wrap(self, show, is_open=None):
-        """`show(*a)`, the line marked open after it while `is_open(*a)` (default: while
-        a[0] < a[1], done < total)."""
-
-        def bar(*a):
-            show(*a)
-            self.open = a[0] < a[1] if is_open is None else is_open(*a)
-
-        return bar
-
-    def end(self) -> None:
-        import sys
-
-        if self.open:
-            sys.stderr.write("\n")
-            self.open = False
-
-
 def run_on_cluster(args, job: str, work) -> int:
     """Join the cluster and run `work(cluster, line)` in its session (`line`: the
     ProgressLine of this process), SIGTERM as Ctrl-C; `work` returns what to do once the
@@ -108,7 +84,7 @@ def run_on_cluster(args, job: str, work) -> int:
         raise BadInput(str(e)) from None
     except PeerLost as e:
         line.end()
-        _progress(f"{MESSAGE_PREFIX}{e}")
+        status_line(f"{MESSAGE_PREFIX}{e}")
         return EXIT_FAILED
     except BaseException:  # an interrupt, say: its message on a line of its own
         line.end()
@@ -119,43 +95,8 @@ def run_on_cluster(args, job: str, work) -> int:
 def other_process_line(cluster, what: str, elapsed_s: float) -> int:
     """Print the one stderr line of a process other than 0 (`what`: "continued 2 of 5
     families"); EXIT_OK."""
-    _progress(
+    status_line(
         f"jaxbrach: process {cluster.process_id} of {cluster.num_processes}: {what} in "
         f"{elapsed_s:.1f} s; results sent to process 0"
     )
     return EXIT_OK
-
-
-def cmd_search_distributed(args) -> int:
-    """`jaxbrach search ... --distributed`: process 0 prints and writes what a one-process
-    search would (plus `processes`); the others print one line on stderr."""
-
-    def work(cluster, line):
-        from ..searcher.distributed import distributed_search, share
-        from ..searcher.run import _progress_bar
-        from .search import _result_doc, _setup, _write_search_files
-
-        model, gait, guesses, energy, phase, settings = _setup(args)
-        bar = None
-        if cluster.is_main and not args.no_progress:
-            n = len(share(len(guesses), cluster.process_id, cluster.num_processes))
-            bar = line.wrap(_progress_bar(n))
-        res = distributed_search(
-            cluster, model, gait, guesses, release_deg=args.release, settings=settings,
-            progress=bar,
-        )  # fmt: skip
-        if not cluster.is_main:
-            return lambda: _progress(res.line()) or EXIT_OK
-        out = _result_doc(args, model, gait, res, processes=cluster.num_processes)
-        if args.out:
-            _write_search_files(args, model, gait, res, out, guesses, energy, phase)
-        return lambda: _search_output(args, model, gait, res, out)
-
-    return run_on_cluster(args, "search", work)
-
-
-def _search_output(args, model, gait, res, out) -> int:
-    from .search import _search_text
-
-    _emit(out, args.json, _search_text(model, gait, res, out, args.out))
-    return EXIT_OK if res.solutions else EXIT_FAILED

@@ -20,12 +20,12 @@ class BadInput(Exception):
     """Bad input at the CLI edge: exit 2 with a one-line message."""
 
 
-class _Parser(argparse.ArgumentParser):
+class Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, no usage dump
         raise BadInput(f"{message} (see `{self.prog} --help`)")
 
 
-def _floats(text: str, what: str) -> list[float]:
+def parse_floats(text: str, what: str) -> list[float]:
     try:
         vals = [float(x) for x in text.split(",") if x.strip() != ""]
     except ValueError:
@@ -37,19 +37,19 @@ def _floats(text: str, what: str) -> list[float]:
     return vals
 
 
-def _emit(obj: dict, as_json: bool, text: str, environment: bool = False) -> None:
+def emit(obj: dict, as_json: bool, text: str, environment: bool = False) -> None:
     """Print one JSON object (non-finite numbers as null: docs/json.md, "Conventions") or the
     readable text;
     `environment`: the JSON also says the library versions and the device (a result)."""
     if as_json:
-        from ..files.solution import _clean
+        from ..files.solution import json_ready
 
         if environment:
-            from .devices import environment as env
+            from .environment import environment as env
 
             obj = {**obj, "environment": env()}
 
-        print(json.dumps(_clean(obj), allow_nan=False))
+        print(json.dumps(json_ready(obj), allow_nan=False))
     else:
         print(text)
 
@@ -58,31 +58,31 @@ def emit_interrupted(
     obj: dict, as_json: bool, text: str, line: str, progress_open: bool = False
 ) -> int:
     """Ctrl-C or SIGTERM (`searcher.progress.terminate_as_interrupt`): print the partial
-    result `obj` (marked `"partial": true`) as `_emit` does, then `line` on stderr (one
+    result `obj` (marked `"partial": true`) as `emit` does, then `line` on stderr (one
     line; `progress_open`: a progress line (\\r) is to be ended first), and return
     EXIT_INTERRUPTED."""
-    _emit({**obj, "partial": True}, as_json, text, environment=True)
+    emit({**obj, "partial": True}, as_json, text, environment=True)
     if progress_open:
         sys.stderr.write("\n")
-    _progress(f"jaxbrach: interrupted: {line}")
+    status_line(f"jaxbrach: interrupted: {line}")
     return EXIT_INTERRUPTED
 
 
-def _progress(msg: str) -> None:
+def status_line(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def _model(name, sets=None):
+def build_model(name, sets=None):
     """The embedded model `name` with the `--set NAME=VALUE` items applied."""
     from ..model.builders import get_model
 
     try:
-        return get_model(name, _parse_sets(sets))
+        return get_model(name, parse_sets(sets))
     except ValueError as e:
         raise BadInput(str(e)) from None
 
 
-def _parse_sets(items) -> dict[str, float]:
+def parse_sets(items) -> dict[str, float]:
     out: dict[str, float] = {}
     for item in items or []:
         name, eq, value = item.partition("=")
@@ -109,7 +109,7 @@ def add_set_arg(sp) -> None:
     )
 
 
-def _fix_rates(items, n) -> dict[int, float]:
+def parse_fix_rates(items, n) -> dict[int, float]:
     out = {}
     for item in items or []:
         if "=" not in item:
@@ -127,7 +127,7 @@ def _fix_rates(items, n) -> dict[int, float]:
     return out
 
 
-def _check_gait_args(args):
+def check_gait_args(args):
     if args.gait == "ricochet":
         if args.release is None:
             raise BadInput("the ricochet gait needs --release DEG (release angle, 0 < DEG < 180)")
@@ -141,7 +141,7 @@ def _check_gait_args(args):
         raise BadInput("--crossing applies to --gait continuous only")
 
 
-def _box(text, n):
+def parse_box(text, n):
     pairs = []
     for part in text.split(","):
         try:
@@ -158,7 +158,7 @@ def _box(text, n):
     return pairs
 
 
-def _add_gait_args(sp) -> None:
+def add_gait_args(sp) -> None:
     """MODEL, --gait, --release, --crossing: shared by the commands that solve gaits."""
     from .names import GAIT_NAMES as GAITS
     from .names import MODEL_NAMES as MODELS

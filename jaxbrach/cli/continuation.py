@@ -7,10 +7,11 @@ import sys
 import time
 from pathlib import Path
 
-from .common import EXIT_FAILED, EXIT_OK, NO_RESUME, BadInput, _emit, _progress, emit_interrupted
+from .common import EXIT_FAILED, EXIT_OK, NO_RESUME, BadInput, emit, emit_interrupted, status_line
+from .progress import branch_bar
 
 
-def _load(path):
+def load_start(path):
     from ..files.solution import load_solution
 
     try:
@@ -24,7 +25,7 @@ def _load(path):
     return model, gait, point
 
 
-def _inputs(files) -> list[str]:
+def input_files(files) -> list[str]:
     """The solution files named, a folder standing for its solution-*.json files."""
     out = []
     for f in files:
@@ -39,22 +40,7 @@ def _inputs(files) -> list[str]:
     return out
 
 
-def progress_line(label: str, br) -> None:
-    """One progress line on stderr (overwritten in place): the branch's last point."""
-    p = br.points[-1]
-    val = math.degrees(p.param) if br.problem.unknowns[-1] == "release" else p.param
-    sys.stderr.write(
-        f"\r{label}: param {val:.6g}  ds {p.ds:.3g}  points {len(br.points)}  "
-        f"folds {len(br.folds)}  branch points {len(br.branch_points)}   "
-    )
-    sys.stderr.flush()
-
-
-def _progress_bar(enabled: bool, label: str):
-    return (lambda br: progress_line(label, br)) if enabled else None
-
-
-def _settings(args):
+def settings_from_args(args):
     from ..continuation.points import Continuation
 
     kw = {"max_points": args.max_points, "method": args.method}
@@ -87,20 +73,21 @@ def _fixed(items, n) -> tuple[int, ...]:
     return tuple(out)
 
 
-def _one(path, args, label, on_point=None, show_progress=None):
+def continue_one(path, args, label, on_point=None, show_progress=None):
     """Continue the gait in `path` (`on_point(branch)` also after every point; the progress
     line unless --no-progress or `show_progress` False)."""
     from ..continuation.run import continue_gait
 
-    model, gait, point = _load(path)
+    model, gait, point = load_start(path)
     show = not args.no_progress if show_progress is None else show_progress
-    bar = _progress_bar(show, label)
+    bar = branch_bar(show, label)
     if on_point is not None:
         bar = _both(bar, on_point)
     try:
         return continue_gait(
             model, gait, point, args.param, args.to,
-            fix_rates=_fixed(args.fix_rate, model.n), settings=_settings(args), on_point=bar,
+            fix_rates=_fixed(args.fix_rate, model.n), settings=settings_from_args(args),
+            on_point=bar,
         )  # fmt: skip
     except ValueError as e:
         raise BadInput(f"{path}: {e}") from None
@@ -117,16 +104,16 @@ def _both(first, then):
     return lambda br: (first(br), then(br))
 
 
-def _batched(files, args, announce: bool = True) -> list:
+def continue_batched(files, args, announce: bool = True) -> list:
     """Every family through one vmapped corrector per step (`continuation.batch`)."""
     from ..continuation.batch import continue_many
 
     if args.fix_rate:
         raise BadInput("--fix-rate is not available with --batched")
-    members = [_load(f) for f in files]
+    members = [load_start(f) for f in files]
     if announce:
-        _progress(f"continuing {len(members)} families at once (one batched corrector)")
-    out = continue_many(members, args.param, args.to, settings=_settings(args))
+        status_line(f"continuing {len(members)} families at once (one batched corrector)")
+    out = continue_many(members, args.param, args.to, settings=settings_from_args(args))
     fams = []
     for (model, gait, _), fam in zip(members, out, strict=True):
         if isinstance(fam, ValueError):
@@ -152,7 +139,7 @@ class _Failed:
         }  # fmt: skip
 
 
-def _reports(fam, strides: int):
+def family_reports(fam, strides: int):
     if isinstance(fam, _Failed):
         return fam.doc()
     from ..continuation.family import as_solution, family_dict
@@ -258,7 +245,7 @@ def _summary(doc: dict) -> str:
     return "\n".join(lines)
 
 
-def _document(docs, written, t0) -> tuple[dict, str]:
+def continue_document(docs, written, t0) -> tuple[dict, str]:
     """The JSON object and the text of `continue` (one family, or "families")."""
     if len(docs) == 1:
         out = {**docs[0], "elapsed_s": time.perf_counter() - t0, "files": written}
@@ -293,7 +280,9 @@ def _interrupted(args, fams: list, exc: KeyboardInterrupt, n_files: int, t0) -> 
     docs = [_partial_doc(f) for f in fams]
     written = _write_outputs(fams, docs, argparse.Namespace(**{**vars(args), "no_figures": True}))
     n_points = sum(d["n_points"] for d in docs)
-    out, text = _document(docs, written, t0) if docs else ({"families": []}, "no family yet")
+    out, text = (
+        continue_document(docs, written, t0) if docs else ({"families": []}, "no family yet")
+    )
     saved = f"wrote {', '.join(written)} (partial)" if written else "no files written"
     line = (
         f"continue: {done}/{n_files} families finished, {n_points} branch points so far; "
@@ -308,28 +297,24 @@ def cmd_continue(args) -> int:
 
     check_cluster_args(args)
     t0 = time.perf_counter()
-    files = _inputs(args.files)
-    if args.distributed:  # joins the cluster before any JAX computation
-        from .cluster_jobs import cmd_continue_distributed
-
-        return cmd_continue_distributed(args, files, t0)
+    files = input_files(args.files)
     fams: list = []
     with terminate_as_interrupt():
         try:
             if args.batched and len(files) > 1:
-                fams = _batched(files, args)
+                fams = continue_batched(files, args)
             else:
                 for f in files:
-                    fams.append(_one(f, args, f"{Path(f).name} {args.param}"))
-            docs = [_reports(fam, args.strides) for fam in fams]
+                    fams.append(continue_one(f, args, f"{Path(f).name} {args.param}"))
+            docs = [family_reports(fam, args.strides) for fam in fams]
             written = _write_outputs(fams, docs, args)
         except KeyboardInterrupt as e:
             return _interrupted(args, fams, e, len(files), t0)
     for w in written:
-        _progress(f"wrote {w}")
+        status_line(f"wrote {w}")
     reached = all(d["ended"] == "reached" for d in docs)
-    out, text = _document(docs, written, t0)
-    _emit(out, args.json, text, environment=True)
+    out, text = continue_document(docs, written, t0)
+    emit(out, args.json, text, environment=True)
     return EXIT_OK if reached else EXIT_FAILED
 
 

@@ -2,55 +2,29 @@
 
 from __future__ import annotations
 
-import importlib.metadata
 import os
 
-from .common import EXIT_OK, _emit
-
-LIBRARIES = ("jaxbrach", "jax", "jaxlib", "diffrax", "optimistix", "equinox", "lineax")
-
-
-def versions() -> dict[str, str | None]:
-    """Installed versions of jaxbrach and the libraries its results depend on."""
-    out: dict[str, str | None] = {}
-    for name in LIBRARIES:
-        try:
-            out[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:  # e.g. run from a source tree
-            out[name] = None
-    return out
-
-
-def environment() -> dict:
-    """What a result was computed with: library versions and the device (for JSON outputs)."""
-    import jax
-
-    devices = jax.devices()
-    return {
-        "versions": versions(),
-        "backend": jax.default_backend(),
-        "devices": len(devices),
-        "device_kinds": sorted({d.device_kind for d in devices}),
-    }
+from .common import EXIT_OK, emit
+from .environment import LIBRARIES, versions
 
 
 def describe() -> dict:
     """The devices document (`jaxbrach devices --json`; docs/json.md, "devices")."""
     import jax
 
-    from ..infra.exported import _cache_dir
-    from ..searcher.batch import SearchSettings, _cpu_cores
+    from ..infra.exported import exported_dir
+    from ..searcher.batch import SearchSettings, cpu_cores
 
     devices = jax.devices()
     settings = SearchSettings()
     platform = devices[0].platform
     kinds = sorted({d.device_kind for d in devices})
-    exported = _cache_dir()
+    exported = exported_dir()
     return {
         "backend": jax.default_backend(),
         "devices": len(devices),
         "device_kinds": kinds,
-        "cores": _cpu_cores(),
+        "cores": cpu_cores(),
         "search": {
             "strategy": settings.resolved_strategy(platform),
             "workers": settings.resolved_workers(devices),
@@ -91,7 +65,7 @@ def _text(doc: dict) -> str:
 
 def cmd_devices(args) -> int:
     doc = describe()
-    _emit(doc, args.json, _text(doc))
+    emit(doc, args.json, _text(doc))
     return EXIT_OK
 
 

@@ -7,7 +7,7 @@ import os
 from .common import (
     EXIT_OK,
     BadInput,
-    _progress,
+    status_line,
 )
 
 
@@ -56,7 +56,7 @@ def cmd_plot(args) -> int:
     hand = args.hand or args.out[:-4] + "-hand.png"
     files.append(_plot.plot_hand_distance(model, rec, hand))
     for f in files:
-        _progress(f"wrote {f}")
+        status_line(f"wrote {f}")
     return EXIT_OK
 
 
@@ -73,7 +73,7 @@ def cmd_animate(args) -> int:
         out = _plot.animate(model, rec, args.out, fps=args.fps)
     except RuntimeError as e:  # MP4 without imageio-ffmpeg
         raise BadInput(str(e)) from None
-    _progress(f"wrote {out}")
+    status_line(f"wrote {out}")
     return EXIT_OK
 
 

@@ -7,12 +7,9 @@ import sys
 import time
 from pathlib import Path
 
-from .common import EXIT_FAILED, EXIT_OK, NO_RESUME, BadInput, _emit, _progress, emit_interrupted
-from .continuation import _load, progress_line
-
-
-def _progress_bar(enabled: bool):
-    return (lambda leg, br: progress_line(f"homotopy {leg}", br)) if enabled else None
+from .common import EXIT_FAILED, EXIT_OK, NO_RESUME, BadInput, emit, emit_interrupted, status_line
+from .continuation import load_start
+from .progress import homotopy_bar
 
 
 def _solve_style(model, gait, point, strides):
@@ -97,18 +94,18 @@ def cmd_homotopy(args) -> int:
     from ..searcher.progress import terminate_as_interrupt
 
     t0 = time.perf_counter()
-    model, gait, point = _load(args.file)
+    model, gait, point = load_start(args.file)
     with terminate_as_interrupt():
         try:
             check_path(model.name, args.to)
             h = homotopy(model, gait, point, args.to, args.release, via_release=args.via_release,
-                         on_point=_progress_bar(not args.no_progress))  # fmt: skip
+                         on_point=homotopy_bar(not args.no_progress))  # fmt: skip
         except ValueError as e:
             raise BadInput(str(e)) from None
         except RuntimeError as e:  # a leg's start is not a solution: the path cannot begin
             if not args.no_progress:
                 sys.stderr.write("\n")
-            _progress(f"jaxbrach: homotopy stopped: {e}")
+            status_line(f"jaxbrach: homotopy stopped: {e}")
             return EXIT_FAILED
         except KeyboardInterrupt as e:
             if not args.no_progress:
@@ -140,9 +137,9 @@ def _finish(args, h, t0) -> int:
             plot_path(legs_full, Path(args.out) / "branch.png", title=f"{h.source} -> {h.target}")
         )
     for f in files:
-        _progress(f"wrote {f}")
+        status_line(f"wrote {f}")
     doc.update(elapsed_s=time.perf_counter() - t0, files=files)
-    _emit(doc, args.json, _summary(doc), environment=True)
+    emit(doc, args.json, _summary(doc), environment=True)
     return EXIT_OK if doc["final"] is not None and doc["final"]["converged"] else EXIT_FAILED
 
 

@@ -18,7 +18,7 @@ from . import (
     solve,
     stability,
 )
-from .common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput, _Parser, check_output_paths
+from .common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput, Parser, check_output_paths
 from .names import GAIT_NAMES, MODEL_NAMES
 
 
@@ -29,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
         The parser.
     """
     MODELS, GAITS = MODEL_NAMES, GAIT_NAMES
-    p = _Parser(
+    p = Parser(
         prog="jaxbrach",
         description="Find collisionless periodic brachiation gaits of planar ape models "
         "(JAX differentiable shooting). Angles on the command line are in degrees, "
@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Models: " + ", ".join(MODELS) + ". Gaits: " + ", ".join(GAITS) + ". "
         "Start with `jaxbrach reproduce`.",
     )
-    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
 
     for command in (
         params,
@@ -116,7 +116,12 @@ def main(argv: list[str] | None = None) -> int:
             from ..infra import ahead
 
             ahead.start(tag)
-        rc = args.func(args)
+        func = args.func
+        if getattr(args, "distributed", False):  # joins its cluster before any JAX computation
+            from .cluster_jobs import DISTRIBUTED
+
+            func = DISTRIBUTED[args.command]
+        rc = func(args)
         if tag is not None and rc in (EXIT_OK, EXIT_FAILED):
             from ..infra import ahead
 

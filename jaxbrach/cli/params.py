@@ -5,9 +5,9 @@ from __future__ import annotations
 from .common import (
     EXIT_OK,
     BadInput,
-    _emit,
-    _parse_sets,
     add_set_arg,
+    emit,
+    parse_sets,
 )
 
 
@@ -15,7 +15,7 @@ def cmd_params(args) -> int:
     from ..model.table import link_table  # no jax: a lookup should not wait for it
 
     try:
-        obj = link_table(args.model, _parse_sets(args.set))
+        obj = link_table(args.model, parse_sets(args.set))
     except ValueError as e:
         raise BadInput(str(e)) from None
     links = obj["links"]
@@ -37,7 +37,7 @@ def cmd_params(args) -> int:
     )
     lines.append("  parameters (--set NAME=VALUE):")
     lines += [f"    {k:<18} {v:.16g}" for k, v in obj["parameters"].items()]
-    _emit(obj, args.json, "\n".join(lines))
+    emit(obj, args.json, "\n".join(lines))
     return EXIT_OK
 
 

@@ -8,8 +8,8 @@ from .common import (
     EXIT_FAILED,
     EXIT_OK,
     BadInput,
-    _emit,
-    _progress,
+    emit,
+    status_line,
 )
 
 
@@ -37,7 +37,7 @@ def cmd_reproduce(args) -> int:
     res = reproduce(
         args.out,
         strides=args.strides,
-        progress=_progress,
+        progress=status_line,
         figures=not args.no_figures,
         by_homotopy=not args.no_homotopy,
         only=only,
@@ -50,7 +50,7 @@ def cmd_reproduce(args) -> int:
         f"\n{'all gaits reproduced' if res['all_ok'] else 'SOME GAITS FAILED'} "
         f"in {res['elapsed_s']:.1f} s"
     )
-    _emit(res, args.json, text, environment=True)
+    emit(res, args.json, text, environment=True)
     return EXIT_OK if res["all_ok"] else EXIT_FAILED
 
 

@@ -8,13 +8,13 @@ from .common import (
     EXIT_FAILED,
     EXIT_OK,
     BadInput,
-    _add_gait_args,
-    _box,
-    _check_gait_args,
-    _emit,
-    _floats,
-    _model,
-    _progress,
+    add_gait_args,
+    build_model,
+    check_gait_args,
+    emit,
+    parse_box,
+    parse_floats,
+    status_line,
 )
 
 EXIT_INTERRUPTED = 130  # Ctrl-C or SIGTERM: the partial result saved (128 + SIGINT)
@@ -40,7 +40,7 @@ def _check_grid_size(n: int, n_p: int) -> None:
         )
     if n > BIG_GRID and jax.default_backend() == "cpu":
         hours = n * SECONDS_PER_GUESS.get(n_p, 23e-3) / 3600
-        _progress(
+        status_line(
             f"note: --grid {n:,} on the CPU: roughly {hours:.1f} h at the measured rate; "
             "a GPU is faster; try a smaller grid first"
         )
@@ -52,9 +52,9 @@ def _search_guesses(args, model):
 
     energy = phase = None
     if args.box:
-        guesses = box_sample(_box(args.box, model.n), args.grid, seed=args.seed)
+        guesses = box_sample(parse_box(args.box, model.n), args.grid, seed=args.seed)
     elif model.n == 2:
-        lo_hi = _floats(args.energy, "--energy") if args.energy else [0.5, 30.0]
+        lo_hi = parse_floats(args.energy, "--energy") if args.energy else [0.5, 30.0]
         if len(lo_hi) != 2 or not 0 < lo_hi[0] < lo_hi[1]:
             raise BadInput(f"--energy takes LO,HI with 0 < LO < HI, got {args.energy!r}")
         guesses, energy, phase = energy_phase_grid(model, args.grid, tuple(lo_hi))
@@ -68,7 +68,7 @@ def _search_guesses(args, model):
     return guesses, energy, phase
 
 
-def _write_search_files(args, model, gait, res, out, guesses, energy, phase) -> None:
+def write_search_files(args, model, gait, res, out, guesses, energy, phase) -> None:
     """Write the solution files, map, gallery and search.json to args.out, listed in out."""
     import numpy as np
 
@@ -104,9 +104,9 @@ def _write_search_files(args, model, gait, res, out, guesses, energy, phase) -> 
         out["files"].append(write_search_gallery(model, gait, res.solutions, args.out))
     path = os.path.join(args.out, "search.json")
     from ..files.atomic import write_json_atomic
-    from ..files.solution import _clean
+    from ..files.solution import json_ready
 
-    write_json_atomic(path, _clean(out), indent=1)
+    write_json_atomic(path, json_ready(out), indent=1)
     out["files"].append(path)
 
 
@@ -133,7 +133,7 @@ def _solution_lines(solutions) -> list[str]:
     return lines
 
 
-def _search_text(model, gait, res, out, folder) -> str:
+def search_text(model, gait, res, out, folder) -> str:
     """The human-readable report of a search: totals, codes, one line per distinct gait."""
     n_proc = out.get("processes", 1)
     processes = f"{n_proc} processes, " if n_proc > 1 else ""
@@ -157,11 +157,13 @@ def _definition(args, model, gait, guesses, settings) -> dict:
 
     import numpy as np
 
-    from ..searcher.layout import _search_devices
+    from ..searcher.layout import search_devices
 
-    devices = _search_devices(None)
-    box = _box(args.box, model.n) if args.box else None
-    energy = None if box else (_floats(args.energy, "--energy") if args.energy else [0.5, 30.0])
+    devices = search_devices(None)
+    box = parse_box(args.box, model.n) if args.box else None
+    energy = (
+        None if box else (parse_floats(args.energy, "--energy") if args.energy else [0.5, 30.0])
+    )
     return {
         "model": model.name,
         "parameters": model.parameters(),
@@ -186,7 +188,7 @@ def _interrupted(args, model, gait, guesses, store, settings, t0) -> int:
     import time
 
     from ..searcher.run import finish_search
-    from .devices import environment
+    from .environment import environment
 
     store.rescan()  # a chunk saved just as the interrupt came
     rows = store.definition["chunk_rows"]
@@ -218,33 +220,33 @@ def _interrupted(args, model, gait, guesses, store, settings, t0) -> int:
             out.update({k: summary[k] for k in ("n_converged", "n_distinct", "codes", "solutions")})
             out.update(n_searched=len(sub), polished=True)
         except KeyboardInterrupt:  # a second interrupt: save the record without the polish
-            _progress("jaxbrach: interrupted again: saving without the polish")
+            status_line("jaxbrach: interrupted again: saving without the polish")
     out.update(elapsed_s=time.perf_counter() - t0, definition=store.definition, files=[])
     out["environment"] = environment()
     saved = "nothing saved (no --out DIR)"
     if args.out:
         from ..files.atomic import write_json_atomic
-        from ..files.solution import _clean
+        from ..files.solution import json_ready
 
-        path = write_json_atomic(os.path.join(args.out, "search.json"), _clean(out), indent=1)
+        path = write_json_atomic(os.path.join(args.out, "search.json"), json_ready(out), indent=1)
         out["files"].append(path)
         saved = f"wrote {path} (partial); rerun the same command with --resume to finish it"
     text = f"{model.name} {gait.kind}: partial search, {out['n_searched']} guesses searched"
-    _emit(out, args.json, "\n".join([text, *_solution_lines(out["solutions"])]))
-    _progress(
+    emit(out, args.json, "\n".join([text, *_solution_lines(out["solutions"])]))
+    status_line(
         f"jaxbrach: interrupted: {len(finished)}/{n_chunks} chunks ({out['n_searched']}/"
         f"{len(guesses)} guesses) done, {out['n_distinct']} distinct gaits so far; {saved}"
     )
     return EXIT_INTERRUPTED
 
 
-def _setup(args):
+def setup_search(args):
     """The search `args` ask for, checked: (model, gait, guesses, energy, phase, settings)."""
     from ..gait.gaits import Gait
     from ..searcher import SearchSettings
 
-    model = _model(args.model, args.set)
-    _check_gait_args(args)
+    model = build_model(args.model, args.set)
+    check_gait_args(args)
     _check_grid_size(args.grid, model.n + int(args.gait == "ricochet"))
     gait = Gait(args.gait, crossing=args.crossing or 1)
     guesses, energy, phase = _search_guesses(args, model)
@@ -252,7 +254,7 @@ def _setup(args):
     return model, gait, guesses, energy, phase, settings
 
 
-def _check_args(args) -> None:
+def check_search_args(args) -> None:
     """The checks of `args` that need no JAX (a distributed search makes them before it
     joins the cluster)."""
     if args.grid < 1:
@@ -263,10 +265,10 @@ def _check_args(args) -> None:
         raise BadInput("--chunk and --workers must be >= 1")
 
 
-def _result_doc(args, model, gait, res, processes: int = 1) -> dict:
+def result_doc(args, model, gait, res, processes: int = 1) -> dict:
     """The search's JSON document (search.json, `--json`), files still to be listed:
     `devices` counts those of every process (`processes`; docs/json.md, "search")."""
-    from .devices import environment
+    from .environment import environment
 
     out = {}
     for key, value in res.summary().items():
@@ -291,24 +293,20 @@ def cmd_search(args) -> int:
 
     from ..searcher import search
     from ..searcher.progress import ResumeError, SearchProgress, terminate_as_interrupt
-    from ..searcher.run import _progress_bar
     from .cluster import check_cluster_args
+    from .progress import search_bar
 
     check_cluster_args(args)
-    _check_args(args)
-    if args.distributed:  # joins the cluster before any JAX computation
-        from .cluster import cmd_search_distributed
-
-        return cmd_search_distributed(args)
+    check_search_args(args)
     t0 = time.perf_counter()
-    model, gait, guesses, energy, phase, settings = _setup(args)
+    model, gait, guesses, energy, phase, settings = setup_search(args)
     definition = _definition(args, model, gait, guesses, settings)
     try:
         store = SearchProgress(args.out, definition, resume=args.resume)
         done = store.done()
     except ResumeError as e:
         raise BadInput(str(e)) from None
-    bar = None if args.no_progress else _progress_bar(len(guesses))
+    bar = None if args.no_progress else search_bar(len(guesses))
     with terminate_as_interrupt():
         try:
             res = search(
@@ -324,11 +322,11 @@ def cmd_search(args) -> int:
         except KeyboardInterrupt:
             return _interrupted(args, model, gait, guesses, store, settings, t0)
         del done
-        out = _result_doc(args, model, gait, res)
+        out = result_doc(args, model, gait, res)
         if args.out:
-            _write_search_files(args, model, gait, res, out, guesses, energy, phase)
+            write_search_files(args, model, gait, res, out, guesses, energy, phase)
             store.clear()
-    _emit(out, args.json, _search_text(model, gait, res, out, args.out))
+    emit(out, args.json, search_text(model, gait, res, out, args.out))
     return EXIT_OK if res.solutions else EXIT_FAILED
 
 
@@ -342,7 +340,7 @@ def add_parser(sub) -> None:
         "two-rate models, or a low-discrepancy sample of a box of rates), deduplicated "
         "(mirror images merged), polished and classified.",
     )
-    _add_gait_args(sp)
+    add_gait_args(sp)
     sp.add_argument(
         "--grid", type=int, default=2000, metavar="N", help="total number of guesses (default 2000)"
     )

@@ -6,17 +6,17 @@ from __future__ import annotations
 import math
 import os
 import sys
-import time
 
 from .common import (
     EXIT_FAILED,
     EXIT_OK,
     NO_RESUME,
     BadInput,
-    _emit,
+    emit,
     emit_interrupted,
     load_gait_file,
 )
+from .progress import grid_bar, stride_bar
 
 
 def _fmt(v, spec):
@@ -69,16 +69,17 @@ def _grid_summary(doc: dict, labels: list[str]) -> str:
     return "\n".join(lines)
 
 
-def _load(args):
+def load_simulated(args):
     """(model, gait, rates, release rad or None, release_deg) of FILE."""
     model, gait, rates, release_deg, _ = load_gait_file(args.file)
     release = math.radians(release_deg) if release_deg is not None else None
     return model, gait, rates, release, release_deg
 
 
-def _perturbations(args, n):
+def perturbations_from_args(args, n):
     """(the combined --perturb, the grid axes) of the arguments."""
-    from ..stride.perturb import Perturbation, parse_grid_axis, parse_perturbation
+    from ..stride.perturb import Perturbation
+    from .perturb_specs import parse_grid_axis, parse_perturbation
 
     try:
         base = Perturbation()
@@ -96,28 +97,15 @@ def _perturbations(args, n):
     return base, axes
 
 
-def _progress_bar(enabled: bool):
-    t0 = time.perf_counter()
-
-    def show(points, total, stride, strides):
-        sys.stderr.write(
-            f"\rsimulate grid: points {points}/{total}, stride {stride}/{strides}, "
-            f"{time.perf_counter() - t0:.0f} s   "
-        )
-        sys.stderr.flush()
-
-    return show if enabled else None
-
-
-def _grid_chunks(model, gait, rates, release, points, strides, batch, bar, sims: list):
+def simulate_grid_chunks(model, gait, rates, release, points, strides, batch, bar, sims: list):
     """`simulate_grid`, one compiled batch at a time, each batch's simulations appended to
     `sims` as it finishes (an interrupt keeps them).  The batches are those of one
     `simulate_grid` call (the last padded with its last point: the same program, the same
     numbers)."""
-    from ..stride.simulation import _batch_size, simulate_grid
+    from ..stride.simulation import grid_batch_size, simulate_grid
 
     total = len(points)
-    bs = _batch_size(total, batch)
+    bs = grid_batch_size(total, batch)
     for lo in range(0, total, bs):
         part = points[lo : lo + bs]
         m = len(part)
@@ -156,7 +144,7 @@ def grid_output(args, out: dict, points) -> int:
         from ..viz.stability_map import plot_stability_map
 
         out["figure"] = plot_stability_map(out, os.path.join(args.out, "stability-map.png"))
-    _emit(out, args.json, _grid_summary(out, [p.label() for p in points]))
+    emit(out, args.json, _grid_summary(out, [p.label() for p in points]))
     return EXIT_OK if out["result"] == "simulated" else EXIT_FAILED
 
 
@@ -172,10 +160,12 @@ def grid_points(model, base, axes) -> list:
 
 def _run_grid(args, head, model, gait, rates, release, base, axes) -> int:
     points = grid_points(model, base, axes)
-    bar = _progress_bar(not args.no_progress)
+    bar = grid_bar(not args.no_progress)
     sims: list = []
     try:
-        _grid_chunks(model, gait, rates, release, points, args.strides, args.batch, bar, sims)
+        simulate_grid_chunks(
+            model, gait, rates, release, points, args.strides, args.batch, bar, sims
+        )
     except KeyboardInterrupt:  # the batches finished: their grid points, no figure
         out = {**_grid_doc(head, axes, sims), "points_done": len(sims)}
         out["points_total"] = len(points)
@@ -190,14 +180,6 @@ def _run_grid(args, head, model, gait, rates, release, base, axes) -> int:
     if bar is not None:
         sys.stderr.write("\n")  # end the progress line
     return grid_output(args, _grid_doc(head, axes, sims), points)
-
-
-def _stride_bar(enabled: bool):
-    def show(k, n):
-        sys.stderr.write(f"\rsimulate: stride {k}/{n}   ")
-        sys.stderr.flush()
-
-    return show if enabled else None
 
 
 def _strides_doc(model, head, sim) -> dict:
@@ -247,12 +229,8 @@ def cmd_simulate(args) -> int:
     from ..searcher.progress import terminate_as_interrupt
 
     check_args(args)
-    if args.distributed:  # joins the cluster before any JAX computation
-        from .cluster_jobs import cmd_simulate_distributed
-
-        return cmd_simulate_distributed(args)
-    model, gait, rates, release, release_deg = _load(args)
-    base, axes = _perturbations(args, model.n)
+    model, gait, rates, release, release_deg = load_simulated(args)
+    base, axes = perturbations_from_args(args, model.n)
     head = head_doc(args, model, gait, rates, release_deg, base)
     with terminate_as_interrupt():
         if axes:
@@ -265,15 +243,15 @@ def _run_strides(args, head, model, gait, rates, release, base) -> int:
 
     from ..stride.simulation import (
         Simulation,
-        _gait_args,
-        classify,
+        grid_gait_arrays,
         initial_state,
+        run_outcome,
         simulate_gait,
     )
 
     pert = base if base.specs else None
     done: list = []
-    bar = _stride_bar(not args.no_progress and args.strides > 1)
+    bar = stride_bar(not args.no_progress and args.strides > 1)
 
     def on_stride(k, rec):
         done.append(rec)
@@ -285,11 +263,11 @@ def _run_strides(args, head, model, gait, rates, release, base) -> int:
             model, gait, rates, release, args.strides, perturbation=pert, on_stride=on_stride
         )
     except KeyboardInterrupt:  # the strides finished so far
-        r, _ = _gait_args(model, gait, rates, release)
+        r, _ = grid_gait_arrays(model, gait, rates, release)
         start = np.asarray(initial_state(model, r) if pert is None else pert.start(model, r), float)
         ok = all(s["status"] == "successful" for s in done)
         e0 = float(model.energy(start))
-        sim = Simulation(done, classify(done, ok, e0), ok, None, start, pert, e0)
+        sim = Simulation(done, run_outcome(done, ok, e0), ok, None, start, pert, e0)
         out = _strides_doc(model, head, sim)
         if not done:
             out.update(outcome="interrupted", result="interrupted")
@@ -298,7 +276,7 @@ def _run_strides(args, head, model, gait, rates, release, base) -> int:
     if bar is not None:
         sys.stderr.write("\n")
     out = _strides_doc(model, head, sim)
-    _emit(out, args.json, _summary(out))
+    emit(out, args.json, _summary(out))
     return EXIT_OK if sim.ok else EXIT_FAILED
 
 

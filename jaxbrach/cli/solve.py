@@ -7,13 +7,13 @@ from .common import (
     EXIT_FAILED,
     EXIT_OK,
     BadInput,
-    _add_gait_args,
-    _check_gait_args,
-    _emit,
-    _fix_rates,
-    _floats,
-    _model,
-    _progress,
+    add_gait_args,
+    build_model,
+    check_gait_args,
+    emit,
+    parse_fix_rates,
+    parse_floats,
+    status_line,
 )
 
 
@@ -123,17 +123,17 @@ def cmd_solve(args) -> int:
     from ..solver.solve import solve
     from ..stability.family import preload_family_dimension
 
-    model = _model(args.model, args.set)
-    _check_gait_args(args)
+    model = build_model(args.model, args.set)
+    check_gait_args(args)
     if args.strides < 1:
         raise BadInput(f"--strides must be >= 1, got {args.strides}")
-    guess = _floats(args.guess, "--guess")
+    guess = parse_floats(args.guess, "--guess")
     if len(guess) != model.n:
         raise BadInput(
             f"{model.name} needs {model.n} rates in --guess ({', '.join(model.link_names)}), "
             f"got {len(guess)}"
         )
-    fixed = _fix_rates(args.fix_rate, model.n)
+    fixed = parse_fix_rates(args.fix_rate, model.n)
     names = _sensitivity_names(model, args)
     for i, v in fixed.items():
         guess[i] = v
@@ -162,8 +162,8 @@ def cmd_solve(args) -> int:
         _add_sensitivity(rep, model, gait, sol, names, fixed, args.free_release)
     if args.save:
         save_solution(args.save, model, gait, rep)
-        _progress(f"saved {args.save}")
-    _emit(rep, args.json, _summary(rep), environment=True)
+        status_line(f"saved {args.save}")
+    emit(rep, args.json, _summary(rep), environment=True)
     return EXIT_OK if rep["converged"] else EXIT_FAILED
 
 
@@ -177,7 +177,7 @@ def add_parser(sub) -> None:
         "symmetric mid-swing state (all angles 0). Exit 0 converged, 1 not converged, "
         "2 bad input.",
     )
-    _add_gait_args(sp)
+    add_gait_args(sp)
     sp.add_argument(
         "--guess",
         required=True,

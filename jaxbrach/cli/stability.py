@@ -6,7 +6,7 @@ import math
 import sys
 from pathlib import Path
 
-from .common import EXIT_FAILED, EXIT_OK, BadInput, _emit, _progress, load_gait_file
+from .common import EXIT_FAILED, EXIT_OK, BadInput, emit, load_gait_file, status_line
 
 
 def _load_gait(path):
@@ -119,7 +119,7 @@ def cmd_stability(args) -> int:
 
         def tick(i, n):
             if not args.no_progress:
-                _progress(f"point {i}/{n}")
+                status_line(f"point {i}/{n}")
 
         al = floquet_along(branch, fd=not args.no_fd, on_point=tick)
         out |= {"along": al["along"], "along_param": al["param_name"],
@@ -132,8 +132,8 @@ def cmd_stability(args) -> int:
             from ..viz.floquet import plot_floquet
 
             out["files"].append(plot_floquet(al, Path(args.out) / "floquet.png"))
-            _progress(f"wrote {out['files'][-1]}")
-    _emit(out, args.json, "\n".join(text))
+            status_line(f"wrote {out['files'][-1]}")
+    emit(out, args.json, "\n".join(text))
     failed = any(a.get("error") for a in out.get("along", []))
     return EXIT_FAILED if failed else EXIT_OK
 

@@ -60,15 +60,15 @@ def chain_from_dict(d: dict) -> Chain:
     return links  # an embedded model's name with other links: keep the file's links
 
 
-def _clean(x):
+def json_ready(x):
     if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
+        return {k: json_ready(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
+        return [json_ready(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
+        return json_ready(x.tolist())
     if isinstance(x, np.generic):
-        return _clean(x.item())
+        return json_ready(x.item())
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
@@ -101,7 +101,7 @@ def solution_document(chain: Chain, gait: Gait, report: dict) -> dict:
         "crossing": gait.crossing,
         **{k: v for k, v in report.items() if k not in ("model", "gait", "crossing")},
     }
-    return _clean(doc)
+    return json_ready(doc)
 
 
 def read_json_file(path, what: str = "solution"):

@@ -61,7 +61,9 @@ class NewtonFromStepStart(optx.Newton):
 EVENT_LINEAR_SOLVER = lx.Normal(lx.Cholesky())
 
 
-def _root_finder(integ: Integrator):
+def stride_event_root_finder(integ: Integrator):
+    """The root finder of the stages' vector of event conditions (`Integrator.event_root`):
+    Newton from the step's start on the normal equations, or `event_root_finder`'s."""
     if integ.event_root == "newton":
         return NewtonFromStepStart(
             rtol=integ.event_tol, atol=integ.event_tol, linear_solver=EVENT_LINEAR_SOLVER

@@ -12,7 +12,7 @@ from typing import Any
 
 import equinox as eqx
 
-from ..infra.clip_floor import diffeqsolve
+from .._compat.clip_floor import diffeqsolve
 from ..model.chain import Chain
 
 
@@ -173,10 +173,17 @@ def run_to_time(model: Chain, free: bool, y0, t0, t1, integ: Integrator, saveat=
 # --- event functions (`t, y, args` by those names, as diffrax requires) -------
 
 
+def release_gap(y, release, sign=None):
+    """The release condition, the one definition every release event uses:
+    (sign *) theta_1 - theta_rel, zero at release (an upcrossing).  `sign` (+1 or -1, for a
+    swing in either direction) is left out where the swing is forward."""
+    return (y[0] if sign is None else sign * y[0]) - release
+
+
 def cond_release(t, y, args, **kwargs):
-    """theta_1 - theta_rel: zero at release (upcrossing)."""
+    """theta_1 - theta_rel (`release_gap`): zero at release (upcrossing)."""
     model, release = args
-    return y[0] - release
+    return release_gap(y, release)
 
 
 def cond_rate1(t, y, args, **kwargs):

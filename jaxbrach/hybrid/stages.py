@@ -21,13 +21,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..infra.clip_floor import diffeqsolve
+from .._compat.clip_floor import diffeqsolve
 from ..model import compliance as _compliance
 from ..model.chain import Chain
 from ..model.swap import swap_pairs, wrap
 from .event_root import NewtonFromStepStart as NewtonFromStepStart
-from .event_root import _root_finder
-from .phases import Integrator, field
+from .event_root import stride_event_root_finder
+from .phases import Integrator, field, release_gap
 
 
 class Kin(eqx.Module):
@@ -150,9 +150,9 @@ def cond_rest(t, y, args, **kwargs):
 
 
 def cond_release(t, y, args, **kwargs):
-    """rel_sign * theta_1 - theta_rel (up)."""
+    """rel_sign * theta_1 - theta_rel (`release_gap`; up)."""
     model, ea = args
-    return _on(ea.rel, ea.rel_sign * y[0] - ea.release)
+    return _on(ea.rel, release_gap(y, ea.release, ea.rel_sign))
 
 
 def cond_back(t, y, args, **kwargs):
@@ -234,7 +234,7 @@ def run_phase(model: Chain, free: bool, y0, t0, t_max, ea: EventArgs, integ: Int
     import diffrax  # (where traced: a process of stored programs does without, `phases`)
 
     conds, dirs = (FLIGHT_EVENTS, FLIGHT_DIRECTIONS) if free else (PINNED_EVENTS, PINNED_DIRECTIONS)
-    event = diffrax.Event(conds, root_finder=_root_finder(integ), direction=dirs)
+    event = diffrax.Event(conds, root_finder=stride_event_root_finder(integ), direction=dirs)
 
     def height_energy(t, y, args):
         h = free_hand_height(args[1].kin, y, free, args[1].massive)

@@ -31,7 +31,7 @@ from ..infra.arrays import host_array
 from . import compliance as _compliance
 from . import derived as _derived
 from .compliance import COMPLIANCE_DIRECT_MIN
-from .linalg import _spd
+from .linalg import solve_mass
 from .linalg import solve_spd as solve_spd  # re-exported (tests import it from here)
 from .parameters import G as G  # re-exported (m/s^2)
 from .parameters import (
@@ -346,7 +346,7 @@ class Chain(eqx.Module):
             return self.materialized().accelerations(q, dq, free, mass_solve)
         M, f = self.mass_matrix(q, free), self.forces(q, dq, free)
         if self.structure.compliant_joint is None:
-            return _spd(M, f, mass_solve)
+            return solve_mass(M, f, mass_solve)
         # Two exact forms of the same equations: (M + J D^T D) q'' = f directly for
         # c >= COMPLIANCE_DIRECT_MIN (J <= 19 J_ref: well conditioned; at c = 1 the plain
         # five-link solve), the null-space Schur form below it (regular at c = 0).  The
@@ -358,7 +358,7 @@ class Chain(eqx.Module):
         def direct(M, f):
             c_safe = jnp.maximum(c, COMPLIANCE_DIRECT_MIN)
             J = compliance_reference(self.structure, self.params) * (1 - c_safe) / c_safe
-            return _spd(M + J * (D.T @ D), f, mass_solve)
+            return solve_mass(M + J * (D.T @ D), f, mass_solve)
 
         def schur(M, f):
             return self._compliant_accelerations(M, f, free)

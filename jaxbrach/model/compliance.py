@@ -20,11 +20,11 @@ import numpy as np
 
 from ..infra.jit import jit
 from .linalg import (
-    _cholesky_solve,
-    _cholesky_unrolled,
-    _null_and_right_inverse,
-    _rows,
+    cholesky_solve,
+    cholesky_unrolled,
+    null_and_right_inverse,
     solve_spd,
+    sparse_matmul,
 )
 from .parameters import compliance_reference
 
@@ -99,21 +99,25 @@ def compliant_accelerations(chain: eqx.Module, M, f, free: bool):
     Smooth in c on [0, 1], so derivatives with respect to the compliance exist at both
     ends."""
     D = chain.joint_rates_matrix(free)
-    N, R = _null_and_right_inverse(D)
+    N, R = null_and_right_inverse(D)
     c = chain.params[chain.structure.compliance_param]
     j_ref = compliance_reference(chain.structure, chain.params)
     # N and R are constant 0/1/0.5 matrices: their products are written out as sums of
-    # rows (`_rows`), which XLA fuses with the unrolled Cholesky solves into one kernel
+    # rows (`sparse_matmul`), which XLA fuses with the unrolled Cholesky solves into one kernel
     # (dense dots and LAPACK calls per stage made the five-link solve 2-3x slower).
-    NtM, RtM = _rows(N.T, M), _rows(R.T, M)
-    A, B, C = _rows(N.T, NtM.T).T, _rows(R.T, NtM.T).T, _rows(R.T, RtM.T).T
-    fa, fb = _rows(N.T, f), _rows(R.T, f)
-    LA = _cholesky_unrolled(A)
-    AiB = jnp.stack([_cholesky_solve(LA, B[:, j]) for j in range(B.shape[1])], axis=1)
-    Aifa = _cholesky_solve(LA, fa)
+    NtM, RtM = sparse_matmul(N.T, M), sparse_matmul(R.T, M)
+    A, B, C = (
+        sparse_matmul(N.T, NtM.T).T,
+        sparse_matmul(R.T, NtM.T).T,
+        sparse_matmul(R.T, RtM.T).T,
+    )
+    fa, fb = sparse_matmul(N.T, f), sparse_matmul(R.T, f)
+    LA = cholesky_unrolled(A)
+    AiB = jnp.stack([cholesky_solve(LA, B[:, j]) for j in range(B.shape[1])], axis=1)
+    Aifa = cholesky_solve(LA, fa)
     S = c * (C - B.T @ AiB) + j_ref * (1 - c) * jnp.eye(B.shape[1])
     b = solve_spd(S, c * (fb - B.T @ Aifa))
-    return _rows(N, Aifa - AiB @ b) + _rows(R, b)
+    return sparse_matmul(N, Aifa - AiB @ b) + sparse_matmul(R, b)
 
 
 def joint_energy(chain: eqx.Module, sq):

@@ -26,10 +26,10 @@ def solve_spd(M: Float[Array, "n n"], b: Float[Array, " n"]) -> Float[Array, " n
     n = M.shape[-1]
     if n > _UNROLL_MAX:
         return jnp.linalg.solve(M, b)
-    return _cholesky_solve(_cholesky_unrolled(M), b)
+    return cholesky_solve(cholesky_unrolled(M), b)
 
 
-def _cholesky_unrolled(M):
+def cholesky_unrolled(M):
     """The Cholesky factor of a small SPD matrix as a nested list of scalars (trace time)."""
     n = M.shape[-1]
     L = [[None] * n for _ in range(n)]
@@ -41,7 +41,7 @@ def _cholesky_unrolled(M):
     return L
 
 
-def _cholesky_solve(L, b):
+def cholesky_solve(L, b):
     n = len(L)
     y = []
     for i in range(n):
@@ -52,7 +52,7 @@ def _cholesky_solve(L, b):
     return jnp.stack(x)
 
 
-def _rows(C: np.ndarray, X):
+def sparse_matmul(C: np.ndarray, X):
     """C @ X for a constant sparse C (NumPy) as sums of X's rows (fusible elementwise ops)."""
     out = []
     for row in C:
@@ -61,11 +61,11 @@ def _rows(C: np.ndarray, X):
     return jnp.stack(out)
 
 
-def _spd(M, b, mass_solve: str):
+def solve_mass(M, b, mass_solve: str):
     return jnp.linalg.solve(M, b) if mass_solve == "lapack" else solve_spd(M, b)
 
 
-def _null_and_right_inverse(D: np.ndarray):
+def null_and_right_inverse(D: np.ndarray):
     """N (a basis of D's null space) and R = D^T (D D^T)^-1 for the joints' rate matrix D,
     whose rows are e_outer - e_inner on disjoint pairs: N has e_inner + e_outer per pair and
     unit columns elsewhere, R has (e_outer - e_inner) / 2."""

@@ -1,5 +1,5 @@
 """Batched search: Newton from many guesses at once (`batch`), the guesses (`guesses`), the
-deduplication of roots (`dedup`), their classification (`classify`) and the whole search
+deduplication of roots (`dedup`), their classification (`classify_root`) and the whole search
 with polish and verification (`run`)."""
 
 from .batch import CODES as CODES
@@ -14,7 +14,7 @@ from .batch import BatchResult as BatchResult
 from .batch import SearchSettings as SearchSettings
 from .batch import batch_newton as batch_newton
 from .batch import masked_newton as masked_newton
-from .classify import classify as classify
+from .classify import classify_root as classify_root
 from .dedup import Deduplicator as Deduplicator
 from .dedup import canonical as canonical
 from .dedup import deduplicate as deduplicate

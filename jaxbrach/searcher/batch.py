@@ -25,18 +25,18 @@ import equinox as eqx
 import jax
 import numpy as np
 
+from .._compat.structure_checks import sharding_blind_structure_checks
 from ..gait.gaits import Gait
 from ..gait.problem import ShootingProblem, unknowns_from_mask
 from ..hybrid.phases import Integrator
-from ..infra.compat import sharding_blind_structure_checks
 from ..infra.exported import exported_program
 from ..infra.jit import jit
 from ..model.chain import Chain
 from ..solver.newton import Newton, newton_solve
 from ..solver.results import RESULT_NAMES, code
 from .dedup import Deduplicator
-from .layout import _device_interleave, _empty_outputs, _search_devices, _search_params
-from .pool import _run_pool
+from .layout import device_interleave, empty_outputs, search_devices, search_params
+from .pool import run_pool
 
 # Per-guess result codes: integer values of RESULTS (the same vocabulary as `solve`).
 CODES = RESULT_NAMES
@@ -153,11 +153,11 @@ class SearchSettings(eqx.Module):
                 raise ValueError(f"workers must be >= 1, got {self.workers}")
             return self.workers
         if all(d.platform == "cpu" for d in devices):
-            return max(1, _cpu_cores() // len(devices))
+            return max(1, cpu_cores() // len(devices))
         return 1
 
 
-def _cpu_cores() -> int:
+def cpu_cores() -> int:
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
@@ -388,7 +388,7 @@ def _run_chunks(
     for i in sorted(done):
         put(i, done[i])
     todo = [i for i in range(len(starts)) if i not in done]
-    tasks = _run_pool(
+    tasks = run_pool(
         lambda j: run_chunk(todo[j]),
         len(todo),
         workers,
@@ -462,8 +462,8 @@ def batch_newton(
     from ..gait.inputs import as_gait, as_model
 
     model, gait = as_model(model), as_gait(gait)
-    params, n_p, free = _search_params(model, gait, guesses, release_deg, free)
-    devices = _search_devices(devices)
+    params, n_p, free = search_params(model, gait, guesses, release_deg, free)
+    devices = search_devices(devices)
     strategy = settings.resolved_strategy(devices[0].platform)
     anon, free = model.anonymous().with_known_compliance(), tuple(free)  # one elbow form
     n_dev = len(devices)
@@ -473,7 +473,7 @@ def batch_newton(
     mesh, placement = _mesh_and_placement(devices)
     lead = () if mesh is None else (mesh,)  # the sharded program's first argument
     program: list = [None]  # the compiled chunk program (all devices)
-    perm, unperm = _device_interleave(n_dev, settings.chunk)
+    perm, unperm = device_interleave(n_dev, settings.chunk)
 
     def run_chunk(i):
         start, stop = starts[i], min(starts[i] + size, N)
@@ -491,7 +491,7 @@ def batch_newton(
         _prepare_program, program, static, mesh, placement, size, n_p, devices, on_traced
     )
 
-    outs = _empty_outputs(N, n_p, model, gait)
+    outs = empty_outputs(N, n_p, model, gait)
     compile_s, elapsed_s, workers = _run_chunks(
         run_chunk, prepare, starts, outs, model, N, settings, devices, progress, done, on_chunk
     )

@@ -11,7 +11,7 @@ from ..judge.gibbon import judge_stride
 from ..model.chain import Chain
 from ..stride.reconstruct import StrideRecord
 
-__all__ = ["FORWARD_MIN_STRIDE", "classify", "has_mirror", "mirror", "motion"]
+__all__ = ["FORWARD_MIN_STRIDE", "classify_root", "has_mirror", "mirror", "motion"]
 
 
 def has_mirror(gait: Gait) -> bool:
@@ -30,7 +30,7 @@ def mirror(model: Chain, params) -> np.ndarray:
     return p
 
 
-def classify(model: Chain, gait: Gait, rec: StrideRecord) -> dict:
+def classify_root(model: Chain, gait: Gait, rec: StrideRecord) -> dict:
     """The class data of a verified root from its simulated stride: progress and direction
     (separate facts), the legacy tags (turns, over the top, flips), the descriptors and
     the gibbon-likeness judgement.

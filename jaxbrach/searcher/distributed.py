@@ -36,7 +36,7 @@ from ..gait.gaits import Gait
 from ..model.chain import Chain
 from .batch import BatchResult, SearchSettings, batch_newton
 from .progress import FIELDS
-from .run import SearchResult, _warm_verification, finish_search
+from .run import SearchResult, finish_search, warm_verification
 
 
 @dataclasses.dataclass
@@ -107,7 +107,7 @@ def distributed_search(
     warm = None
     if cluster.is_main:  # only process 0 verifies: trace its programs while XLA compiles
         warm = threading.Thread(
-            target=_warm_verification, args=(model, gait, guesses, release_deg), daemon=True
+            target=warm_verification, args=(model, gait, guesses, release_deg), daemon=True
         )
     try:
         mine = batch_newton(

@@ -12,7 +12,7 @@ from ..model.chain import Chain
 from ..solver.solve import check_unknowns
 
 
-def _search_params(model: Chain, gait: Gait, guesses, release_deg, free):
+def search_params(model: Chain, gait: Gait, guesses, release_deg, free):
     """Check the guesses and unknowns; return (params (N, P), P, free)."""
     guesses = np.asarray(guesses, dtype=float)
     if guesses.ndim != 2 or guesses.shape[1] != model.n:
@@ -31,7 +31,7 @@ def _search_params(model: Chain, gait: Gait, guesses, release_deg, free):
     return params, n_p, free
 
 
-def _search_devices(devices) -> list:
+def search_devices(devices) -> list:
     """The devices to search on (default: all local ones), checked distinct and alike."""
     devices = list(jax.local_devices()) if devices is None else list(devices)
     if not devices or len({d.platform for d in devices}) > 1 or len(set(devices)) < len(devices):
@@ -42,7 +42,7 @@ def _search_devices(devices) -> list:
     return devices
 
 
-def _device_interleave(n_dev: int, chunk: int):
+def device_interleave(n_dev: int, chunk: int):
     """(perm, unperm): the sharded layout of a call's rows, and its inverse."""
     # Device d of a call gets the call's rows d, d + n, d + 2n, ... (n devices): neighbouring
     # guesses cost alike (a grid row is one energy) and a call lasts as long as its slowest
@@ -53,7 +53,7 @@ def _device_interleave(n_dev: int, chunk: int):
     return perm, unperm
 
 
-def _empty_outputs(N: int, n_p: int, model: Chain, gait: Gait) -> tuple:
+def empty_outputs(N: int, n_p: int, model: Chain, gait: Gait) -> tuple:
     """Uninitialised per-guess result arrays (params, r, steps, code, t_rel, t_sec, y_sec)."""
     out_p = np.empty((N, n_p))
     out_r, out_k, out_c = np.empty(N), np.empty(N, int), np.empty(N, int)

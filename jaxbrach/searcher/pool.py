@@ -6,7 +6,7 @@ import queue
 import threading
 
 
-def _run_pool(fn, n_tasks: int, workers: int = 1, prepare=None, on_ready=None):
+def run_pool(fn, n_tasks: int, workers: int = 1, prepare=None, on_ready=None):
     """Yield (task, fn(task)) as tasks finish, `workers` threads each taking the next task.
 
     `prepare()` (compile, say) runs first, in the first worker; the other workers start

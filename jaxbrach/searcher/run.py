@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import sys
 import threading
 import time
 import warnings
@@ -14,11 +13,10 @@ import numpy as np
 from ..gait.gaits import Gait
 from ..model.chain import Chain
 from .batch import CONVERGED, DEDUP_BATCH_TOL, BatchResult, SearchSettings, batch_newton
-from .classify import classify, has_mirror, mirror
+from .classify import classify_root, has_mirror, mirror
 from .dedup import Deduplicator, deduplicate
 from .guesses import mid_swing_kinetic_energy
 
-PROGRESS_BAR_WIDTH = 30  # characters of the progress bar
 REPR_ROWS = 8  # distinct gaits listed by a SearchResult's repr
 VERIFY_STRIDES = 1  # strides simulated to verify (and measure) each distinct root
 # The verification's warm-up runs its programs on a throwaway stride (any values compile the
@@ -26,26 +24,6 @@ VERIFY_STRIDES = 1  # strides simulated to verify (and measure) each distinct ro
 WARM_RATES_CLIP = 10.0  # rad/s: its rates (NaN -> 0) clipped to +-this
 WARM_T_RELEASE = 0.05  # s: release time of the throwaway stride
 WARM_T_SECTION = 0.1  # s: its section time (after the release)
-
-
-def _progress_bar(total: int, stream=sys.stderr):
-    t0 = time.perf_counter()
-
-    def show(done, total_, n_conv, n_distinct=None):
-        dt = time.perf_counter() - t0
-        rate = done / dt if dt > 0 else 0.0
-        frac = done / max(total_, 1)
-        filled = int(PROGRESS_BAR_WIDTH * frac)
-        bar = "#" * filled + "-" * (PROGRESS_BAR_WIDTH - filled)
-        dist = "" if n_distinct is None else f", {n_distinct} distinct"
-        stream.write(
-            f"\r[{bar}] {done}/{total_} guesses, {n_conv} converged{dist}, {rate:.0f} guesses/s "
-        )
-        if done >= total_:
-            stream.write("\n")
-        stream.flush()
-
-    return show
 
 
 # ------------------------------------------------------------------ search API
@@ -143,7 +121,7 @@ class SearchResult:
         return "\n".join(lines)
 
 
-def _warm_verification(model: Chain, gait: Gait, guesses, release_deg) -> None:
+def warm_verification(model: Chain, gait: Gait, guesses, release_deg) -> None:
     """Run the verification's programs once on a throwaway input, so that they are traced
     and compiled (the results are discarded).  A failure here only costs time: the
     programs then compile when the verification first runs them; it is reported as a
@@ -188,7 +166,7 @@ def _entry(model: Chain, gait: Gait, batch: BatchResult, i: int, release_deg, co
     """A search result: polished member i of `batch`, verified over VERIFY_STRIDES strides
     of the JAX stride map (`judge.verify.verify_gait`) and classified on one sampled
     stride.  Of a mirror pair (where the mirror is a root of the same problem:
-    `classify.has_mirror`) the forward-travelling member is reported (stride length > 0)."""
+    `classify_root.has_mirror`) the forward-travelling member is reported (stride length > 0)."""
     from ..stride.reconstruct import simulate_strides
 
     n = model.n
@@ -227,7 +205,7 @@ def _entry(model: Chain, gait: Gait, batch: BatchResult, i: int, release_deg, co
         "catch_height": m["catch_height"],
         "max_hand_height": m["max_hand_height"],
         "count": count,
-        **classify(model, gait, rec),
+        **classify_root(model, gait, rec),
     }
 
 
@@ -247,7 +225,7 @@ def search(
 ) -> SearchResult:
     """Newton from every guess, then deduplicate (mirror images merged), polish every
     distinct root at tight tolerances (the same compiled program: Tsit5 at 1e-12, max
-    |residual| <= 1e-10), verify it over one simulated stride and classify it
+    |residual| <= 1e-10), verify it over one simulated stride and classify_root it
     (`finish_search`).
 
     Arguments:
@@ -276,7 +254,7 @@ def search(
     # program is traced (XLA compiles and batch runs release the GIL): ~2 s of CPU time in
     # a two-link search.  The polish needs no compile: it runs the batch's program.
     warm = threading.Thread(
-        target=_warm_verification, args=(model, gait, guesses, release_deg), daemon=True
+        target=warm_verification, args=(model, gait, guesses, release_deg), daemon=True
     )
     try:
         batch = batch_newton(
@@ -322,7 +300,7 @@ def finish_search(
     t0: float | None = None,
 ) -> SearchResult:
     """Deduplicate the converged rows of `batch` (the results of `guesses`), polish each
-    distinct root, verify and classify it: the search's second half (also run on the
+    distinct root, verify and classify_root it: the search's second half (also run on the
     finished chunks of an interrupted search)."""
     t0 = time.perf_counter() if t0 is None else t0
     model = model.with_known_compliance()

@@ -33,7 +33,7 @@ What the rules give (measured, tests/test_stability.py):
   rule (theta_1 = theta_rel) is not the time reverse of the catch rule (the arm along the
   velocity normal).  Energy is still conserved; multipliers need not pair.
 
-Classification (`classify`, tolerance `tol`, default 1e-6, raised to 100 x the AD/FD
+Classification (`multiplier_kind`, tolerance `tol`, default 1e-6, raised to 100 x the AD/FD
 disagreement when that is measured: a simple multiplier is known to about that error):
 all |mu| = 1 within tol -> "elliptic", or "parabolic" when one lies within sqrt(tol) of
 +-1 (a double multiplier there: its error is ~sqrt(error of J)); any |mu| off the circle
@@ -231,7 +231,7 @@ def fd_jacobian(gm: GaitMap, h: float = FD_STEP) -> np.ndarray:
 # --- the multipliers ---------------------------------------------------------------------
 
 
-def classify(mu: np.ndarray, tol: float) -> tuple[str, str]:
+def multiplier_kind(mu: np.ndarray, tol: float) -> tuple[str, str]:
     """(kind, stability) of multipliers `mu` (see the module docstring)."""
     mags = np.abs(mu)
     if mu.size and np.any(np.abs(mags - 1.0) > tol):
@@ -304,7 +304,7 @@ class Floquet:
         smooth: whether the map is differentiable at the gait (massless arms).
         energy: the gait's energy (J).
         multipliers: the reduced map's (complex, 2n - 2; sorted by angle) when smooth.
-        kind: "elliptic", "parabolic" or "hyperbolic" (`classify`).
+        kind: "elliptic", "parabolic" or "hyperbolic" (`multiplier_kind`).
         stability: "neutral", "marginal", "unstable" or "asymptotically stable".
         krein: per multiplier, +1/-1 for an elliptic one where J is symplectic, else 0
             (None where J is not symplectic).
@@ -398,7 +398,7 @@ def _from_jacobian(base: dict, J, J_full, r, fd_error, tol) -> Floquet:
     mu, krein = krein_signs(J, tol)
     order = sorted(range(mu.size), key=lambda k: (round(float(np.angle(mu[k])), 12), abs(mu[k])))
     mu, krein = mu[order], [krein[k] for k in order]
-    kind, stability = classify(mu, tol)
+    kind, stability = multiplier_kind(mu, tol)
     return Floquet(
         **base, smooth=True, multipliers=mu, kind=kind, stability=stability,
         krein=krein if sym_err <= tol else None, jacobian=J, det=float(np.linalg.det(J)),

@@ -27,7 +27,7 @@ import numpy as np
 from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..hybrid import stages as st
-from ..hybrid.phases import Integrator, run_to_event
+from ..hybrid.phases import Integrator, release_gap, run_to_event
 from ..infra.jit import jit
 from ..model.chain import Chain
 
@@ -47,9 +47,9 @@ def _hand_cond(free: bool, what: int):
 
 
 def _cond_release(t, y, args, **kwargs):
-    """sign * theta_1 - theta_rel (up)."""
+    """sign * theta_1 - theta_rel (`release_gap`; up)."""
     _, (_, (sign, release)) = args
-    return sign * y[0] - release
+    return release_gap(y, release, sign)
 
 
 _HEIGHT = {f: _hand_cond(f, 0) for f in (False, True)}

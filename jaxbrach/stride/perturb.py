@@ -1,4 +1,5 @@
-"""Perturbations of a gait's mid-swing start (`simulate --perturb` / `--grid`; docs/json.md).
+"""Perturbations of a gait's mid-swing start (`simulate --perturb` / `--grid`, whose specs
+`cli/perturb_specs.py` reads; docs/json.md).
 
 `energy=REL` scales the rates so that the kinetic energy changes by the relative amount REL:
 the start has all angles 0, so the potential energy is fixed and the kinetic energy,
@@ -19,9 +20,6 @@ import math
 import numpy as np
 
 from ..model.chain import Chain
-
-PERTURB_FORMS = "energy=REL (REL > -1) or rate=I:DELTA (I a 1-based rate index)"
-GRID_FORMS = "energy=LO:HI:N or rate=I:LO:HI:N (N >= 1 points)"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,27 +62,9 @@ class Perturbation:
         return " ".join(parts) or "none"
 
 
-def _number(text: str, what: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise ValueError(f"{what} must be a number, got {text!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{what} must be finite, got {text!r}")
-    return v
-
-
-def _index(text: str, n: int, what: str) -> int:
-    try:
-        i = int(text)
-    except ValueError:
-        raise ValueError(f"{what}: the rate index must be an integer, got {text!r}") from None
-    if not 1 <= i <= n:
-        raise ValueError(f"{what}: rate index {i} out of range: this model has rates 1..{n}")
-    return i
-
-
-def _energy_ok(v: float, what: str) -> float:
+def check_energy(v: float, what: str) -> float:
+    """`v` itself when it is a relative kinetic-energy change the rates can take (> -1);
+    ValueError (naming `what`) otherwise."""
     if not v > -1.0:
         raise ValueError(f"{what}: the relative energy change must be > -1, got {v}")
     return v
@@ -98,23 +78,6 @@ def rate_perturbation(i: int, delta: float, n: int) -> Perturbation:
     d = [0.0] * n
     d[i - 1] = delta
     return Perturbation(deltas=tuple(d), specs=(f"rate={i}:{delta!r}",))
-
-
-def parse_perturbation(text: str, n: int) -> Perturbation:
-    """One `--perturb` spec for a model with `n` rates.
-
-    Raises:
-        ValueError: a malformed spec (one line saying what is expected)."""
-    kind, eq, value = text.partition("=")
-    what = f"--perturb {text!r}"
-    if kind == "energy" and eq:
-        return energy_perturbation(_energy_ok(_number(value, what), what))
-    if kind == "rate" and eq:
-        parts = value.split(":")
-        if len(parts) != 2:
-            raise ValueError(f"{what}: rate takes rate=I:DELTA")
-        return rate_perturbation(_index(parts[0], n, what), _number(parts[1], what), n)
-    raise ValueError(f"{what}: expected {PERTURB_FORMS}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,30 +107,6 @@ class GridAxis:
     def to_dict(self) -> dict:
         return {"name": self.name, "kind": self.kind, "index": self.index,
                 "values": list(self.values)}  # fmt: skip
-
-
-def parse_grid_axis(text: str, n: int) -> GridAxis:
-    """One `--grid` spec: energy=LO:HI:N or rate=I:LO:HI:N.
-
-    Raises:
-        ValueError: a malformed spec."""
-    kind, eq, value = text.partition("=")
-    what = f"--grid {text!r}"
-    parts = value.split(":")
-    if not eq or kind not in ("energy", "rate") or len(parts) != (3 if kind == "energy" else 4):
-        raise ValueError(f"{what}: expected {GRID_FORMS}")
-    index = _index(parts[0], n, what) if kind == "rate" else None
-    lo, hi = (_number(p, what) for p in parts[-3:-1])
-    try:
-        count = int(parts[-1])
-    except ValueError:
-        raise ValueError(f"{what}: N must be an integer, got {parts[-1]!r}") from None
-    if count < 1:
-        raise ValueError(f"{what}: N must be >= 1, got {count}")
-    if kind == "energy":
-        _energy_ok(min(lo, hi), what)
-    values = tuple(float(v) for v in np.linspace(lo, hi, count))
-    return GridAxis(kind, index, values)
 
 
 def grid_perturbations(

@@ -1,7 +1,7 @@
 """A gait simulated stride after stride on the compiled stride map (`stride_map`), from its
 own start or a perturbed one, one at a time or a whole grid of perturbations at once.
 
-Outcomes (docs/json.md, "simulate"; `classify`), per run of N strides:
+Outcomes (docs/json.md, "simulate"; `run_outcome`), per run of N strides:
 
 - "failed": an integration failed (exit 1; unlike the other outcomes, which all assume a
   simulation that ran);
@@ -73,7 +73,7 @@ _FLOATS += ("catch_height", "clearance", "stride_time", "energy_jump", "energy_d
 @dataclasses.dataclass
 class Simulation:
     """Strides of a simulated gait: `strides` (one dict per stride, `STRIDE_KEYS`),
-    `outcome` (`classify`), `ok` (every stride's integration succeeded), `y0` (the gait's
+    `outcome` (`run_outcome`), `ok` (every stride's integration succeeded), `y0` (the gait's
     start state), `start` (the simulated start state: `y0` perturbed), `perturbation` and
     `energy0` (the start's energy, J)."""
 
@@ -138,7 +138,7 @@ def state_error(model: Chain, y, y0) -> float:
     return float(np.max(np.abs(d)))
 
 
-def classify(strides: list, ok: bool, energy0: float | None = None) -> str:
+def run_outcome(strides: list, ok: bool, energy0: float | None = None) -> str:
     """The outcome of a run (the module docstring); `energy0`: the start energy (J) that
     LOST_TOL is relative to (default: the first stride's energy before its catch)."""
     if not ok:
@@ -177,7 +177,7 @@ def _record(model: Chain, r, i, y_in, ref) -> dict:
     return {k: rec[k] for k in STRIDE_KEYS}
 
 
-def _gait_args(model: Chain, gait: Gait, rates, release):
+def grid_gait_arrays(model: Chain, gait: Gait, rates, release):
     n = model.n
     rates = np.asarray(rates, float)
     if rates.shape != (n,):
@@ -208,7 +208,7 @@ def simulate_gait(
     `repeat_error` against the stride's own start; the simulation stops at a fall or a
     failed integration (a miss goes on: the support hand still holds)."""
     model, gait = as_model(model), as_gait(gait)
-    rates, kw = _gait_args(model, gait, rates, release)
+    rates, kw = grid_gait_arrays(model, gait, rates, release)
     ref = np.asarray(initial_state(model, rates))
     if perturbation is not None:
         y0 = perturbation.start(model, rates)
@@ -231,10 +231,10 @@ def simulate_gait(
         y, hold = r.y, float(r.hold)
     if e0 is None:  # no stride asked for
         e0 = float(model.energy(np.asarray(start)))
-    return Simulation(out, classify(out, ok, e0), ok, ref, start, perturbation, e0)
+    return Simulation(out, run_outcome(out, ok, e0), ok, ref, start, perturbation, e0)
 
 
-def _batch_size(n: int, chunk: int) -> int:
+def grid_batch_size(n: int, chunk: int) -> int:
     return min(chunk, 1 << max(n - 1, 0).bit_length())
 
 
@@ -258,12 +258,12 @@ def simulate_grid(
     `progress(points, points_total, stride, strides)`, if given, is called after every
     stride of every chunk (`points`: the starts in the chunks begun so far).  Returns one
     `Simulation` per perturbation, in order."""
-    rates, kw = _gait_args(model, gait, rates, release)
+    rates, kw = grid_gait_arrays(model, gait, rates, release)
     ref = np.asarray(initial_state(model, rates))
     if not perturbations:
         return []
     starts = np.stack([p.start(model, rates) for p in perturbations])
-    total, bs = len(perturbations), _batch_size(len(perturbations), chunk)
+    total, bs = len(perturbations), grid_batch_size(len(perturbations), chunk)
     sims: list[Simulation] = []
     for lo in range(0, total, bs):
         ys = starts[lo : lo + bs]
@@ -277,7 +277,7 @@ def simulate_grid(
         records = _run_chunk(model, ys, strides, settings, integ, kw, ref, m, report)
         for j, (recs, ok, e0) in enumerate(records):
             p = perturbations[lo + j]
-            sims.append(Simulation(recs, classify(recs, ok, e0), ok, ref, ys[j], p, e0))
+            sims.append(Simulation(recs, run_outcome(recs, ok, e0), ok, ref, ys[j], p, e0))
     return sims
 
 

@@ -8,12 +8,12 @@ import numpy as np
 
 from ..stride.reconstruct import FLIGHT, StrideRecord
 from .poses import (
-    _draw_ceiling,
-    _draw_pose,
-    _interp,
-    _locate,
-    _new_figure,
-    _next_hold,
+    draw_ceiling,
+    draw_pose,
+    interpolate_pose,
+    new_figure,
+    next_hold,
+    phase_at,
     segments,
 )
 
@@ -72,7 +72,7 @@ def _frame_figure(height: float, width: float):
     strip = 28  # pixels below the axes for the time readout
     h_ax = max(w_px * height / width, 200)
     h_px = 2 * int(round((h_ax + strip) / 2))
-    fig = _new_figure(w_px / 100, h_px / 100, dpi=100)
+    fig = new_figure(w_px / 100, h_px / 100, dpi=100)
     ax = fig.add_axes((0.0, strip / h_px, 1.0, 1.0 - strip / h_px))
     readout = fig.text(0.02, 0.5 * strip / h_px, "", va="center", fontsize=9, family="monospace")
     return fig, ax, readout
@@ -124,18 +124,18 @@ def animate(
     x_all1 = float(allxy[:, 0].max()) + 2 * half_w
     with matplotlib.rc_context(rc), writer.saving(fig, out_path, dpi=100):
         for t in times:
-            seg = _locate(rec, float(t), "left")
-            pts = _interp(rec, seg, float(t))
+            seg = phase_at(rec, float(t), "left")
+            pts = interpolate_pose(rec, seg, float(t))
             ax.cla()
-            _draw_ceiling(ax, x_all0, x_all1, rec.holds, ceil_h)
+            draw_ceiling(ax, x_all0, x_all1, rec.holds, ceil_h)
             done = [s for s in segs if s.t1 <= t] + [seg]
             trail = np.concatenate(
                 [com_trail[s.start : s.stop][rec.times[s.start : s.stop] <= t] for s in done]
             )
             if len(trail):
                 ax.plot(trail[:, 0], trail[:, 1], color="0.75", lw=1, zorder=2)
-            virtual = _next_hold(rec, seg) if seg.phase == FLIGHT else None
-            _draw_pose(
+            virtual = next_hold(rec, seg) if seg.phase == FLIGHT else None
+            draw_pose(
                 ax,
                 model,
                 pts,

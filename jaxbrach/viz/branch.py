@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .poses import _new_figure, _save
+from .poses import new_figure, save_figure
 
 
 def _label(doc: dict) -> str:
@@ -50,7 +50,7 @@ def plot_branch(doc: dict, out_path) -> str:
     pts = doc["branch"]
     p = np.asarray([q["param"] for q in pts])
     rates = np.asarray([q["rates"] for q in pts])
-    fig = _new_figure(10, 4)
+    fig = new_figure(10, 4)
     ax1, ax2 = fig.subplots(1, 2)
     for i in range(rates.shape[1]):
         ax1.plot(p, rates[:, i], ".-", ms=3, lw=1, label=f"rate {i + 1}")
@@ -66,7 +66,7 @@ def plot_branch(doc: dict, out_path) -> str:
     fig.suptitle(
         f"{doc['model']} {doc['gait']} family in {doc['param_name']} ({doc['ended']})", fontsize=10
     )
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 def plot_atlas(docs: Sequence[dict], out_path, rate: int = 0) -> str:
@@ -81,7 +81,7 @@ def plot_atlas(docs: Sequence[dict], out_path, rate: int = 0) -> str:
     Returns:
         The file written.
     """
-    fig = _new_figure(10, 4.2)
+    fig = new_figure(10, 4.2)
     ax1, ax2 = fig.subplots(1, 2)
     for k, doc in enumerate(docs):
         pts = doc["branch"]
@@ -101,13 +101,13 @@ def plot_atlas(docs: Sequence[dict], out_path, rate: int = 0) -> str:
     ax2.set_ylabel("stride length (m)")
     _legend(ax2)
     fig.suptitle(f"{docs[0]['model']}: {len(docs)} families (squares: starts)", fontsize=10)
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 def plot_path(legs: Sequence[dict], out_path, title: str = "") -> str:
     """branch.png of a homotopy: one panel per leg (its parameter against every rate),
     folds, branch points and zero-flight ends marked."""
-    fig = _new_figure(4.2 * max(len(legs), 1), 3.8)
+    fig = new_figure(4.2 * max(len(legs), 1), 3.8)
     axes = np.atleast_1d(fig.subplots(1, max(len(legs), 1)))
     for ax, leg in zip(axes, legs, strict=False):
         pts = leg["branch"]
@@ -120,4 +120,4 @@ def plot_path(legs: Sequence[dict], out_path, title: str = "") -> str:
         ax.set_ylabel("mid-swing rate (1/s)")
         ax.legend(loc="best", fontsize=7)
     fig.suptitle(title, fontsize=10)
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)

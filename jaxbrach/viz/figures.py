@@ -13,13 +13,13 @@ from .poses import (
     C_MID,
     C_RELEASE,
     C_SWING,
-    _draw_ceiling,
-    _draw_pose,
-    _interp,
-    _locate,
-    _new_figure,
-    _next_hold,
-    _save,
+    draw_ceiling,
+    draw_pose,
+    interpolate_pose,
+    new_figure,
+    next_hold,
+    phase_at,
+    save_figure,
     segments,
 )
 
@@ -67,7 +67,7 @@ def snapshot_times(rec: StrideRecord, n_swing: int = 7, n_flight: int = 5) -> li
     return sorted(out, key=lambda x: x[0])
 
 
-def _draw_snapshots(
+def draw_snapshots(
     ax,
     model,
     rec: StrideRecord,
@@ -93,11 +93,11 @@ def _draw_snapshots(
     all_xy = []
     labelled = set()
     for t, kind, side in snaps:
-        seg = _locate(rec, t, side)
-        pts = _interp(rec, seg, t)
+        seg = phase_at(rec, t, side)
+        pts = interpolate_pose(rec, seg, t)
         virtual = None
         if not model.has_swing_arm and (seg.phase == FLIGHT or kind == "catch"):
-            virtual = _next_hold(rec, seg)
+            virtual = next_hold(rec, seg)
         if kind == "release":
             lab = f"release  t = {t:.3f} s"
         elif kind == "catch":
@@ -110,7 +110,7 @@ def _draw_snapshots(
             lab = f"swing  (every {dt_swing:.3f} s)"
         lab = None if kind in labelled else lab
         labelled.add(kind)
-        _draw_pose(
+        draw_pose(
             ax,
             model,
             pts,
@@ -129,7 +129,7 @@ def _draw_snapshots(
     x1 = max(all_xy[:, 0].max(), max(holds)) + margin
     y0 = all_xy[:, 1].min() - margin
     ceil_h = 0.06 * max(x1 - x0, -y0)
-    _draw_ceiling(ax, x0, x1, holds, ceil_h)
+    draw_ceiling(ax, x0, x1, holds, ceil_h)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, ceil_h)
     ax.set_aspect("equal")
@@ -168,15 +168,15 @@ def plot_snapshots(
         The file written (or the matplotlib Figure).
     """
     # A first pass on a scratch axes gives the extent, hence the figure's aspect.
-    scratch = _new_figure(6, 4)
-    x0, x1, y0, y1 = _draw_snapshots(
+    scratch = new_figure(6, 4)
+    x0, x1, y0, y1 = draw_snapshots(
         scratch.add_subplot(), model, rec, n_swing=n_swing, n_flight=n_flight, legend=False
     )
     w = 9.0
     h = min(max(w * (y1 - y0) / (x1 - x0) + 1.6, 3.0), 12.0)
-    fig = _new_figure(w, h)
+    fig = new_figure(w, h)
     ax = fig.add_subplot()
-    _draw_snapshots(ax, model, rec, n_swing=n_swing, n_flight=n_flight)
+    draw_snapshots(ax, model, rec, n_swing=n_swing, n_flight=n_flight)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     if title is None:
@@ -186,7 +186,7 @@ def plot_snapshots(
         )
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 # --------------------------------------------------------------------------- hand distance
@@ -259,7 +259,7 @@ def plot_hand_distance(model, rec: StrideRecord, out_path) -> str:
     """
     t, dx, dy = hand_distance(model, rec)
     ricochet = bool(np.any(rec.phase == FLIGHT))
-    fig = _new_figure(7.5, 6.5)
+    fig = new_figure(7.5, 6.5)
     ax1, ax2 = fig.subplots(2, 1)
     ax1.axhline(0.0, color="0.7", lw=0.8)
     ax1.plot(t, dx, lw=2, label=r"horizontal $x_\mathrm{hold} - x_\mathrm{hand}$")
@@ -305,7 +305,7 @@ def plot_hand_distance(model, rec: StrideRecord, out_path) -> str:
     ax2.set_ylabel("energy (J)")
     ax2.legend(fontsize=8, loc="best")
     fig.tight_layout()
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 # --------------------------------------------------------------------------- summary page
@@ -336,10 +336,10 @@ def plot_summary(
     if ncols is None:
         ncols = min(n, 2 if n <= 4 else 3)
     nrows = int(np.ceil(n / ncols))
-    fig = _new_figure(5.0 * ncols, 3.6 * nrows + 0.6)
+    fig = new_figure(5.0 * ncols, 3.6 * nrows + 0.6)
     axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
     for ax, (title, model, rec) in zip(axes, items):
-        _draw_snapshots(
+        draw_snapshots(
             ax, model, rec, n_swing=n_swing, n_flight=n_flight, lw=2.0, legend=False, margin=0.08
         )
         ax.set_title(
@@ -349,18 +349,18 @@ def plot_summary(
     for ax in axes[n:]:
         ax.set_axis_off()
     handles = [
-        _legend_line(C_MID, "mid-swing (t = 0, T)"),
-        _legend_line(C_RELEASE, "release"),
-        _legend_line(C_CATCH, "catch"),
-        _legend_line(C_SWING, "swing (equal time steps)"),
-        _legend_line(C_FLIGHT, "flight (equal time steps)"),
+        legend_line(C_MID, "mid-swing (t = 0, T)"),
+        legend_line(C_RELEASE, "release"),
+        legend_line(C_CATCH, "catch"),
+        legend_line(C_SWING, "swing (equal time steps)"),
+        legend_line(C_FLIGHT, "flight (equal time steps)"),
     ]
     fig.legend(handles=handles, loc="lower center", ncol=5, fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
-def _legend_line(color, label):
+def legend_line(color, label):
     from matplotlib.lines import Line2D
 
     return Line2D([], [], color=color, lw=3, label=label)
@@ -386,7 +386,7 @@ def plot_search_map(energy, phase, labels, codes, out_path, *, solutions=None, t
 
     energy, phase = np.asarray(energy), np.asarray(phase)
     labels, codes = np.asarray(labels), np.asarray(codes)
-    fig = _new_figure(8.0, 5.2)
+    fig = new_figure(8.0, 5.2)
     ax = fig.subplots()
     greys = {
         "newton_failed": "0.55",
@@ -442,7 +442,7 @@ def plot_search_map(energy, phase, labels, codes, out_path, *, solutions=None, t
     ax.set_title(title or "search map: which gait each guess converged to")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 def _colormap(n: int):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .poses import _new_figure, _save
+from .poses import new_figure, save_figure
 
 KIND_COLORS = {"elliptic": "tab:blue", "parabolic": "tab:orange", "hyperbolic": "crimson"}
 
@@ -31,7 +31,7 @@ def plot_floquet(doc: dict, out_path) -> str:
     Returns:
         The file written.
     """
-    fig = _new_figure(7, 6)
+    fig = new_figure(7, 6)
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     rows = _points(doc["along"])
     for kind, color in KIND_COLORS.items():
@@ -61,4 +61,4 @@ def plot_floquet(doc: dict, out_path) -> str:
     fig.suptitle(
         f"{doc['model']} {doc['gait']}: Floquet multipliers of the stride map", fontsize=10
     )
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)

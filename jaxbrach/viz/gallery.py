@@ -8,8 +8,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .figures import _draw_snapshots, _legend_line
-from .poses import C_CATCH, C_FLIGHT, C_MID, C_RELEASE, C_SWING, _new_figure, _save
+from .figures import draw_snapshots, legend_line
+from .poses import C_CATCH, C_FLIGHT, C_MID, C_RELEASE, C_SWING, new_figure, save_figure
 
 C_PASS = "0.25"
 C_FAIL = "tab:red"
@@ -110,12 +110,12 @@ def plot_gallery(entries: Sequence[tuple], out_path, *, ncols: int | None = None
     nrows = int(np.ceil(n / ncols))
     n_lines = max(len(criteria_lines(e[3])) for e in entries)
     text_h = LINE_H * (n_lines // 2 + 2)
-    fig = _new_figure(PANEL_W * ncols, (PANEL_H + text_h) * nrows + 0.8)
+    fig = new_figure(PANEL_W * ncols, (PANEL_H + text_h) * nrows + 0.8)
     grid = fig.add_gridspec(2 * nrows, ncols, height_ratios=[PANEL_H, text_h] * nrows)
     for rank, (label, model, rec, judged) in enumerate(entries):
         r, c = divmod(rank, ncols)
         ax = fig.add_subplot(grid[2 * r, c])
-        _draw_snapshots(ax, model, rec, n_swing=6, n_flight=4, lw=1.8, legend=False, margin=0.08)
+        draw_snapshots(ax, model, rec, n_swing=6, n_flight=4, lw=1.8, legend=False, margin=0.08)
         ax.set_title(
             f"#{rank + 1}  {label}\nT = {rec.stride_period:.3f} s, L = {rec.stride_length:.3f} m",
             fontsize=9,
@@ -123,14 +123,14 @@ def plot_gallery(entries: Sequence[tuple], out_path, *, ncols: int | None = None
         ax.tick_params(labelsize=7)
         _write_criteria(fig.add_subplot(grid[2 * r + 1, c]), criteria_lines(judged))
     handles = [
-        _legend_line(C_MID, "mid-swing (t = 0, T)"),
-        _legend_line(C_RELEASE, "release"),
-        _legend_line(C_CATCH, "catch"),
-        _legend_line(C_SWING, "swing"),
-        _legend_line(C_FLIGHT, "flight"),
+        legend_line(C_MID, "mid-swing (t = 0, T)"),
+        legend_line(C_RELEASE, "release"),
+        legend_line(C_CATCH, "catch"),
+        legend_line(C_SWING, "swing"),
+        legend_line(C_FLIGHT, "flight"),
     ]
     fig.legend(handles=handles, loc="lower center", ncol=5, fontsize=8, frameon=False)
     if title:
         fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0, 0.8 / fig.get_figheight(), 1, 0.97 if title else 1))
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)

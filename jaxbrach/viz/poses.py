@@ -99,7 +99,7 @@ def segments(rec: StrideRecord) -> list[Segment]:
     return out
 
 
-def _locate(rec: StrideRecord, t: float, side: str = "left") -> Segment:
+def phase_at(rec: StrideRecord, t: float, side: str = "left") -> Segment:
     """The phase containing time t; at a phase boundary the earlier one (`side="left"`)
     or the later one (`side="right"`)."""
     if side not in ("left", "right"):
@@ -112,7 +112,7 @@ def _locate(rec: StrideRecord, t: float, side: str = "left") -> Segment:
     return hits[0] if side == "left" else hits[-1]
 
 
-def _interp(rec: StrideRecord, seg: Segment, t: float) -> dict[str, np.ndarray]:
+def interpolate_pose(rec: StrideRecord, seg: Segment, t: float) -> dict[str, np.ndarray]:
     ts = rec.times[seg.start : seg.stop]
     t = float(np.clip(t, ts[0], ts[-1]))
     out = {}
@@ -141,10 +141,10 @@ def pose_at(rec: StrideRecord, t: float, *, side: str = "left") -> dict[str, np.
     Raises:
         ValueError: if t lies outside the record.
     """
-    return _interp(rec, _locate(rec, t, side), t)
+    return interpolate_pose(rec, phase_at(rec, t, side), t)
 
 
-def _next_hold(rec: StrideRecord, seg: Segment) -> float:
+def next_hold(rec: StrideRecord, seg: Segment) -> float:
     """x of the handhold the swing hand is heading for during `seg`."""
     k = seg.stride + (2 if seg.swapped else 1)
     if k < len(rec.holds):
@@ -253,7 +253,7 @@ def _draw_coms(ax, model, pts: dict, color, alpha: float, lw: float, zorder, lab
             ax.plot(*pts["com"], "o", ms=0.8 * lw, color=color, alpha=alpha, zorder=zorder + 0.4)
 
 
-def _draw_pose(
+def draw_pose(
     ax,
     model,
     pts: dict,
@@ -289,7 +289,7 @@ def _draw_pose(
         _draw_coms(ax, model, pts, color, alpha, lw, zorder, label)
 
 
-def _draw_ceiling(ax, x0: float, x1: float, holds: Sequence[float], height: float):
+def draw_ceiling(ax, x0: float, x1: float, holds: Sequence[float], height: float):
     """The ceiling y = 0 as a line with hatching above it, handholds as triangles."""
     ax.fill_between(
         [x0, x1],
@@ -306,13 +306,13 @@ def _draw_ceiling(ax, x0: float, x1: float, holds: Sequence[float], height: floa
     ax.plot(h, np.zeros_like(h), "v", color="k", ms=7, zorder=6, clip_on=True)
 
 
-def _new_figure(w: float, h: float, dpi: float = 110) -> Figure:
+def new_figure(w: float, h: float, dpi: float = 110) -> Figure:
     fig = Figure(figsize=(w, h), dpi=dpi)
     FigureCanvasAgg(fig)
     return fig
 
 
-def _save(fig: Figure, out_path):
+def save_figure(fig: Figure, out_path):
     """Write fig to out_path and return the path; with out_path None, return fig itself
     (`jaxbrach.plot`)."""
     if out_path is None:

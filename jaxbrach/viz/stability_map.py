@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .poses import _new_figure, _save
+from .poses import new_figure, save_figure
 
 OUTCOME_COLOURS = {
     "periodic": "#1b9e77",
@@ -18,7 +18,7 @@ OUTCOME_COLOURS = {
 }
 
 
-def _edges(values) -> np.ndarray:
+def cell_edges(values) -> np.ndarray:
     """Cell edges around evenly spaced values (one value: a cell of its own size)."""
     v = np.asarray(values, float)
     if v.size == 1:
@@ -58,9 +58,9 @@ def plot_stability_map(doc: dict, out_path) -> str:
     survived = np.array([e["strides_survived"] for e in doc["map"]]).reshape(shape)
     xv = axes[-1]["values"]
     yv = axes[0]["values"] if len(axes) == 2 else [0.0]
-    xe, ye = _edges(xv), (_edges(yv) if len(axes) == 2 else np.array([-0.5, 0.5]))
+    xe, ye = cell_edges(xv), (cell_edges(yv) if len(axes) == 2 else np.array([-0.5, 0.5]))
     strip = len(axes) == 1
-    fig = _new_figure(11, 3.0 if strip else 4.8)
+    fig = new_figure(11, 3.0 if strip else 4.8)
     fig.set_layout_engine("constrained")
     ax1, ax2 = fig.subplots(1, 2)
     cmap = ListedColormap([OUTCOME_COLOURS[k] for k in names])
@@ -87,7 +87,7 @@ def plot_stability_map(doc: dict, out_path) -> str:
         f"{doc['strides_requested']} strides each",
         fontsize=10,
     )
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 def _label(axis: dict) -> str:

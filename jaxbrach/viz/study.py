@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .poses import _new_figure, _save
-from .stability_map import _edges
+from .poses import new_figure, save_figure
+from .stability_map import cell_edges
 
 OUTCOME_COLOURS = ("#1b9e77", "#e6901a", "#c8c8c8")
 """Fill colours of the outcomes, in the order of `continuation.study_result.OUTCOMES`."""
@@ -45,7 +45,7 @@ def _panel(ax, study, outcome, reason, dots, hatch_of: dict, title: str) -> None
     from matplotlib.patches import Rectangle
 
     xs, ys = study.values
-    xe, ye = _edges(xs), _edges(ys)
+    xe, ye = cell_edges(xs), cell_edges(ys)
     cmap = ListedColormap(OUTCOME_COLOURS)
     norm = BoundaryNorm(np.arange(len(OUTCOME_COLOURS) + 1) - 0.5, len(OUTCOME_COLOURS))
     ax.pcolormesh(xe, ye, outcome, cmap=cmap, norm=norm, edgecolors="white", linewidth=0.4)
@@ -106,7 +106,7 @@ def plot_study(study, out_path=None, *, per_seed: bool = True, title: str | None
     reasons = [r for r in np.unique(study.reason) if r]
     hatch_of = {r: HATCHES[k % len(HATCHES)] for k, r in enumerate(sorted(reasons))}
     n = 1 + len(seeds)
-    fig = _new_figure(3.3 * n + 0.6, 4.1)
+    fig = new_figure(3.3 * n + 0.6, 4.1)
     fig.set_layout_engine("constrained")
     axes = np.atleast_1d(fig.subplots(1, n, sharey=True))
     _panel(axes[0], study, study.outcome, _best_reason(study), None, hatch_of, "best gait")
@@ -121,7 +121,7 @@ def plot_study(study, out_path=None, *, per_seed: bool = True, title: str | None
     ny, nx = study.outcome.shape
     fig.suptitle(title or f"{study.model}: gibbon-like gaits over {study.names[0]} x "
                  f"{study.names[1]} ({nx} x {ny} points)", fontsize=10)  # fmt: skip
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 __all__ = ["OUTCOME_COLOURS", "axis_label", "plot_study"]
