@@ -135,6 +135,7 @@ nav:
       - Pictures: reference/viz.md
       - Infrastructure: reference/infra.md
   - Architecture: architecture.md
+  - Library workarounds: compat.md
   - Benchmarks: benchmarks.md
 
 validation:

@@ -7,53 +7,21 @@ and the command line can configure equinox before it is imported; `import jaxbra
 neither matplotlib nor scipy.  The same names are imported under `TYPE_CHECKING` for IDEs
 and type checkers (tests/test_public_api.py keeps the lists equal).
 
-Importing jaxbrach also switches equinox's runtime checks (`eqx.error_if`, behind every
-optimistix and diffrax solve) to NaN mode, unless the environment variable EQX_ON_ERROR is
-set (then that choice stands, whatever it is).  jaxbrach reports every failure as a result
-code; with equinox's default ("raise") every check is a host callback: batched searches run
-~3x slower and compiled programs cannot go into JAX's persistent compilation cache.
-equinox (0.13.8) reads EQX_ON_ERROR once, when it is imported, into
-`equinox._config.EQX_ON_ERROR`, copied into `equinox._errors.EQX_ON_ERROR`, which every check
-reads when it is traced.  So jaxbrach sets the environment variable (for an equinox imported
-later, and for subprocesses) and, if equinox is imported already, those module values too:
-the mode is the same whichever of the two is imported first.  Only programs traced before
-jaxbrach was imported keep the mode they were traced with.
+Importing jaxbrach changes nothing else in the process: no other setting of JAX or of any
+other library, no other environment variable.  In particular equinox's runtime checks
+(`eqx.error_if`, behind every optimistix, lineax and diffrax solve) are NaN checks in the
+programs jaxbrach traces, and only there (`jaxbrach._compat.error_mode`): jaxbrach reports
+every failure as a result code, and with equinox's default ("raise") every check is a host
+callback (batched searches run ~3x slower, and compiled programs cannot go into JAX's
+persistent compilation cache).  A user's own checks keep the user's mode (EQX_ON_ERROR,
+default "raise"), whichever is imported first and whatever jaxbrach has run; where the
+environment variable EQX_ON_ERROR is set, that choice stands for jaxbrach's programs too.
 """
 
 import importlib
 import os as _os
 import sys as _sys
 from typing import TYPE_CHECKING
-
-_EQX_ERROR_MODE = "nan"  # equinox's runtime checks under jaxbrach (see above)
-
-
-def _set_equinox_error_mode(mode: str) -> None:
-    if "EQX_ON_ERROR" in _os.environ:
-        return  # the user's explicit choice
-    _os.environ["EQX_ON_ERROR"] = mode  # read by an equinox imported later
-    if "equinox" not in _sys.modules:
-        return
-    errors = _sys.modules.get("equinox._errors")
-    if errors is None or not hasattr(errors, "EQX_ON_ERROR"):
-        import warnings
-
-        warnings.warn(
-            f"jaxbrach: cannot set equinox's error mode to {mode!r} (equinox "
-            f"{getattr(_sys.modules['equinox'], '__version__', '?')} was imported before "
-            "jaxbrach and has no equinox._errors.EQX_ON_ERROR); import jaxbrach first, or "
-            f"set EQX_ON_ERROR={mode} in the environment",
-            RuntimeWarning,
-            stacklevel=3,
-        )
-        return
-    errors.EQX_ON_ERROR = mode  # what every check reads when it is traced
-    config = _sys.modules.get("equinox._config")
-    if config is not None:
-        config.EQX_ON_ERROR = mode  # the same value as the module equinox read it into
-
-
-_set_equinox_error_mode(_EQX_ERROR_MODE)
 
 
 def _enable_x64() -> None:
@@ -120,14 +88,12 @@ _EXPORTS = {
     "search_asymmetric": "asymmetric.search",
     "parameter_study": "continuation.study",
     "ParameterStudy": "continuation.study_result",
-    "plot_study": "viz.study",
     "solution_report": "judge.report",
     "gait_descriptors": "judge.descriptors",
     "gibbon_likeness": "judge.gibbon",
     "judge_stride": "judge.gibbon",
     "GIBBON_CRITERIA": "judge.gibbon:CRITERIA",
     "Criterion": "judge.gibbon",
-    "plot_gallery": "viz.gallery",
     "report": "judge.report",
     "plot": "viz",
     "RESULT_NAMES": "hybrid.results",
@@ -137,7 +103,6 @@ _EXPORTS = {
     "Floquet": "stability.floquet",
     "floquet_along": "stability.along",
     "catch_speed_fit": "stride.catch_speed",
-    "plot_floquet": "viz.floquet",
     "sensitivity": "stability.sensitivity",
     "Sensitivity": "stability.sensitivity",
     "Continuation": "continuation.points",
@@ -146,8 +111,6 @@ _EXPORTS = {
     "continue_gait": "continuation.run",
     "Homotopy": "continuation.homotopy",
     "homotopy": "continuation.homotopy",
-    "plot_branch": "viz.branch",
-    "plot_atlas": "viz.branch",
     "save_solution": "files.solution",
     "BatchResult": "searcher.batch",
     "SEARCH_CODES": "searcher.batch:CODES",
@@ -162,11 +125,7 @@ _EXPORTS = {
     "animate": "viz.animation",
     "frame_times": "viz.animation",
     "energy_parts": "viz.figures",
-    "hand_distance": "viz.figures",
-    "plot_hand_distance": "viz.figures",
-    "plot_search_map": "viz.figures",
-    "plot_snapshots": "viz.figures",
-    "plot_summary": "viz.figures",
+    "hand_to_hold": "viz.figures",
     "snapshot_times": "viz.figures",
     "Segment": "viz.poses",
     "pose_at": "viz.poses",
@@ -257,21 +216,12 @@ if TYPE_CHECKING:
     from .viz import plot as plot
     from .viz.animation import animate as animate
     from .viz.animation import frame_times as frame_times
-    from .viz.branch import plot_atlas as plot_atlas
-    from .viz.branch import plot_branch as plot_branch
     from .viz.figures import energy_parts as energy_parts
-    from .viz.figures import hand_distance as hand_distance
-    from .viz.figures import plot_hand_distance as plot_hand_distance
-    from .viz.figures import plot_search_map as plot_search_map
-    from .viz.figures import plot_snapshots as plot_snapshots
-    from .viz.figures import plot_summary as plot_summary
+    from .viz.figures import hand_to_hold as hand_to_hold
     from .viz.figures import snapshot_times as snapshot_times
-    from .viz.floquet import plot_floquet as plot_floquet
-    from .viz.gallery import plot_gallery as plot_gallery
     from .viz.poses import Segment as Segment
     from .viz.poses import pose_at as pose_at
     from .viz.poses import segments as segments
-    from .viz.study import plot_study as plot_study
 
 # The same names, literally, for type checkers (`sorted(_EXPORTS)`, tested).
 __all__ = [
@@ -327,7 +277,7 @@ __all__ = [
     "get_model",
     "gibbon_likeness",
     "glue",
-    "hand_distance",
+    "hand_to_hold",
     "homotopy",
     "jacobian",
     "judge_stride",
@@ -337,15 +287,6 @@ __all__ = [
     "newton_solve",
     "parameter_study",
     "plot",
-    "plot_atlas",
-    "plot_branch",
-    "plot_floquet",
-    "plot_gallery",
-    "plot_hand_distance",
-    "plot_search_map",
-    "plot_snapshots",
-    "plot_study",
-    "plot_summary",
     "point_mass",
     "point_mass_model",
     "pose_at",
@@ -375,7 +316,38 @@ __all__ = [
 ]
 
 
+# Names of an earlier release, kept one more as aliases that warn (`__getattr__`): name ->
+# ("module" or "module:attribute", what to use instead).  jaxbrach.plot is the one
+# plotting API: each of its functions takes a result and returns a matplotlib Figure.
+_DEPRECATED = {
+    "plot_snapshots": ("viz.figures", "jaxbrach.plot.snapshots(solution)"),
+    "plot_hand_distance": ("viz.figures", "jaxbrach.plot.hand_distance(solution)"),
+    "plot_search_map": ("viz.figures", "jaxbrach.plot.search_map(result)"),
+    "plot_summary": ("viz.figures", "jaxbrach.plot.summary(entries)"),
+    "plot_branch": ("viz.branch", "jaxbrach.plot.branch(family)"),
+    "plot_atlas": ("viz.branch", "jaxbrach.plot.atlas(families)"),
+    "plot_floquet": ("viz.floquet", "jaxbrach.plot.floquet(doc)"),
+    "plot_gallery": ("viz.gallery", "jaxbrach.plot.gallery(entries)"),
+    "plot_study": ("viz.study", "jaxbrach.plot.study(study)"),
+    "hand_distance": ("viz.figures:hand_to_hold", "jaxbrach.hand_to_hold(model, record)"),
+}
+
+
 def __getattr__(name):
+    if name in _DEPRECATED:
+        import warnings
+
+        module, instead = _DEPRECATED[name]
+        warnings.warn(
+            f"jaxbrach.{name} is deprecated and goes in the next release: use {instead}, "
+            "which returns a matplotlib Figure (fig.savefig(path) writes it)"
+            if name.startswith("plot_")
+            else f"jaxbrach.{name} is deprecated and goes in the next release: use {instead}",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        module, _, attribute = module.partition(":")
+        return getattr(importlib.import_module(f".{module}", __name__), attribute or name)
     try:
         module = _EXPORTS[name]
     except KeyError:

@@ -1,4 +1,4 @@
-"""`infra.clip_floor`: diffrax's 100-ULP threshold computed once, bit for bit, and only
+"""`_compat.clip_floor`: diffrax's 100-ULP threshold computed once, bit for bit, and only
 while jaxbrach's own `diffeqsolve` traces."""
 
 import threading
@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxbrach.infra import clip_floor
+from jaxbrach._compat import clip_floor
 
 
 def _hundred_calls(x):

@@ -151,7 +151,7 @@ ROOM_RANK = {
     "files": 5,
     "judge": 6,
     "stability": 6,
-    "asymmetric": 6,
+    "asymmetric": 8,  # reuses the search's deduplication
     "continuation": 7,
     "searcher": 7,
     "viz": 8,
@@ -267,3 +267,22 @@ def test_no_private_names_imported_across_modules():
         if name.startswith("_") and not name.startswith("__") and a != b
     ]
     assert not found, found
+
+
+def test_deprecated_names_warn_and_point_to_the_one_plotting_api():
+    """The old top-level plotting names still work for one release, each with a
+    DeprecationWarning that names its replacement; none is in `__all__`; every replacement
+    `jaxbrach.plot.X` exists."""
+    import warnings
+
+    assert jb._DEPRECATED and not set(jb._DEPRECATED) & set(jb.__all__)
+    for name, (_, instead) in jb._DEPRECATED.items():
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            value = getattr(jb, name)
+        assert callable(value), name
+        assert [w.category for w in caught] == [DeprecationWarning], name
+        assert instead in str(caught[0].message), name
+        target = instead.split("(")[0].removeprefix("jaxbrach.")
+        owner = jb.plot if target.startswith("plot.") else jb
+        assert callable(getattr(owner, target.removeprefix("plot."))), instead

@@ -636,3 +636,18 @@ def test_a_crossing_two_search_says_where_each_root_verified():
         "at the ceiling at rest at t = 0.442225 s, before the section at 1.32667 s"
         in (other["verified_on"])
     )
+
+
+def test_deduplicator_takes_a_distance_of_its_own():
+    """A formulation with other symmetries passes its distance: rows equal modulo 1 are one
+    gait, each row goes to its nearest representative within tol, the rest are new."""
+    from jaxbrach.searcher.dedup import Deduplicator
+
+    def mod_one(x, reps):
+        d = np.abs(x[:, None, :] - reps[None, :, :]) % 1.0
+        return np.max(np.minimum(d, 1.0 - d), axis=-1)
+
+    dd = Deduplicator(1e-6, distance=mod_one, key=lambda rows: rows)
+    labels = dd.add([[0.25, 0.5], [1.25, -0.5], [0.25 + 1e-3, 0.5], [0.2500000001, 2.5]])
+    assert labels.tolist() == [0, 0, 1, 0] and len(dd) == 2
+    assert dd.add([[0.251, 0.5 + 2.0]]).tolist() == [1]  # the nearest, modulo 1

@@ -19,10 +19,10 @@ the function itself).  Setting that module value while jaxbrach traces is not en
   put the value back would get callbacks;
 * JAX caches traces: a jitted function's trace is reused wherever it is called again with
   arguments of the same structure, shapes and dtypes, inside any program.  The check itself
-  (`branched_error_if_impl_jit`, one `filter_jit` keyed by the messages) and every library
-  helper with a check inside (a `lineax.linear_solve` of a 2 x 2 matrix) would then keep
-  the mode of whoever traced it first: NaN for a user after jaxbrach, a callback for
-  jaxbrach after the user.
+  (`branched_error_if_impl_jit`, one `filter_jit` keyed by the messages) and every
+  library's jitted function with a check inside would then keep the mode of whoever traced
+  it first: NaN for a user after jaxbrach (tried: a user's `eqx.error_if` with one of
+  jaxbrach's messages gave NaN), a callback for jaxbrach after the user.
 
 So `own_error_mode()` does two things while jaxbrach traces, on the tracing thread only:
 
@@ -48,22 +48,30 @@ jaxbrach's program: its checks are NaN checks too.  Programs traced in NaN mode 
 (`infra.stored`, `infra.exported`) keep their NaN checks when a later process loads them
 (nothing is traced there).
 
-The user's explicit choice wins: where the environment variable EQX_ON_ERROR is set (when
-a block starts), the block changes nothing and jaxbrach's checks take equinox's mode, as
-the user's do.  Where equinox's functions are not the ones this was written for (their
-source no longer has the lines below), nothing is wrapped, a `RuntimeWarning` says so once,
-and jaxbrach's checks take equinox's mode (set EQX_ON_ERROR=nan to keep the speed).
+The user's explicit choice wins: where the environment variable EQX_ON_ERROR is set (read
+once, when this module is imported, as equinox reads it once, when it is imported), the
+blocks change nothing and jaxbrach's checks take equinox's mode, as the user's do.
+
+Where equinox's functions are not the ones this was written for (their source no longer
+has the lines below), nothing is wrapped, a `RuntimeWarning` says so once, and jaxbrach's
+checks take equinox's mode (set EQX_ON_ERROR=nan to keep the speed).
+
+The user context is created once, when this module is imported (JAX asks that this not
+happen while other threads call JAX): `infra.ahead` imports it before it starts the threads
+that load programs ahead, and every other jaxbrach thread starts later.
+
+Cost: entering and leaving a block, at every call of a `jit` function, took ~10 us on a
+busy 2-core machine (~2 us nested in another block of the same thread); a call of a `jit`
+function itself takes ~200 us there.
 """
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import importlib.metadata
 import inspect
 import os
 import warnings
-from collections.abc import Iterator
 
 import jax
 
@@ -71,6 +79,7 @@ from .scoped import ScopedPatch, is_marked, marked
 
 MODE = "nan"  # the mode of the checks jaxbrach traces (see above)
 ENV = "EQX_ON_ERROR"  # equinox's environment variable: where set, the user's choice stands
+_USER_SET = ENV in os.environ  # (read once: see above)
 # the mode of this thread's checks, where it is tracing for jaxbrach (None elsewhere); part
 # of the key of JAX's tracing, lowering and compilation caches (created once, at import)
 _CONTEXT = jax.make_user_context(None)
@@ -86,7 +95,7 @@ _TARGETS = ("branched_error_if_impl_jit", "branched_error_if_impl")
 def jaxbrach_mode() -> str | None:
     """The mode of the checks jaxbrach traces: "nan", or None where EQX_ON_ERROR is set
     (then they take equinox's mode, the user's choice)."""
-    return None if ENV in os.environ else MODE
+    return None if _USER_SET else MODE
 
 
 def current_mode() -> str | None:
@@ -155,13 +164,28 @@ def _unrecognised(reason: str) -> None:
 _PATCH = ScopedPatch(_find_patches)
 
 
-@contextlib.contextmanager
-def own_error_mode() -> Iterator[None]:
-    """Within this block, the checks this thread traces are NaN checks (see the module
-    docstring); nothing changes where EQX_ON_ERROR is set, nor for other threads."""
-    mode = jaxbrach_mode()
-    if mode is None:
-        yield
-        return
-    with _PATCH(), _CONTEXT(mode):
-        yield
+class _Block:
+    """A block of `own_error_mode()` (a class, not a generator: it is entered at every call
+    of a `jit` function)."""
+
+    __slots__ = ("_context",)
+
+    def __enter__(self) -> None:
+        self._context = None
+        if _USER_SET or _CONTEXT.value == MODE:  # the user's mode, or nested in a block
+            return
+        _PATCH.acquire()
+        self._context = _CONTEXT(MODE)
+        self._context.__enter__()
+
+    def __exit__(self, *exc) -> None:
+        if self._context is not None:
+            self._context.__exit__(*exc)
+            _PATCH.release()
+
+
+def own_error_mode() -> _Block:
+    """`with own_error_mode():` the checks this thread traces within the block are NaN
+    checks (see the module docstring); nothing changes where EQX_ON_ERROR is set, nor for
+    other threads."""
+    return _Block()

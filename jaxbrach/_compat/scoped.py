@@ -53,6 +53,8 @@ class ScopedPatch:
 
     def patches(self) -> Patches | None:
         """`find()`'s answer, looked up once."""
+        if self._found:  # (set once, under the lock: read without it)
+            return self._found[0]
         with self._lock:
             if not self._found:
                 self._found.append(self._find())
@@ -63,22 +65,33 @@ class ScopedPatch:
         """Whether the wrappers are in place now."""
         return self._active > 0
 
-    @contextlib.contextmanager
-    def __call__(self) -> Iterator[None]:
+    def acquire(self) -> None:
+        """Start a block: the wrappers in place (if this is the first block under way)."""
         patches = self.patches()
         if not patches:
-            yield
             return
         with self._lock:
             if self._active == 0:
                 for module, attr, _, wrapper in patches:
                     setattr(module, attr, wrapper)
             self._active += 1
+
+    def release(self) -> None:
+        """End a block started by `acquire`: the library's own functions back (if this was
+        the last block under way)."""
+        patches = self.patches()
+        if not patches:
+            return
+        with self._lock:
+            self._active -= 1
+            if self._active == 0:
+                for module, attr, original, _ in patches:
+                    setattr(module, attr, original)
+
+    @contextlib.contextmanager
+    def __call__(self) -> Iterator[None]:
+        self.acquire()
         try:
             yield
         finally:
-            with self._lock:
-                self._active -= 1
-                if self._active == 0:
-                    for module, attr, original, _ in patches:
-                        setattr(module, attr, original)
+            self.release()

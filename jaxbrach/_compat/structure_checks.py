@@ -68,9 +68,9 @@ def _versions() -> str:
 def _warn(target: str, reason: str) -> None:
     warnings.warn(
         f"jaxbrach._compat.structure_checks: {target} {reason} ({_versions()}; written for "
-        "equinox 0.13.8, lineax 0.1.1), so it is left alone: inside shard_map its structure checks still "
-        "compare shardings, and a root find may fail with 'Closure-converted function called "
-        "with different dynamic arguments' (equinox PR #1261).",
+        "equinox 0.13.8, lineax 0.1.1), so it is left alone: inside shard_map its structure "
+        "checks still compare shardings, and a root find may fail with 'Closure-converted "
+        "function called with different dynamic arguments' (equinox PR #1261).",
         RuntimeWarning,
         stacklevel=4,
     )

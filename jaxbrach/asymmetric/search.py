@@ -38,6 +38,7 @@ from ..hybrid.phases import Integrator, field
 from ..infra.jit import jit
 from ..model.chain import Chain
 from ..model.swap import wrap
+from ..searcher.dedup import Deduplicator
 from ..stride.map import STATUS_OK, stride_map
 from .newton import LevenbergMarquardt, solve_whole_stride_batch
 from .shooting import WholeStride, mirror, summary
@@ -216,6 +217,7 @@ def deduplicate(problem: WholeStride, zs, tol: float = DEDUP_TOL):
     """Group equal roots: the same gait within `tol` (max over entries of |a - b| / (1 + |b|),
     angles mod 2 pi), up to the reflections (`images`: a gait travelling the other way,
     or run backwards, is the same gait; an asymmetric gait and its mirror image are one).
+    The search's `Deduplicator`, with this distance.
 
     Arguments:
         problem: the whole-stride problem.
@@ -225,20 +227,20 @@ def deduplicate(problem: WholeStride, zs, tol: float = DEDUP_TOL):
     Returns:
         (representatives (K, k), labels (N,) into them).
     """
-    reps: list[np.ndarray] = []
-    labels = np.full(len(zs), -1)
     n_angles = problem.model.n - 1
-    for i, z in enumerate(np.asarray(zs, float)):
-        for j, r in enumerate(reps):
-            d = images(problem, z) - r[None, :]
-            d[:, :n_angles] = np.asarray(wrap(d[:, :n_angles]))
-            if np.min(np.max(np.abs(d) / (1.0 + np.abs(r)), axis=1)) <= tol:
-                labels[i] = j
-                break
-        else:
-            reps.append(z)
-            labels[i] = len(reps) - 1
-    return np.asarray(reps).reshape(-1, np.shape(zs)[-1]), labels
+
+    def distance(x, reps):  # (len(x), len(reps)): the nearest of each row's images
+        out = np.empty((len(x), len(reps)))
+        for i, z in enumerate(x):
+            d = images(problem, z)[:, None, :] - reps[None, :, :]
+            d[..., :n_angles] = np.asarray(wrap(d[..., :n_angles]))
+            out[i] = np.min(np.max(np.abs(d) / (1.0 + np.abs(reps[None])), axis=-1), axis=0)
+        return out
+
+    dd = Deduplicator(tol, distance=distance, key=lambda rows: rows)
+    labels = dd.add(np.asarray(zs, float).reshape(-1, np.shape(zs)[-1]))
+    reps = dd.reps if dd.reps is not None else np.zeros((0, np.shape(zs)[-1]))
+    return reps, labels
 
 
 def orbit_symmetry(problem: WholeStride, z, samples: int = 400) -> dict:

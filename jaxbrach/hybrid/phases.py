@@ -30,7 +30,7 @@ class Integrator(eqx.Module):
         event_tol: tolerance of the root finder that locates event times.
         event_root: "newton" (default) or "bisection" (no linear solve in the primal
             root find).  Inside `shard_map` either needs
-            `infra.compat.sharding_blind_structure_checks` (equinox 0.13.8, PR #1261).
+            `_compat.structure_checks.sharding_blind_structure_checks` (equinox 0.13.8, PR #1261).
         adjoint: diffrax adjoint; None (the default): `diffrax.ForwardMode()`, for
             `jacfwd` (`diffrax_adjoint`); `RecursiveCheckpointAdjoint` for `jacrev`.
             (`DirectAdjoint` gives wrong reverse-mode derivatives here and is refused.)

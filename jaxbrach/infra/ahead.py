@@ -15,7 +15,8 @@ Python's lock released) on two background threads:
 * `remember(tag, names)` writes the hint at the end of the command, where it changed.
 
 The hints live beside the programs, under `<compilation cache>/programs/hints/`, one for
-each command and kind of device.
+each command and kind of device.  The folders themselves (`store_root`, `programs_dir`) are
+here, at the bottom of the chain `jit` -> `stored` -> `exported` -> `ahead`, `xla_options`.
 """
 
 from __future__ import annotations
@@ -30,11 +31,16 @@ from pathlib import Path
 
 import jax
 
+from .._compat import error_mode as _error_mode  # noqa: F401  (see below)
+from .._compat import lapack
+
+# `_compat.error_mode` creates its JAX user context when it is imported, which must not
+# happen while other threads call JAX: imported here, before this module starts threads.
+
 _AHEAD: dict[str, Future] = {}  # file name -> its program, loaded ahead
 _USED: dict[str, None] = {}  # file names of the programs this process called, in order
 _FIRST = [0]  # the first of them that the command being run called (`start`)
 _TAKEN: set[str] = set()  # those taken loaded ahead
-_LAPACK = threading.Lock()  # one LAPACK initialisation at a time
 
 
 def store_root() -> Path | None:
@@ -61,17 +67,10 @@ def default_device():
 
 
 def initialize_lapack() -> None:
-    """Workaround for jax-ml/jax#28908 (open for jax 0.10): an executable deserialised by
-    `serialize_executable.deserialize_and_load` calls LAPACK through function pointers that
-    jaxlib fills in only when some program with a linear-algebra op is *lowered* in the
-    process, so a process that only loads stored programs segfaults at its first
-    `lax.linalg` call (tests/test_warm_start.py reproduces it).  `jax.export` does the same
-    initialisation before its calls; we do it before each load, on CPU only."""
+    """Before each load, on CPU only: jaxlib's LAPACK function pointers, which a process
+    that only loads programs lacks (jax-ml/jax#28908, `jaxbrach._compat.lapack`)."""
     if default_device().platform == "cpu":
-        from jax._src.lax import linalg  # initialize_lapack: not re-exported by jax 0.10
-
-        with _LAPACK:
-            linalg.initialize_lapack()
+        lapack.initialize()
 
 
 def deserialize(path: Path) -> tuple:

@@ -18,6 +18,10 @@ not tried again in the same process).  Only active when the compilation cache is
 command line, or `jaxbrach.enable_compilation_cache()`); JAXBRACH_EXPORTED=off switches it
 off.  The keys, the output skeletons and the atomic writes serve `infra.stored` too, which
 keeps *compiled* programs under `<compilation cache>/programs/`.
+
+A program is traced for export inside `own_error_mode()` (`jaxbrach._compat.error_mode`):
+its checks are NaN checks, as in `jit`, and stay so in the file.  Third in the chain
+`jit` -> `stored` -> `exported` -> `ahead`, `xla_options`.
 """
 
 from __future__ import annotations
@@ -35,18 +39,25 @@ import equinox as eqx
 import jax
 import numpy as np
 
+from .._compat.error_mode import own_error_mode
 from .ahead import store_root
-from .jit import XLA_OPTIONS
+from .xla_options import XLA_OPTIONS
 
 _PACKAGES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax")
 _LOADED: dict[str, _Stored] = {}  # key -> program, so that a process loads each once
 _UNEXPORTABLE: set[str] = set()  # keys whose export failed: traced as usual, not retried
 
 
-def _cache_dir() -> Path | None:
-    """Where traced programs are kept (the search's chunk program)."""
+def exported_dir() -> Path | None:
+    """Where traced programs are kept (the search's chunk program): `exported/` in the
+    compilation cache's folder, or None (the cache is off, or JAXBRACH_EXPORTED=off)."""
     root = store_root()
     return None if root is None else root / "exported"
+
+
+# The folder `exported_program` uses, looked up by this name at each call: tests point it
+# elsewhere (tests/test_search.py sets `_cache_dir`).  Others read `exported_dir()`.
+_cache_dir = exported_dir
 
 
 @functools.cache
@@ -206,7 +217,8 @@ def exported_program(name: str, fn: Callable, args: tuple) -> _Stored | None:
     if exported is None:
         flat, specs, _ = flat_function(fn, args, flat_out=False)
         try:
-            exported = jax.export.export(jax.jit(flat))(*specs)
+            with own_error_mode():
+                exported = jax.export.export(jax.jit(flat))(*specs)
             data = exported.serialize()
         except Exception as e:  # noqa: BLE001  (jax.export refuses many things: trace)
             _UNEXPORTABLE.add(key)

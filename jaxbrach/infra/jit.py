@@ -1,17 +1,17 @@
 """The one `jit` every jaxbrach program is compiled with.
 
-`eqx.filter_jit` plus XLA options chosen by measurement:
-
-- `xla_cpu_use_fusion_emitters=False`: XLA:CPU's newer MLIR fusion emitters take ~1.5x longer
-  to compile our programs (Newton over diffrax solves with events) for no faster runs.
-  Measured on the 2-core CI machine: the two-link search chunk program 2.0 s vs 3.3-3.7 s of
-  XLA compile, runs within noise (1.4-1.8 ms/guess either way); the five-link 3.0 vs 4.1 s.
-  It is a CPU-only option; other backends ignore it.
-
+`eqx.filter_jit` plus the XLA options chosen by measurement (`xla_options.XLA_OPTIONS`).
 JAX accepts compiler options on a top-level `jax.jit` only ("compiler_options can only be
 passed to top-level jax.jit"), so a jaxbrach function called inside the user's own
 `jax.jit`, `jax.vmap` or `jax.jacfwd` runs as a plain `eqx.filter_jit` (inlined into the
 user's program, which is compiled with the user's options).
+
+Every call and `.lower` of a `jit` function traces inside `own_error_mode()`
+(`jaxbrach._compat.error_mode`): the checks of jaxbrach's programs are NaN checks (failures
+are result codes), and nobody else's are.
+
+The top of the chain `jit` -> `stored` -> `exported` -> `ahead`, `xla_options`: each
+module imports only modules after it.
 """
 
 from __future__ import annotations
@@ -20,25 +20,25 @@ import functools
 
 import equinox as eqx
 import jax
-from jax._src import core as _jax_core  # trace_state_clean: not re-exported by jax 0.10
-from jax._src.interpreters import ad as _jax_ad  # LinearizeTracer: likewise
 
-XLA_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+from .._compat.error_mode import own_error_mode
+from .._compat.jax_private import LinearizeTracer, trace_state_clean
+from .stored import call_stored
+from .xla_options import XLA_OPTIONS as XLA_OPTIONS  # (re-exported: its old home)
 
 
 def top_level() -> bool:
     """Whether no JAX transformation (jit, vmap, jvp, grad, ...) is tracing right now."""
-    return _jax_core.trace_state_clean()
+    return trace_state_clean()
 
 
 def reverse_mode_traced(*xs) -> bool:
     """Whether any leaf of xs is traced by `jax.grad`/`jax.vjp`/`jax.linearize` (jax 0.10's
     direct linearize: their tracers are `LinearizeTracer`s; `jax.jacfwd`/`jax.jvp` give
     `JVPTracer`s).  False where this jax has no such class."""
-    cls = getattr(_jax_ad, "LinearizeTracer", None)
-    if cls is None:
+    if LinearizeTracer is None:
         return False
-    return any(isinstance(leaf, cls) for leaf in jax.tree.leaves(xs))
+    return any(isinstance(leaf, LinearizeTracer) for leaf in jax.tree.leaves(xs))
 
 
 class _Jitted:
@@ -53,16 +53,16 @@ class _Jitted:
         self._store = store
 
     def __call__(self, *args, **kwargs):
-        if not top_level():
-            return self._plain(*args, **kwargs)
-        if self._store is not None:
-            from .stored import call_stored
-
-            return call_stored(self._store, self, args, kwargs)
-        return self._options(*args, **kwargs)
+        with own_error_mode():  # (for the traces; ~10 us where none is needed)
+            if not top_level():
+                return self._plain(*args, **kwargs)
+            if self._store is not None:
+                return call_stored(self._store, self, args, kwargs)
+            return self._options(*args, **kwargs)
 
     def lower(self, *args, **kwargs):
-        return self._options.lower(*args, **kwargs)
+        with own_error_mode():
+            return self._options.lower(*args, **kwargs)
 
     def __getattr__(self, name):  # the rest of eqx.filter_jit's wrapper (e.g. `_cached`)
         if name in ("_options", "_plain", "_store"):  # not set yet (copy, pickle): no recursion

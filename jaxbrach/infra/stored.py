@@ -24,6 +24,11 @@ A stored program that cannot be read is compiled anew, with a `RuntimeWarning` t
 why; one that cannot be stored (its arguments are spread over several devices, or XLA
 cannot serialise it) runs as the plain jitted function.  With the cache off (or
 JAXBRACH_EXPORTED=off) the function is the plain `jit`.
+
+A program is traced inside `own_error_mode()` (`jaxbrach._compat.error_mode`), on whatever
+thread builds it (the preload worker too), so its checks are NaN checks, as in `jit`; a
+loaded program is not traced and keeps the checks it was stored with.  Second in the chain
+`jit` -> `stored` -> `exported` -> `ahead`, `xla_options`.
 """
 
 from __future__ import annotations
@@ -42,9 +47,12 @@ from pathlib import Path
 
 import jax
 
+from .._compat.error_mode import own_error_mode
+from .._compat.fresh_compile import fresh_compile
 from . import ahead as _ahead
 from . import exported as _exported
 from .ahead import default_device
+from .xla_options import XLA_OPTIONS
 
 _COMPILED: dict[str, Callable] = {}  # key -> compiled program of this process
 _UNSTORABLE: set[str] = set()  # keys whose program cannot be stored: traced as usual
@@ -173,45 +181,20 @@ def _build(fn: Callable, args: tuple, key: str) -> tuple[Callable, bytes]:
     from jax.experimental import serialize_executable
 
     flat, specs, skeleton = _exported.flat_function(fn, args)
-    compiled = _fresh_compile(jax.jit(flat).lower(*specs), key)
+    with own_error_mode():
+        lowered = jax.jit(flat).lower(*specs)
+    compiled = _fresh_compile(lowered, key)
     blob, in_tree, out_tree = serialize_executable.serialize(compiled)
     # the skeleton (jaxbrach's classes) pickled apart: `ahead.deserialize` needs jax alone
     data = pickle.dumps((blob, in_tree, out_tree, pickle.dumps(skeleton[0])))
     return _calling(compiled, skeleton[0]), data
 
 
-_CACHE_HIT = "/jax/compilation_cache/cache_hits"  # jax.monitoring's event for a cache hit
-_SALT = "xla_cpu_collective_call_warn_stuck_seconds"  # a CPU collectives' timeout: no code
-_HITS = threading.local()  # cache hits seen by this thread's compiles
-
-
 def _fresh_compile(lowered, key: str):
     """`lowered.compile(XLA_OPTIONS)`, compiled by XLA, not loaded from the compilation
-    cache.  Workaround: jaxlib 0.10.2's XLA:CPU serialises an executable that *came from*
-    the persistent cache without its kernels, and that stored program fails where it is
-    run ("Function ... not found"; tests/test_warm_start.py reproduces it; no upstream
-    report found).  The compile options carry a salt (a timeout of CPU collectives, which
-    our programs have none of: the code is the same, bit for bit) that gives the program
-    its own cache key, and a compile the cache still answers (jax.monitoring's cache-hit
-    event, in this thread) is redone with another salt."""
-    import random
-
-    from .jit import XLA_OPTIONS
-
-    for salt in (int(key[:6], 16), random.randrange(1 << 24)):
-        before = getattr(_HITS, "n", 0)
-        compiled = lowered.compile({**XLA_OPTIONS, _SALT: 10**8 + salt})
-        if getattr(_HITS, "n", 0) == before:
-            return compiled
-    raise RuntimeError("the compilation cache answered a salted compile twice")
-
-
-def _count_hit(event: str, **_) -> None:
-    if event == _CACHE_HIT:
-        _HITS.n = getattr(_HITS, "n", 0) + 1
-
-
-jax.monitoring.register_event_listener(_count_hit)
+    cache: jaxlib 0.10.2 serialises a cache-loaded executable without its kernels
+    (`jaxbrach._compat.fresh_compile`)."""
+    return fresh_compile(lowered, key, XLA_OPTIONS)
 
 
 def _load(path: Path) -> Callable | None:

@@ -260,7 +260,7 @@ def _sharded_batch_chunk(mesh: jax.sharding.Mesh, *args):
     the one-device program on its own rows of the last argument, (devices * chunk, P), so
     a member's result does not depend on the device count.  One program, compiled once
     for all devices; no collective.  Trace and lower it inside
-    `sharding_blind_structure_checks()` (`infra/compat.py`)."""
+    `sharding_blind_structure_checks()` (`_compat/structure_checks.py`)."""
     P = jax.sharding.PartitionSpec
     dynamic, static = eqx.partition(args[:-1], eqx.is_array)
 
@@ -317,7 +317,7 @@ def _prepare_program(program: list, static, mesh, placement, size, n_p, devices,
         else (_sharded_batch_chunk, (mesh, *static, x0))
     )
 
-    def checks():  # what tracing the sharded program needs (`infra/compat.py`)
+    def checks():  # what tracing the sharded program needs (`_compat/structure_checks.py`)
         return contextlib.nullcontext() if mesh is None else sharding_blind_structure_checks()
 
     lowered = None
@@ -347,7 +347,7 @@ def _prepare_program(program: list, static, mesh, placement, size, n_p, devices,
                 "Search on one device instead: devices=[jax.devices()[0]] (command "
                 "line: without --xla_force_host_platform_device_count, or with "
                 "CUDA_VISIBLE_DEVICES=0), and please report it with your equinox and "
-                "lineax versions (jaxbrach.infra.compat)."
+                "lineax versions (jaxbrach._compat.structure_checks)."
             ) from err
     if on_traced is not None:
         on_traced()
@@ -436,8 +436,8 @@ def batch_newton(
     with bit-identical results.
 
     (optimistix root finds -- diffrax's event location, its implicit JVP -- need
-    `infra.compat.sharding_blind_structure_checks` to trace inside `shard_map` with equinox
-    0.13.8 and lineax 0.1.1; equinox PR #1261.)
+    `_compat.structure_checks.sharding_blind_structure_checks` to trace inside `shard_map`
+    with equinox 0.13.8 and lineax 0.1.1; equinox PR #1261.)
 
     Arguments:
         model: the chain (or its name).

@@ -21,27 +21,44 @@ def canonical(rates: np.ndarray, mirror: bool = True) -> np.ndarray:
     return rates * sign
 
 
-class Deduplicator:
-    """Groups solutions as they arrive: the same gait within a relative tolerance on the
-    rates, mirror images (all rates negated) merged.
+def relative_distance(x: np.ndarray, reps: np.ndarray) -> np.ndarray:
+    """(len(x), len(reps)) distances: max over entries of |r - x| / (1 + |x|)."""
+    diff = np.abs(reps[None, :, :] - x[:, None, :]) / (1.0 + np.abs(x[:, None, :]))
+    return np.max(diff, axis=-1)
 
-    `add(rows)` returns each row's label (index into `reps`); rows close to a known
-    representative are assigned in one vectorised step, only new gaits loop.
+
+class Deduplicator:
+    """Groups solutions as they arrive: the same gait within a tolerance of a representative
+    (by default a relative tolerance on the rates, mirror images, all rates negated, merged).
+
+    `add(rows)` returns each row's label (index into `reps`): the nearest representative
+    within `tol`, or a new one; rows close to a known representative are assigned in one
+    vectorised step, only new gaits loop.
+
+    Arguments:
+        tol: the largest distance of one gait.
+        mirror: merge mirror images (`canonical`; with the default `key` only).
+        distance: `distance(x, reps)` -> (len(x), len(reps)) distances of rows to the
+            representatives (default `relative_distance`); a formulation with other
+            symmetries passes its own (the asymmetric search: the smallest distance over a
+            root's reflections, angles mod 2 pi).
+        key: the row each solution is compared and stored as (default: `canonical`).
     """
 
-    def __init__(self, tol: float = 1e-6, mirror: bool = True):
+    def __init__(self, tol: float = 1e-6, mirror: bool = True, distance=None, key=None):
         self.tol = tol
         self.mirror = mirror  # merge mirror images (`canonical`)
+        self.distance = relative_distance if distance is None else distance
+        self.key = (lambda rows: canonical(rows, self.mirror)) if key is None else key
         self.reps: np.ndarray | None = None
 
     def _nearest(self, x: np.ndarray):
-        diff = np.abs(self.reps[None, :, :] - x[:, None, :]) / (1.0 + np.abs(x[:, None, :]))
-        d = np.max(diff, axis=-1)
+        d = self.distance(x, self.reps)
         j = np.argmin(d, axis=1)
         return j, d[np.arange(len(x)), j]
 
     def add(self, rows) -> np.ndarray:
-        x = canonical(np.asarray(rows, float), self.mirror)
+        x = self.key(np.asarray(rows, float))
         labels = np.full(len(x), -1)
         if len(x) == 0:
             return labels

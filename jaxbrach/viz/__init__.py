@@ -4,7 +4,7 @@ from . import plot as plot
 from .animation import animate as animate
 from .animation import frame_times as frame_times
 from .figures import energy_parts as energy_parts
-from .figures import hand_distance as hand_distance
+from .figures import hand_to_hold as hand_to_hold
 from .figures import plot_hand_distance as plot_hand_distance
 from .figures import plot_search_map as plot_search_map
 from .figures import plot_snapshots as plot_snapshots

@@ -202,7 +202,7 @@ def _before_catch(rec: StrideRecord, stride: int = 0) -> np.ndarray:
     return np.concatenate(idx)
 
 
-def hand_distance(model, rec: StrideRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def hand_to_hold(model, rec: StrideRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Distance of the swing hand from its next handhold over stride 0, up to the catch.
 
     For massless-arm models the hand is the virtual hand: the point at the arm's reach from
@@ -257,7 +257,7 @@ def plot_hand_distance(model, rec: StrideRecord, out_path) -> str:
     Returns:
         The file written (or the matplotlib Figure).
     """
-    t, dx, dy = hand_distance(model, rec)
+    t, dx, dy = hand_to_hold(model, rec)
     ricochet = bool(np.any(rec.phase == FLIGHT))
     fig = new_figure(7.5, 6.5)
     ax1, ax2 = fig.subplots(2, 1)

@@ -20,10 +20,13 @@ __all__ = [
     "atlas",
     "branch",
     "floquet",
+    "gallery",
     "hand_distance",
     "search_map",
     "snapshots",
     "stability_map",
+    "study",
+    "summary",
 ]
 
 
@@ -34,7 +37,7 @@ def _record(sol, strides: int = 1):
     if getattr(sol, "model", None) is None or getattr(sol, "gait", None) is None:
         raise ValueError(
             "plot needs a Solution from jaxbrach.solve (which knows its model and gait); for "
-            "a StrideRecord use jaxbrach.plot_snapshots(model, record, None)"
+            "a StrideRecord use jaxbrach.viz.figures.plot_snapshots(model, record, None)"
         )
     if np.ndim(sol.params) != 1:
         raise ValueError("plot one solution at a time, not a batch")
@@ -186,3 +189,60 @@ def _family_doc(family) -> dict:
     from ..continuation.family import family_dict
 
     return family_dict(family, None, None)
+
+
+def summary(solutions, *, ncols: int | None = None, n_swing: int = 7, n_flight: int = 5) -> Figure:
+    """Snapshots of several gaits on one page, a panel each (`jaxbrach reproduce`'s picture).
+
+    Arguments:
+        solutions: a list of converged `Solution`s, of (title, `Solution`) pairs, or of
+            (title, model, `StrideRecord`) triples (records from `jaxbrach.simulate_strides`).
+        ncols: panels per row (default: up to 3).
+        n_swing, n_flight: snapshots drawn in each swing and flight.
+
+    Returns:
+        The matplotlib `Figure`.
+    """
+    items = []
+    for entry in solutions:
+        if isinstance(entry, tuple) and len(entry) == 3:
+            items.append(entry)
+            continue
+        title, sol = entry if isinstance(entry, tuple) else (None, entry)
+        items.append((title or f"{sol.model.name} {sol.gait.kind}", sol.model, _record(sol)))
+    return _figures.plot_summary(items, None, ncols=ncols, n_swing=n_swing, n_flight=n_flight)
+
+
+def gallery(entries, *, ncols: int | None = None, title: str | None = None) -> Figure:
+    """Gaits sorted by gibbon score, best first, with their criteria under each.
+
+    Arguments:
+        entries: (label, model, record, judged) per gait: a title, the model, its
+            `StrideRecord` (`jaxbrach.simulate_strides`) and its judgement (a search
+            solution dict or a solve report with `gibbon_like`, `gibbon_score`,
+            `gibbon_criteria`).
+        ncols: panels per row (default: up to 3).
+        title: a title for the page.
+
+    Returns:
+        The matplotlib `Figure`.
+    """
+    from .gallery import plot_gallery
+
+    return plot_gallery(entries, None, ncols=ncols, title=title)
+
+
+def study(result, *, per_seed: bool = True, title: str | None = None) -> Figure:
+    """A parameter study: the best gait at each grid point, and each seed's own map.
+
+    Arguments:
+        result: a `ParameterStudy` (`jaxbrach.parameter_study`).
+        per_seed: also draw one panel per followed gait (seed).
+        title: the figure's title (default: the model and the grid).
+
+    Returns:
+        The matplotlib `Figure`.
+    """
+    from .study import plot_study
+
+    return plot_study(result, None, per_seed=per_seed, title=title)
