@@ -269,6 +269,32 @@ def test_no_private_names_imported_across_modules():
     assert not found, found
 
 
+def test_only_hybrid_integrates():
+    """Every diffrax solve of the dynamics is one of hybrid/'s (`run_to_event`, `run_to_time`,
+    `run_for_duration`, the stride stages' `run_phase`): no other room imports diffrax's
+    `diffeqsolve` or jaxbrach's wrapped one.  The check sees an import it should refuse."""
+
+    def integrating(source: str) -> bool:
+        return any(
+            isinstance(node, ast.ImportFrom)
+            and any(alias.name == "diffeqsolve" for alias in node.names)
+            for node in ast.walk(ast.parse(source))
+        )
+
+    assert integrating("from .._compat.clip_floor import diffeqsolve")
+    assert integrating("def f():\n    from diffrax import diffeqsolve")
+    package = INIT.parent
+    found = sorted(
+        str(path.relative_to(package))
+        for path in package.rglob("*.py")
+        if integrating(path.read_text())
+    )
+    assert found == ["hybrid/phases.py", "hybrid/stages.py"], found
+    assert "diffrax.diffeqsolve" not in "".join(
+        p.read_text() for p in package.rglob("*.py") if p.parent.name not in ("_compat", "hybrid")
+    )
+
+
 def test_deprecated_names_warn_and_point_to_the_one_plotting_api():
     """The old top-level plotting names still work for one release, each with a
     DeprecationWarning that names its replacement; none is in `__all__`; every replacement

@@ -31,6 +31,7 @@ from jaxbrach.searcher import (
     mid_swing_kinetic_energy,
     search,
 )
+from jaxbrach.searcher.layout import padded_chunk
 from jaxbrach.searcher.pool import run_pool
 
 from .pictures import assert_picture
@@ -284,6 +285,23 @@ def test_run_pool_yields_every_task_once_and_raises_errors():
     with pytest.raises(RuntimeError, match="compile failed"):
         list(run_pool(ran.append, 9, 2, prepare=no_program))
     assert ran == []  # no task starts without its program
+
+
+def test_padded_chunk_is_one_shape_with_the_real_rows_first():
+    rows = np.arange(14.0).reshape(7, 2)
+    full, real = padded_chunk(rows, 0, 4)
+    assert real == 4 and full.shape == (4, 2)
+    np.testing.assert_array_equal(full, rows[:4])
+    full[0, 0] = -1.0  # a copy: the caller may overwrite it
+    assert rows[0, 0] == 0.0
+    nan, real = padded_chunk(rows, 4, 4)
+    assert real == 3 and nan.shape == (4, 2) and nan.dtype == rows.dtype
+    np.testing.assert_array_equal(nan[:3], rows[4:])
+    assert np.all(np.isnan(nan[3]))
+    rep, real = padded_chunk(rows, 4, 5, fill=None)
+    assert real == 3 and rep.shape == (5, 2)
+    np.testing.assert_array_equal(rep[:3], rows[4:])
+    np.testing.assert_array_equal(rep[3:], np.repeat(rows[-1:], 2, axis=0))
 
 
 def test_dedup_blocks_do_not_change_the_groups(monkeypatch):

@@ -32,13 +32,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._compat.clip_floor import diffeqsolve
 from ..hybrid import stages as st
-from ..hybrid.phases import Integrator, field
+from ..hybrid.phases import Integrator, run_for_duration
 from ..infra.jit import jit
 from ..model.chain import Chain
 from ..model.swap import wrap
 from ..searcher.dedup import Deduplicator
+from ..searcher.layout import padded_chunk
 from ..stride.map import STATUS_OK, stride_map
 from .newton import LevenbergMarquardt, solve_whole_stride_batch
 from .shooting import WholeStride, mirror, summary
@@ -87,16 +87,10 @@ def _peak_times(model: Chain, ys, durations, free: bool, samples: int, integ: In
     """Per state: the time in (0, |duration|] (sign kept) of the swing hand's highest point
     on `samples` steps, and that height."""
     kin = st.Kin.of(model)
-    f = field(free, integ.mass_solve)
     taus = jnp.linspace(0.0, 1.0, samples + 1)[1:]
 
     def one(y0, T):
-        sol = diffeqsolve(
-            diffrax.ODETerm(lambda tau, y, args: T * f(tau, y, (model, None))),
-            integ.diffrax_solver(), 0.0, 1.0, None, y0, saveat=diffrax.SaveAt(ts=taus),
-            stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
-            max_steps=integ.max_steps, throw=False,
-        )  # fmt: skip
+        sol = run_for_duration(model, free, y0, T, integ, diffrax.SaveAt(ts=taus))
         h = jax.vmap(lambda y: st.swing_hand(kin, y, free)[0])(sol.ys)
         h = jnp.where(jnp.isfinite(h), h, -jnp.inf)
         i = jnp.argmax(h)
@@ -181,14 +175,13 @@ def _solve_chunks(problem, z0s, lm, integ, chunk: int, progress=None):
     done = [0]
 
     def run(s):
-        block = z0s[s : s + chunk]
-        pad = np.concatenate([block, np.repeat(block[-1:], chunk - len(block), axis=0)])
+        pad, real = padded_chunk(z0s, s, chunk, fill=None)  # the last row repeated
         sol = solve_whole_stride_batch(problem, jnp.asarray(pad), lm, integ)
         out = (np.asarray(sol.value), np.asarray(sol.residual_max), np.asarray(sol.result._value))
-        done[0] += len(block)
+        done[0] += real
         if progress is not None:
             progress(done[0], n)
-        return tuple(a[: len(block)] for a in out)
+        return tuple(a[:real] for a in out)
 
     parts = [run(s) for s in starts]
     return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
@@ -265,6 +258,11 @@ def orbit_symmetry(problem: WholeStride, z, samples: int = 400) -> dict:
     best, count = _fix_m_distance(x0[:n]), 1
     for T in (float(z[2 * n - 1]), -float(z[-1])):
         sol = _dense(problem.model, jnp.asarray(x0), jnp.asarray(T))  # traced: one program
+        if sol.result != diffrax.RESULTS.successful:
+            raise RuntimeError(
+                f"orbit_symmetry: the pinned arc over {T:.6g} s could not be integrated "
+                f"({sol.result}); is z a root of the whole-stride problem?"
+            )
         taus = np.linspace(0.0, 1.0, samples + 1)[1:]
         th1 = np.sin(np.asarray(jax.vmap(sol.evaluate)(jnp.asarray(taus)))[:, 0])
         for i in np.flatnonzero(np.sign(th1[:-1]) != np.sign(th1[1:])):
@@ -284,14 +282,13 @@ def _fix_m_distance(theta) -> float:
     return float(np.max(np.abs(np.asarray(wrap(2.0 * jnp.asarray(theta[1:]))))) / 2.0)
 
 
+DENSE_INTEGRATOR = Integrator(solver=diffrax.Dopri8(), rtol=1e-12, atol=1e-12, max_steps=8192)
+"""`orbit_symmetry`'s dense pinned arcs, on which the section crossings are bisected."""
+
+
 @eqx.filter_jit
 def _dense(model, x0, T):
-    f = field(False, "lapack")
-    return diffeqsolve(
-        diffrax.ODETerm(lambda tau, y, args: args * f(tau, y, (model, None))),
-        diffrax.Dopri8(), 0.0, 1.0, None, x0, args=T, saveat=diffrax.SaveAt(dense=True),
-        stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-12), max_steps=8192,
-    )  # fmt: skip
+    return run_for_duration(model, False, x0, T, DENSE_INTEGRATOR, diffrax.SaveAt(dense=True))
 
 
 def verify(problem: WholeStride, zs, summaries: list[dict]) -> list[dict]:

@@ -64,7 +64,7 @@ solver (`asymmetric.newton`) is damped Gauss-Newton: quadratic at a full-rank ro
 
 A root is *symmetric* when z_M = z (section state in Fix(M), palindromic times:
 `symmetry_error`); a stride crossing Sigma several times has one representative z per
-crossing, so the search judges the orbit at each (`whole_stride_search.orbit_symmetry`).
+crossing, so the search judges the orbit at each (`asymmetric.search.orbit_symmetry`).
 """
 
 from __future__ import annotations
@@ -78,9 +78,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._compat.clip_floor import diffeqsolve
 from ..hybrid import stages as st
-from ..hybrid.phases import Integrator, field
+from ..hybrid.phases import Integrator, run_for_duration
 from ..model.chain import Chain
 from ..model.swap import wrap
 
@@ -199,21 +198,7 @@ def flow(model: Chain, free: bool, y0, duration, integ: Integrator):
     Returns:
         (state, ok): ok False where the integrator failed.
     """
-    f = field(free, integ.mass_solve)
-
-    def scaled(tau, y, args):
-        return args[1] * f(tau, y, (args[0], None))
-
-    sol = diffeqsolve(
-        diffrax.ODETerm(scaled),
-        integ.diffrax_solver(), 0.0, 1.0, None, y0,
-        args=(model, duration),
-        saveat=diffrax.SaveAt(t1=True),
-        stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
-        max_steps=integ.max_steps,
-        adjoint=integ.diffrax_adjoint(),
-        throw=False,
-    )  # fmt: skip
+    sol = run_for_duration(model, free, y0, duration, integ)
     return sol.ys[-1], sol.result == diffrax.RESULTS.successful
 
 

@@ -170,6 +170,45 @@ def run_to_time(model: Chain, free: bool, y0, t0, t1, integ: Integrator, saveat=
     return sol
 
 
+def run_for_duration(model: Chain, free: bool, y0, duration, integ: Integrator, saveat=None):
+    """Integrate one phase for a given duration (negative: backwards) as one diffrax solve of
+    duration * f(y) over tau in [0, 1]: the duration is an ordinary argument, differentiable
+    like the state (the asymmetric whole stride's phases, whose durations are unknowns).
+
+    Arguments:
+        model: the chain.
+        free: the free flight (True) or the pinned swing.
+        y0: the initial state.
+        duration: the time to integrate over (s).
+        integ: the integrator settings.
+        saveat: diffrax's `SaveAt` in tau (None: the end state).
+
+    Returns:
+        The diffrax solution (`throw=False`: check `sol.result`); its times are tau.
+    """
+    import diffrax
+
+    f = field(free, integ.mass_solve)
+
+    def scaled(tau, y, args):
+        return args[1] * f(tau, y, (args[0], None))
+
+    return diffeqsolve(
+        diffrax.ODETerm(scaled),
+        integ.diffrax_solver(),
+        0.0,
+        1.0,
+        None,
+        y0,
+        args=(model, duration),
+        saveat=saveat if saveat is not None else diffrax.SaveAt(t1=True),
+        stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
+        max_steps=integ.max_steps,
+        adjoint=integ.diffrax_adjoint(),
+        throw=False,
+    )
+
+
 # --- event functions (`t, y, args` by those names, as diffrax requires) -------
 
 

@@ -35,7 +35,13 @@ from ..model.chain import Chain
 from ..solver.newton import Newton, newton_solve
 from ..solver.results import RESULT_NAMES, code
 from .dedup import Deduplicator
-from .layout import device_interleave, empty_outputs, search_devices, search_params
+from .layout import (
+    device_interleave,
+    empty_outputs,
+    padded_chunk,
+    search_devices,
+    search_params,
+)
 from .pool import run_pool
 
 # Per-guess result codes: integer values of RESULTS (the same vocabulary as `solve`).
@@ -476,14 +482,11 @@ def batch_newton(
     perm, unperm = device_interleave(n_dev, settings.chunk)
 
     def run_chunk(i):
-        start, stop = starts[i], min(starts[i] + size, N)
-        chunk = np.empty((size, n_p))
-        chunk[: stop - start] = params[start:stop]
-        chunk[stop - start :] = np.nan  # padding: coded NONFINITE at once, discarded
+        chunk, real = padded_chunk(params, starts[i], size)  # NaN rows: not finite, dropped
         x = jax.device_put(chunk[perm], placement)
         p, r, k, c, (tr, ts, y) = jax.block_until_ready(program[0](*lead, *static, x))
         out = (p, r, k, c, tr, ts, y)
-        return [np.asarray(x)[unperm][: stop - start] for x in out]
+        return [np.asarray(x)[unperm][:real] for x in out]
 
     # A partial, not a closure: the pool calls `_prepare_program` itself, so its warning
     # (stacklevel=2) still names the pool's call.

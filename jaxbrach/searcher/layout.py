@@ -53,6 +53,21 @@ def device_interleave(n_dev: int, chunk: int):
     return perm, unperm
 
 
+def padded_chunk(rows: np.ndarray, start: int, size: int, fill: float | None = np.nan):
+    """Rows start .. start + size of `rows` as one block of exactly `size` rows, so that every
+    chunk is one compiled shape, and how many of them are real.  The rows past the end are
+    `fill` (NaN: the Newton core codes them not finite at once) or, with `fill` None,
+    copies of the last real row."""
+    block = rows[start : start + size]
+    real = len(block)
+    if real == size:
+        return np.array(block), real
+    pad = np.repeat(block[-1:], size - real, axis=0) if fill is None else fill
+    out = np.empty((size,) + rows.shape[1:], dtype=rows.dtype)
+    out[:real], out[real:] = block, pad
+    return out, real
+
+
 def empty_outputs(N: int, n_p: int, model: Chain, gait: Gait) -> tuple:
     """Uninitialised per-guess result arrays (params, r, steps, code, t_rel, t_sec, y_sec)."""
     out_p = np.empty((N, n_p))
