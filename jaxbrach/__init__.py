@@ -73,6 +73,8 @@ _EXPORTS = {
     "Newton": "solver.newton",
     "NewtonResult": "solver.newton",
     "newton_solve": "solver.newton",
+    "ShootingFn": "solver.newton",
+    "ShootingNewton": "solver.newton",
     "ShootingProblem": "gait.problem",
     "solve_problem": "solver.solve",
     "RESULTS": "hybrid.results",
@@ -199,6 +201,8 @@ if TYPE_CHECKING:
     from .searcher.run import search as search
     from .solver.newton import Newton as Newton
     from .solver.newton import NewtonResult as NewtonResult
+    from .solver.newton import ShootingFn as ShootingFn
+    from .solver.newton import ShootingNewton as ShootingNewton
     from .solver.newton import newton_solve as newton_solve
     from .solver.solve import Solution as Solution
     from .solver.solve import jacobian as jacobian
@@ -249,6 +253,8 @@ __all__ = [
     "SearchSettings",
     "Segment",
     "Sensitivity",
+    "ShootingFn",
+    "ShootingNewton",
     "ShootingProblem",
     "Solution",
     "StrideRecord",

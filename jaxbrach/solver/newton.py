@@ -13,6 +13,14 @@ residual values in disguise.  Inside the loop:
 - inexact Newton (optional `loose`): a step integrates at min(previous, 1e-3 |r_(k-1)|)
   clipped to [integrator.rtol, loose], so far from a root the integration is loose; a root
   is accepted only from a step at integrator.rtol.
+
+The loop is an optimistix root find: `ShootingNewton` is an `optx.AbstractRootFinder`
+(init / step / terminate / postprocess, its state an `eqx.Module`) and `newton_solve` runs it
+by `optx.root_find(..., throw=False)` on `ShootingFn`, the shooting residual in optimistix's
+form fn(y, args).  That same `ShootingFn` can be handed to optimistix's own root finders
+(`optx.Newton`, `optx.Chord`, `optx.Dogleg`, ...).  Derivatives (`jax.jacfwd` of a solve)
+go through the iterations (`ThroughIterations`, as a `lax.while_loop` always did), so every
+output, the half stride included, carries its tangent.
 """
 
 from __future__ import annotations
@@ -20,16 +28,19 @@ from __future__ import annotations
 import dataclasses
 
 import equinox as eqx
+import equinox.internal as eqxi
 import jax
 import jax.numpy as jnp
 import lineax as lx
-from jaxtyping import Array, Float, Int
+import numpy as np
+import optimistix as optx
+from jaxtyping import Array, Bool, Float, Int
 
 from ..gait.problem import ShootingProblem
 from ..gait.shooting import HalfStride
 from ..hybrid.phases import Integrator
 from ..model.parameters import in_range
-from .results import RESULTS
+from .results import RESULT_NAMES, RESULTS
 
 INEXACT_FACTOR = 1e-3  # inexact Newton: step k integrates at tolerance ~1e-3 * |residual_{k-1}|
 
@@ -102,13 +113,6 @@ class Linear(eqx.Module):
         return self.A.shape[0]
 
 
-def _blank_half(problem: ShootingProblem) -> HalfStride:
-    n = problem.model.n
-    n_sec = 2 * (n + 2) if problem.gait.ricochet else 2 * n
-    z = jnp.asarray(0.0)
-    return HalfStride(z, jnp.zeros(2 * n), z, jnp.zeros(n_sec), RESULTS.successful)
-
-
 def _codes(n: int, hs: HalfStride, p, finite, newton: Newton, base):
     """(code, failed) of an evaluated point: the failures in precedence order (a later one
     wins: not finite > out of range > no release > no section > `base`)."""
@@ -135,10 +139,11 @@ def _classify_point(problem, point, newton, integ) -> NewtonResult:
 
 
 def _evaluate(F, newton: Newton, u, tol, J_old, fresh, rprev):
-    """(J, (r, half, point)) at u: a fresh Jacobian for "newton"; for "chord" the old one
-    while the residual contracts (|r| <= contraction |r_prev|), else a fresh one at once.
-    The chord's Jacobian appears once in the program (a second copy doubled the five-link
-    compile time), at the cost of one residual evaluation more when it is refreshed."""
+    """(J, (r, half, point)) at u of F(u, tol) -> (r, (r, half, point)) (a `ShootingFn` with
+    has_aux, as optimistix hands it to the step): a fresh Jacobian for "newton"; for "chord"
+    the old one while the residual contracts (|r| <= contraction |r_prev|), else a fresh one
+    at once.  The chord's Jacobian appears once in the program (a second copy doubled the
+    five-link compile time), at the cost of one residual evaluation more when it is refreshed."""
     if newton.method == "newton":
         return jax.jacfwd(F, has_aux=True)(u, tol)
     r, aux = F(u, tol)
@@ -160,6 +165,213 @@ def _newton_step(J, r, finite):
     return lin.value, ok
 
 
+class ShootingFn(eqx.Module):
+    """The shooting residual in optimistix's form `fn(y, args)`: y the unknowns (k,), args
+    the integration tolerance (None: `integ`'s own; a scalar: rtol = args and atol scaled
+    alike), for `optx.root_find` with any of optimistix's root finders, e.g.
+
+        fn = ShootingFn(problem, point)
+        sol = optx.root_find(fn, optx.Newton(rtol=1e-11, atol=1e-11), problem.pack(point))
+
+    The integrator's default adjoint is forward mode, which `optx.Newton` and `optx.Chord`
+    need (they take `jax.jacfwd`).  The least-squares finders (`optx.Dogleg`,
+    `optx.LevenbergMarquardt`) transpose the Jacobian: give them
+    `Integrator(adjoint=diffrax.RecursiveCheckpointAdjoint())` and `options={"jac": "bwd"}`.
+
+    Arguments:
+        problem: the shooting problem (square, with `linear` appended, for a root find).
+        point: the gait's point (rates..., theta_rel) holding the other entries.
+        integ: the integrator settings.
+        linear: extra equations A u = b appended to the residual.
+        has_aux: return (residual, (residual, half stride, full point)), the form
+            `ShootingNewton` needs (`optx.root_find(..., has_aux=True)`).
+    """
+
+    problem: ShootingProblem
+    point: Float[Array, " P"]
+    integ: Integrator = Integrator()
+    linear: Linear | None = None
+    has_aux: bool = eqx.field(static=True, default=False)
+
+    def __call__(self, u, args=None):
+        integ = self.integ
+        if args is not None:
+            tol = args
+            integ = dataclasses.replace(integ, rtol=tol, atol=tol * (integ.atol / integ.rtol))
+        res, hs, p = self.problem.residual_and_half(u, self.point, integ)
+        if self.linear is not None:
+            res = jnp.concatenate([res, self.linear.A @ u - self.linear.b])
+        return (res, (res, hs, p)) if self.has_aux else res
+
+
+class NewtonState(eqx.Module):
+    """`ShootingNewton`'s state between steps.
+
+    Attributes:
+        evaluations: residual evaluations so far (one per step; the last takes no step).
+        stop: the solve has ended (converged, or a failure in `result`).
+        result: a `RESULTS` item: successful, or the failure that stopped the solve.
+        residual_max: max |residual| at the last evaluation (inf if not finite; inf at
+            the start).
+        tol: the integration tolerance of the last evaluation (the loosest at the start).
+        jacobian: the last Jacobian (the chord's, reused while the residual contracts).
+        small: the last step was within atol + rtol |u|.
+    """
+
+    evaluations: Int[Array, ""]
+    stop: Bool[Array, ""]
+    result: RESULTS
+    residual_max: Float[Array, ""]
+    tol: Float[Array, ""]
+    jacobian: Float[Array, "c k"]
+    small: Bool[Array, ""]
+
+
+class ShootingNewton(optx.AbstractRootFinder):
+    """The Newton core as an optimistix root finder, for `ShootingFn(..., has_aux=True)`
+    with `args` the integration tolerance a root is accepted at (`integ.rtol`):
+
+        optx.root_find(fn, ShootingNewton(problem, newton, loose), u0, args=tol,
+                       has_aux=True, max_steps=None, adjoint=ThroughIterations(),
+                       throw=False)
+
+    Each `step` evaluates the residual at y (inexact Newton: at a tolerance between `args`
+    and `loose`), classifies it (converged, out of the box, not finite, an event not
+    reached, the step cap; then a singular Jacobian) and takes the Newton step unless it
+    stopped; `terminate` reads that.  The jaxbrach `RESULTS` item is `state.result`
+    (the optimistix result says only successful, nonlinear_max_steps_reached, singular,
+    nonfinite or nonlinear_divergence).
+
+    Options: "not_finite" (a bool): the start is not finite (the solve ends at once with
+    RESULTS.not_finite, nothing evaluated), besides a non-finite y0.
+
+    Arguments:
+        problem: the shooting problem (its rates and parameter unknowns are range-checked).
+        newton: the Newton settings (rtol and atol: the step test).
+        loose: the loosest integration tolerance of the inexact Newton; None: every step
+            at `args`.
+    """
+
+    problem: ShootingProblem
+    newton: Newton = Newton()
+    loose: Float[Array, ""] | None = None
+
+    @property
+    def rtol(self):
+        return self.newton.rtol
+
+    @property
+    def atol(self):
+        return self.newton.atol
+
+    @property
+    def norm(self):
+        return optx.max_norm
+
+    def init(self, fn, y, args, options, f_struct, aux_struct, tags) -> NewtonState:
+        del fn, aux_struct, tags
+        floor = jnp.asarray(args)
+        loose = floor if self.loose is None else jnp.maximum(jnp.asarray(self.loose), floor)
+        bad = ~jnp.all(jnp.isfinite(y)) | jnp.asarray(options.get("not_finite", False))
+        return NewtonState(
+            evaluations=jnp.asarray(0),
+            stop=bad,
+            result=RESULTS.where(bad, RESULTS.not_finite, RESULTS.successful),
+            residual_max=jnp.asarray(jnp.inf),
+            tol=loose,
+            jacobian=jnp.zeros((f_struct.shape[0], y.shape[0])),
+            small=jnp.isinf(jnp.asarray(self.rtol)) | jnp.isinf(jnp.asarray(self.atol)),
+        )
+
+    def step(self, fn, y, args, options, state: NewtonState, tags):
+        del options, tags
+        newton, floor = self.newton, jnp.asarray(args)
+        loose = floor if self.loose is None else jnp.maximum(jnp.asarray(self.loose), floor)
+        rprev = state.residual_max
+        tol = jnp.minimum(state.tol, jnp.clip(INEXACT_FACTOR * rprev, floor, loose))
+        fresh = state.evaluations == 0  # chord: `_evaluate` refreshes when it must
+        J, (r, hs, p) = _evaluate(fn, newton, y, tol, state.jacobian, fresh, rprev)
+        rmax = jnp.max(jnp.abs(r))
+        finite = jnp.all(jnp.isfinite(y)) & _finite_where_reached(r, hs) & jnp.all(jnp.isfinite(J))
+        converged = (rmax <= newton.residual_tol) & (tol <= floor) & state.small
+        failed = (state.evaluations >= newton.max_steps) & ~converged
+        base = RESULTS.where(failed, RESULTS.newton_failed, RESULTS.successful)
+        out, bad = _codes(self.problem.model.n, hs, p, finite, newton, base)
+        physical = _parameters_in_range(self.problem, y)
+        bad = bad | ~physical
+        out = RESULTS.where(~physical, RESULTS.out_of_range, out)
+        stop = converged | failed | bad
+        step, step_ok = _newton_step(J, r, finite)
+        out = RESULTS.where(~stop & ~step_ok, RESULTS.singular_jacobian, out)
+        stop = stop | ~step_ok
+        new_state = NewtonState(
+            evaluations=state.evaluations + 1,
+            stop=stop,
+            result=out,
+            residual_max=jnp.where(finite, rmax, jnp.inf),
+            tol=tol,
+            jacobian=J,
+            small=_step_small(step, y, newton),
+        )
+        return jnp.where(stop, y, y - step), new_state, (r, hs, p)
+
+    def terminate(self, fn, y, args, options, state: NewtonState, tags):
+        del fn, y, args, options, tags
+        return state.stop, _optx_result(state.result)
+
+    def postprocess(self, fn, y, aux, args, options, state: NewtonState, tags, result):
+        del fn, args, options, tags, result
+        r, hs, p = aux  # nothing evaluated (a non-finite start): NaN residual, as reported
+        evaluated = state.evaluations > 0
+        r = jnp.where(evaluated, r, jnp.nan)
+        hs = dataclasses.replace(hs, status=RESULTS.where(evaluated, hs.status, state.result))
+        return y, (r, hs, p), {}
+
+
+def _optx_values() -> np.ndarray:
+    """The optimistix result value standing for each `RESULTS` value: optimistix's own items
+    themselves, the step cap nonlinear_max_steps_reached, a singular Jacobian singular, not
+    finite nonfinite; every other failure (out of range, an event not reached) is
+    nonlinear_divergence."""
+    out = np.full(len(RESULT_NAMES), int(optx.RESULTS.nonlinear_divergence._value), np.int32)
+    inherited = [(RESULTS.promote(item), item) for item in optx.RESULTS._name_to_item.values()]
+    for ours, theirs in inherited + [
+        (RESULTS.newton_failed, optx.RESULTS.nonlinear_max_steps_reached),
+        (RESULTS.singular_jacobian, optx.RESULTS.singular),
+        (RESULTS.not_finite, optx.RESULTS.nonfinite),
+    ]:
+        out[int(ours._value)] = int(theirs._value)
+    return out
+
+
+_OPTX_VALUES = _optx_values()
+
+
+def _optx_result(result: RESULTS) -> optx.RESULTS:
+    """The optimistix result standing for a `RESULTS` item (`_optx_values`): one lookup, the
+    cheapest form under vmap (a chain of `where`s is 0.5% more of the batched search's
+    program)."""
+    value = jnp.asarray(_OPTX_VALUES)[result._value]
+    return eqx.tree_at(lambda item: item._value, optx.RESULTS.successful, value)
+
+
+def _through_iterations_loop(cond_fun, body_fun, init_val, max_steps=None):
+    if max_steps is None:
+        return jax.lax.while_loop(cond_fun, body_fun, init_val)
+    return eqxi.while_loop(cond_fun, body_fun, init_val, max_steps=max_steps, kind="lax")
+
+
+class ThroughIterations(optx.AbstractAdjoint):
+    """Differentiate a root find through its iterations (forward mode: `jax.jacfwd`,
+    `jax.jvp`), as a plain `lax.while_loop`: every output, the auxiliary ones (the half
+    stride, the point) included, carries its tangent, and no linear solve can raise.
+    (`optx.ImplicitAdjoint` gives the root's tangent only, its aux's being zero.)"""
+
+    def apply(self, primal_fn, rewrite_fn, inputs, tags):
+        del rewrite_fn, tags
+        return primal_fn(inputs + (_through_iterations_loop,))
+
+
 def newton_solve(
     problem: ShootingProblem,
     u0,
@@ -169,7 +381,8 @@ def newton_solve(
     loose=None,
     linear: Linear | None = None,
 ) -> NewtonResult:
-    """Newton on `problem.residual(u, point)` from u0 (square, with `linear` appended).
+    """Newton on `problem.residual(u, point)` from u0 (square, with `linear` appended): the
+    root finder `ShootingNewton` run by `optx.root_find`.
 
     Arguments:
         problem: the shooting problem (square, with `linear` appended).
@@ -191,62 +404,28 @@ def newton_solve(
     _check_square(problem, linear)
     if not problem.unknowns:  # nothing to solve for (the point-mass model): classify the point
         return _classify_point(problem, point, newton, integ)
-    floor = jnp.asarray(integ.rtol)
-    loose = floor if loose is None else jnp.maximum(jnp.asarray(loose), floor)
     u0, point = jnp.asarray(u0, float), jnp.asarray(point, float)
-
-    def F(u, tol):
-        step_integ = dataclasses.replace(integ, rtol=tol, atol=tol * (integ.atol / integ.rtol))
-        res, hs, p = problem.residual_and_half(u, point, step_integ)
-        if linear is not None:
-            res = jnp.concatenate([res, linear.A @ u - linear.b])
-        return res, (res, hs, p)
-
-    def body(state):
-        u, k, _, _, rprev, tprev, J_old, fresh, small, *_ = state
-        tol = jnp.minimum(tprev, jnp.clip(INEXACT_FACTOR * rprev, floor, loose))
-        J, (r, hs, p) = _evaluate(F, newton, u, tol, J_old, fresh, rprev)
-        rmax = jnp.max(jnp.abs(r))
-        finite = jnp.all(jnp.isfinite(u)) & _finite_where_reached(r, hs) & jnp.all(jnp.isfinite(J))
-        converged = (rmax <= newton.residual_tol) & (tol <= floor) & small
-        failed = (k >= newton.max_steps) & ~converged
-        base = RESULTS.where(failed, RESULTS.newton_failed, RESULTS.successful)
-        out, bad = _codes(problem.model.n, hs, p, finite, newton, base)
-        bad = bad | ~_parameters_in_range(problem, u)
-        out = RESULTS.where(~_parameters_in_range(problem, u), RESULTS.out_of_range, out)
-        stop = converged | failed | bad
-        step, step_ok = _newton_step(J, r, finite)
-        out = RESULTS.where(~stop & ~step_ok, RESULTS.singular_jacobian, out)
-        stop = stop | ~step_ok
-        small_new = _step_small(step, u, newton)
-        rmax_out = jnp.where(finite, rmax, jnp.inf)
-        u_new = jnp.where(stop, u, u - step)
-        fresh = jnp.asarray(False)  # chord: `_evaluate` refreshes when it must
-        return (u_new, k + 1, stop, out, rmax_out, tol, J, fresh, small_new, r, hs, p)
-
     bad0 = ~jnp.all(jnp.isfinite(u0)) | ~jnp.all(jnp.isfinite(point))
-    nc, k0 = problem.n_conditions + (0 if linear is None else linear.m), len(problem.unknowns)
-    half0 = _blank_half(problem)
-    init = (
+    sol = optx.root_find(
+        ShootingFn(problem, point, integ, linear, has_aux=True),
+        ShootingNewton(problem, newton, loose),
         jnp.where(bad0, 0.0, u0),
-        jnp.asarray(0),
-        bad0,
-        RESULTS.where(bad0, RESULTS.not_finite, RESULTS.successful),
-        jnp.asarray(jnp.inf),
-        loose,
-        jnp.zeros((nc, k0)),
-        jnp.asarray(True),
-        jnp.isinf(jnp.asarray(newton.rtol)) | jnp.isinf(jnp.asarray(newton.atol)),
-        jnp.full(nc, jnp.nan),
-        dataclasses.replace(half0, status=RESULTS.where(bad0, RESULTS.not_finite, half0.status)),
-        jnp.where(bad0, 0.0, point),
+        args=jnp.asarray(integ.rtol),
+        options={"not_finite": bad0},
+        has_aux=True,
+        max_steps=None,  # the solver's own cap: `newton.max_steps`
+        adjoint=ThroughIterations(),
+        throw=False,
     )
-    u, k, _, result, rmax, _, J, _, _, r, hs, p = jax.lax.while_loop(lambda s: ~s[2], body, init)
-    u = jnp.where(bad0, u0, u)
+    r, hs, p = sol.aux
+    u = jnp.where(bad0, u0, sol.value)
     p = jnp.where(bad0, point, p)
-    steps = jnp.maximum(k - 1, 0)  # Newton steps applied (the last evaluation takes none)
+    state = sol.state
+    steps = jnp.maximum(state.evaluations - 1, 0)  # Newton steps applied (the last takes none)
     nc = problem.n_conditions
-    return NewtonResult(u, p, r[:nc], rmax, steps, result, hs, J[:nc])
+    return NewtonResult(
+        u, p, r[:nc], state.residual_max, steps, state.result, hs, state.jacobian[:nc]
+    )
 
 
 def _finite_where_reached(r, hs: HalfStride):
