@@ -225,6 +225,17 @@ def test_cli_along(rigid, tmp_path, capsys):
     assert 10.117 < t["param"] < 11.758
     assert_picture(tmp_path / "floquet.png")
 
+    class Followed:  # what `jb.Family` offers floquet_along: its plain-data form
+        def to_dict(self):
+            return branch
+
+    py = jb.floquet_along(Followed(), fd=False)  # the same programs: nothing new compiled
+    assert [a["kind"] for a in py["along"]] == [a["kind"] for a in along]
+    np.testing.assert_allclose(
+        [a["multipliers"] for a in py["along"]], [a["multipliers"] for a in along], atol=1e-12
+    )
+    assert py["transitions"][0]["param"] == pytest.approx(t["param"], abs=1e-9)
+
 
 @pytest.mark.parametrize(
     "make, message",

@@ -16,8 +16,8 @@ def _load_gait(path):
 
 
 def _load_branch(path) -> dict:
+    from ..files.branch import branch_points
     from ..files.solution import read_json_file
-    from ..stability.along import branch_points
 
     try:
         doc = read_json_file(path, "branch")
