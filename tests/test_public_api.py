@@ -295,6 +295,30 @@ def test_only_hybrid_integrates():
     )
 
 
+def test_every_program_is_compiled_by_infra_jit():
+    """No room compiles with `eqx.filter_jit` or `jax.jit` itself: every jaxbrach program goes
+    through `infra.jit.jit` (its XLA options, and equinox's checks in jaxbrach's error mode,
+    `_compat.error_mode`).  The check sees a decorator and a call it should refuse."""
+
+    def compiles(source: str) -> bool:
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, ast.Attribute) and node.attr in ("filter_jit", "jit"):
+                if isinstance(node.value, ast.Name) and node.value.id in ("eqx", "jax"):
+                    return True
+        return False
+
+    assert compiles("@eqx.filter_jit\ndef f(x):\n    return x")
+    assert compiles("g = jax.jit(f)")
+    assert not compiles("from ..infra.jit import jit\n@jit\ndef f(x):\n    return x")
+    package = INIT.parent
+    found = sorted(
+        str(path.relative_to(package))
+        for path in package.rglob("*.py")
+        if path.parent.name not in ("infra", "_compat") and compiles(path.read_text())
+    )
+    assert not found, found
+
+
 def test_deprecated_names_warn_and_point_to_the_one_plotting_api():
     """The old top-level plotting names still work for one release, each with a
     DeprecationWarning that names its replacement; none is in `__all__`; every replacement

@@ -27,7 +27,6 @@ import time
 from collections.abc import Callable
 
 import diffrax
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -286,7 +285,7 @@ DENSE_INTEGRATOR = Integrator(solver=diffrax.Dopri8(), rtol=1e-12, atol=1e-12, m
 """`orbit_symmetry`'s dense pinned arcs, on which the section crossings are bisected."""
 
 
-@eqx.filter_jit
+@jit
 def _dense(model, x0, T):
     return run_for_duration(model, False, x0, T, DENSE_INTEGRATOR, diffrax.SaveAt(dense=True))
 

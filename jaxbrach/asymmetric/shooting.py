@@ -80,6 +80,7 @@ from jaxtyping import Array, Float
 
 from ..hybrid import stages as st
 from ..hybrid.phases import Integrator, run_for_duration
+from ..infra.jit import jit
 from ..model.chain import Chain
 from ..model.swap import wrap
 
@@ -398,7 +399,7 @@ def summary(problem: WholeStride, z, integ: Integrator = Integrator()) -> dict:
     return out
 
 
-@eqx.filter_jit
+@jit
 def evaluate(problem: WholeStride, z, integ: Integrator = Integrator()):
     """`residual_and_stride`, compiled (one program per model structure and kind).
 
@@ -413,7 +414,7 @@ def evaluate(problem: WholeStride, z, integ: Integrator = Integrator()):
     return residual_and_stride(problem, z, integ)
 
 
-@eqx.filter_jit
+@jit
 def jacobian(problem: WholeStride, z, integ: Integrator = Integrator()) -> Float[Array, "c k"]:
     """The exact forward-mode Jacobian of the residual with respect to z (compiled).
 
