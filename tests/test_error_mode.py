@@ -68,7 +68,7 @@ SCRIPT = textwrap.dedent("""
         out["user_after_solve"] = outcome(jax.jit(users_end), x)
     if step in ("store", "load"):  # jaxbrach's stored programs: traced here, or loaded
         ahead.programs_dir = lambda: folder / "programs"
-        exported._cache_dir = lambda: folder / "exported"
+        exported.exported_dir = lambda: folder / "exported"
         traced.clear()
         out["stored"] = outcome(jit(store="error-mode")(ours), x)
         program = exported.exported_program("error-mode", ours, (x,))

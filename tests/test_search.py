@@ -492,7 +492,7 @@ def test_stored_program_gives_the_same_results_and_is_not_retraced(
 
     model, rates, *_ = small_search
     gait = Gait("continuous")
-    monkeypatch.setattr(_exported, "_cache_dir", lambda: tmp_path / "exported")
+    monkeypatch.setattr(_exported, "exported_dir", lambda: tmp_path / "exported")
     monkeypatch.setattr(_exported, "_LOADED", {})
     traced = []
 
@@ -511,7 +511,7 @@ def test_stored_program_gives_the_same_results_and_is_not_retraced(
         load_traces = list(traced)
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
-    monkeypatch.setattr(_exported, "_cache_dir", lambda: None)
+    monkeypatch.setattr(_exported, "exported_dir", lambda: None)
     plain = batch_newton(model, gait, rates, settings=SETTINGS)  # traced as usual
     assert len(files) == 1
     assert "flat" in stored_traces and "flat" not in load_traces
@@ -531,7 +531,7 @@ def test_stored_program_failures_warn_and_fall_back(tmp_path, monkeypatch):
     monkeypatch.setattr(_exported, "_LOADED", {})
     monkeypatch.setattr(_exported, "_UNEXPORTABLE", set())
     folder = tmp_path / "exported"
-    monkeypatch.setattr(_exported, "_cache_dir", lambda: folder)
+    monkeypatch.setattr(_exported, "exported_dir", lambda: folder)
     args = (jnp.arange(3.0),)
 
     def double(x):
@@ -562,7 +562,7 @@ def test_stored_program_failures_warn_and_fall_back(tmp_path, monkeypatch):
     assert len(traced) == 1
 
     (tmp_path / "a-file").write_text("")
-    monkeypatch.setattr(_exported, "_cache_dir", lambda: tmp_path / "a-file" / "exported")
+    monkeypatch.setattr(_exported, "exported_dir", lambda: tmp_path / "a-file" / "exported")
     with pytest.warns(RuntimeWarning, match="cannot store the program 'triple'"):
         stored = _exported.exported_program("triple", lambda x: 3 * x, args)
     np.testing.assert_array_equal(stored.lower(*args).compile()(*args), [0.0, 3.0, 6.0])
@@ -576,7 +576,7 @@ STORED_SHARDED_SCRIPT = textwrap.dedent("""
     from jaxbrach.searcher import SearchSettings, batch_newton, energy_phase_grid
     from jaxbrach.gait.shooting import Gait
     folder = Path(sys.argv[1])
-    _exported._cache_dir = lambda: folder
+    _exported.exported_dir = lambda: folder
     rates, _, _ = energy_phase_grid(jb.two_link(), 40, (4.0, 16.0))
     traced = []
     jax.monitoring.register_event_duration_secs_listener(
@@ -591,7 +591,7 @@ STORED_SHARDED_SCRIPT = textwrap.dedent("""
     store = run()  # traces and stores
     _exported._LOADED.clear()  # as a new process: load the file
     load = run()
-    _exported._cache_dir = lambda: None
+    _exported.exported_dir = lambda: None
     plain = run()  # traced as usual
     files = [p.name for p in folder.glob("search-chunk-*.bin")]
     print(json.dumps({"store": store, "load": load, "plain": plain, "files": files}))

@@ -55,11 +55,6 @@ def exported_dir() -> Path | None:
     return None if root is None else root / "exported"
 
 
-# The folder `exported_program` uses, looked up by this name at each call: tests point it
-# elsewhere (tests/test_search.py sets `_cache_dir`).  Others read `exported_dir()`.
-_cache_dir = exported_dir
-
-
 @functools.cache
 def _code_fingerprint() -> str:
     h = hashlib.sha256()
@@ -204,7 +199,7 @@ def exported_program(name: str, fn: Callable, args: tuple) -> _Stored | None:
     Returns None when the compilation cache is off or the program cannot be stored (then
     use the jitted `fn` as usual).
     """
-    folder = _cache_dir()
+    folder = exported_dir()  # looked up at each call (tests point it elsewhere)
     if folder is None:
         return None
     key = program_key(name, args)
