@@ -151,23 +151,7 @@ def run_to_event(
 
 def run_to_time(model: Chain, free: bool, y0, t0, t1, integ: Integrator, saveat=None):
     """Integrate one phase over a fixed interval (verification and pictures)."""
-    import diffrax
-
-    sol = diffeqsolve(
-        diffrax.ODETerm(field(free, integ.mass_solve)),
-        integ.diffrax_solver(),
-        t0,
-        t1,
-        None,
-        y0,
-        args=(model, None),
-        saveat=saveat if saveat is not None else diffrax.SaveAt(t1=True),
-        stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
-        max_steps=integ.max_steps,
-        adjoint=integ.diffrax_adjoint(),
-        throw=False,
-    )
-    return sol
+    return _over_interval(field(free, integ.mass_solve), t0, t1, y0, (model, None), integ, saveat)
 
 
 def run_for_duration(model: Chain, free: bool, y0, duration, integ: Integrator, saveat=None):
@@ -186,21 +170,27 @@ def run_for_duration(model: Chain, free: bool, y0, duration, integ: Integrator, 
     Returns:
         The diffrax solution (`throw=False`: check `sol.result`); its times are tau.
     """
-    import diffrax
-
     f = field(free, integ.mass_solve)
 
     def scaled(tau, y, args):
         return args[1] * f(tau, y, (args[0], None))
 
+    return _over_interval(scaled, 0.0, 1.0, y0, (model, duration), integ, saveat)
+
+
+def _over_interval(vector_field, t0, t1, y0, args, integ: Integrator, saveat):
+    """One diffrax solve of `vector_field(t, y, args)` from t0 to t1 with `integ`'s solver,
+    step-size controller, step cap and adjoint; `saveat` None: the end state."""
+    import diffrax
+
     return diffeqsolve(
-        diffrax.ODETerm(scaled),
+        diffrax.ODETerm(vector_field),
         integ.diffrax_solver(),
-        0.0,
-        1.0,
+        t0,
+        t1,
         None,
         y0,
-        args=(model, duration),
+        args=args,
         saveat=saveat if saveat is not None else diffrax.SaveAt(t1=True),
         stepsize_controller=diffrax.PIDController(rtol=integ.rtol, atol=integ.atol),
         max_steps=integ.max_steps,
