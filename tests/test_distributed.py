@@ -9,6 +9,7 @@ import os
 import socket
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -98,6 +99,23 @@ def reference(launched):
     guesses, _, _ = energy_phase_grid(model, GRID, (0.5, 30.0))  # the command's default range
     settings = SearchSettings(chunk=CHUNK, workers=1)
     return search(model, Gait("continuous"), guesses, settings=settings)
+
+
+def test_importing_any_module_starts_no_backend():
+    """A `--distributed` command joins its cluster before any JAX computation, after its
+    imports: no jaxbrach module may run a JAX operation when imported (one did: an
+    optimistix result table built at import, with `Enumeration.promote`)."""
+    code = textwrap.dedent("""
+        import importlib, pkgutil, jaxbrach
+        from jax._src import xla_bridge
+        for m in pkgutil.walk_packages(jaxbrach.__path__, "jaxbrach."):
+            if not m.name.endswith("__main__"):
+                importlib.import_module(m.name)
+                assert not xla_bridge.backends_are_initialized(), m.name
+        print("none")
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env())
+    assert done.returncode == 0 and done.stdout.strip() == "none", done.stderr[-2000:]
 
 
 def test_two_processes_match_one_process(tmp_path, launched, request):

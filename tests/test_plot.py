@@ -105,11 +105,11 @@ def test_snapshot_times(cases, name):
     np.testing.assert_allclose(catch["swing hand"], [rec.holds[1], 0.0], atol=1e-8)
 
 
-# ---------------------------------------------------------------- hand distance
+# ---------------------------------------------------------------- hand to hold
 @pytest.mark.parametrize("name", CASES)
 def test_hand_distance_meets_hold_flat(cases, name):
     model, rec = cases[name]
-    t, dx, dy = _plot.hand_distance(model, rec)
+    t, dx, dy = _plot.hand_to_hold(model, rec)
     assert t[-1] == pytest.approx(rec.t_catch)
     assert np.all(np.diff(t) > 0)
     assert abs(dy[-1]) < 1e-6
@@ -154,7 +154,7 @@ def test_massless_arm_model_draws(tmp_path):
     rec = simulate_strides(
         model, Gait("ricochet"), s.params, s.half.t_release, s.half.t_section, 1, samples=17
     )
-    t, dx, dy = _plot.hand_distance(model, rec)
+    t, dx, dy = _plot.hand_to_hold(model, rec)
     assert abs(dx[-1]) < 1e-6 and abs(dy[-1]) < 1e-6
     _check_png(_plot.plot_snapshots(model, rec, tmp_path / "pm.png"))
 

@@ -205,7 +205,7 @@ def test_event_root_workaround_is_scoped_to_the_stride_map():
     from jaxbrach.hybrid.phases import Integrator
 
     integ = Integrator()
-    assert type(stages._root_finder(integ)) is stages.NewtonFromStepStart
+    assert type(stages.stride_event_root_finder(integ)) is stages.NewtonFromStepStart
     assert type(phases.event_root_finder(integ)) is optx.Newton
 
 

@@ -26,6 +26,7 @@ output, the half stride included, carries its tangent.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import equinox as eqx
 import equinox.internal as eqxi
@@ -328,13 +329,20 @@ class ShootingNewton(optx.AbstractRootFinder):
         return y, (r, hs, p), {}
 
 
+@functools.cache
 def _optx_values() -> np.ndarray:
     """The optimistix result value standing for each `RESULTS` value: optimistix's own items
     themselves, the step cap nonlinear_max_steps_reached, a singular Jacobian singular, not
     finite nonfinite; every other failure (out of range, an event not reached) is
-    nonlinear_divergence."""
+    nonlinear_divergence.
+
+    Built at the first trace, not at import: `RESULTS.promote` runs a JAX operation, and a
+    JAX operation at import would start the backend before a `--distributed` command can
+    join its cluster (`distributed.join`).  Concrete inside the trace
+    (`jax.ensure_compile_time_eval`)."""
     out = np.full(len(RESULT_NAMES), int(optx.RESULTS.nonlinear_divergence._value), np.int32)
-    inherited = [(RESULTS.promote(item), item) for item in optx.RESULTS._name_to_item.values()]
+    with jax.ensure_compile_time_eval():
+        inherited = [(RESULTS.promote(it), it) for it in optx.RESULTS._name_to_item.values()]
     for ours, theirs in inherited + [
         (RESULTS.newton_failed, optx.RESULTS.nonlinear_max_steps_reached),
         (RESULTS.singular_jacobian, optx.RESULTS.singular),
@@ -344,14 +352,11 @@ def _optx_values() -> np.ndarray:
     return out
 
 
-_OPTX_VALUES = _optx_values()
-
-
 def _optx_result(result: RESULTS) -> optx.RESULTS:
     """The optimistix result standing for a `RESULTS` item (`_optx_values`): one lookup, the
     cheapest form under vmap (a chain of `where`s is 0.5% more of the batched search's
     program)."""
-    value = jnp.asarray(_OPTX_VALUES)[result._value]
+    value = jnp.asarray(_optx_values())[result._value]
     return eqx.tree_at(lambda item: item._value, optx.RESULTS.successful, value)
 
 
