@@ -55,9 +55,14 @@ def cmd_search_distributed(args) -> int:
             n = len(share(len(guesses), cluster.process_id, cluster.num_processes))
             bar = line.wrap(search_bar(n))
         res = distributed_search(
-            cluster, model, gait, guesses, release_deg=args.release, settings=settings,
+            cluster,
+            model,
+            gait,
+            guesses,
+            release_deg=args.release,
+            settings=settings,
             progress=bar,
-        )  # fmt: skip
+        )
         if not cluster.is_main:
             return lambda: status_line(res.line()) or EXIT_OK
         out = result_doc(args, model, gait, res, processes=cluster.num_processes)

@@ -85,10 +85,15 @@ def continue_one(path, args, label, on_point=None, show_progress=None):
         bar = _both(bar, on_point)
     try:
         return continue_gait(
-            model, gait, point, args.param, args.to,
-            fix_rates=_fixed(args.fix_rate, model.n), settings=settings_from_args(args),
+            model,
+            gait,
+            point,
+            args.param,
+            args.to,
+            fix_rates=_fixed(args.fix_rate, model.n),
+            settings=settings_from_args(args),
             on_point=bar,
-        )  # fmt: skip
+        )
     except ValueError as e:
         raise BadInput(f"{path}: {e}") from None
     except RuntimeError as e:  # the start is no solution here: a result, not bad input
@@ -132,11 +137,20 @@ class _Failed:
 
     def doc(self) -> dict:
         return {
-            "model": self.model.name, "gait": self.gait.kind, "start_gait": self.gait.kind,
-            "param_name": self.param, "parameters": self.model.parameters(), "branch": [],
-            "folds": [], "branch_points": [], "ended": "start_failed",
-            "message": self.message, "end_gait": None, "final": None, "n_points": 0,
-        }  # fmt: skip
+            "model": self.model.name,
+            "gait": self.gait.kind,
+            "start_gait": self.gait.kind,
+            "param_name": self.param,
+            "parameters": self.model.parameters(),
+            "branch": [],
+            "folds": [],
+            "branch_points": [],
+            "ended": "start_failed",
+            "message": self.message,
+            "end_gait": None,
+            "final": None,
+            "n_points": 0,
+        }
 
 
 def family_reports(fam, strides: int):

@@ -60,8 +60,10 @@ def _summary(doc: dict) -> str:
         )
     if doc["final"]:
         f = doc["final"]
-        lines.append(f"  final: {', '.join(f'{r:.10g}' for r in f['rates'])} "
-                     f"(residual {f['residual']:.1e}, {f['result']})")  # fmt: skip
+        lines.append(
+            f"  final: {', '.join(f'{r:.10g}' for r in f['rates'])} "
+            f"(residual {f['residual']:.1e}, {f['result']})"
+        )
     for a in doc["alternatives"]:
         lines.append(f"  alternative: {', '.join(f'{r:.10g}' for r in a['rates'])}")
     return "\n".join(lines)
@@ -98,8 +100,15 @@ def cmd_homotopy(args) -> int:
     with terminate_as_interrupt():
         try:
             check_path(model.name, args.to)
-            h = homotopy(model, gait, point, args.to, args.release, via_release=args.via_release,
-                         on_point=homotopy_bar(not args.no_progress))  # fmt: skip
+            h = homotopy(
+                model,
+                gait,
+                point,
+                args.to,
+                args.release,
+                via_release=args.via_release,
+                on_point=homotopy_bar(not args.no_progress),
+            )
         except ValueError as e:
             raise BadInput(str(e)) from None
         except RuntimeError as e:  # a leg's start is not a solution: the path cannot begin
@@ -158,8 +167,12 @@ def add_parser(sub) -> None:
     sp.add_argument("file", metavar="FILE", help="a solution file of the source model")
     sp.add_argument("--to", required=True, metavar="MODEL", help="three-link or five-link")
     sp.add_argument("--release", type=float, metavar="DEG", help="target release angle (degrees)")
-    sp.add_argument("--via-release", type=float, metavar="DEG",
-                    help="continuous source: change the model at this release angle")  # fmt: skip
+    sp.add_argument(
+        "--via-release",
+        type=float,
+        metavar="DEG",
+        help="continuous source: change the model at this release angle",
+    )
     sp.add_argument(
         "--strides", type=int, default=3, help="strides simulated to verify (default 3)"
     )

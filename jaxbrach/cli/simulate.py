@@ -114,8 +114,16 @@ def simulate_grid_chunks(model, gait, rates, release, points, strides, batch, ba
             bar(lo + min(done, m), total, k, n)
 
         padded = part + [part[-1]] * (bs - m)
-        got = simulate_grid(model, gait, rates, release, padded, strides, chunk=bs,
-                            progress=None if bar is None else show)  # fmt: skip
+        got = simulate_grid(
+            model,
+            gait,
+            rates,
+            release,
+            padded,
+            strides,
+            chunk=bs,
+            progress=None if bar is None else show,
+        )
         sims += got[:m]
 
 
@@ -282,7 +290,7 @@ def _run_strides(args, head, model, gait, rates, release, base) -> int:
 
 def add_parser(sub) -> None:
     """Register `jaxbrach simulate`."""
-    from .names import GRID_CHUNK  # (the analysis room is heavy)
+    from .names import GRID_CHUNK  # (not from stride/: it imports the heavy dynamics)
 
     sp = sub.add_parser(
         "simulate",

@@ -122,8 +122,11 @@ def cmd_stability(args) -> int:
                 status_line(f"point {i}/{n}")
 
         al = floquet_along(branch, fd=not args.no_fd, on_point=tick)
-        out |= {"along": al["along"], "along_param": al["param_name"],
-                "transitions": al["transitions"]}  # fmt: skip
+        out |= {
+            "along": al["along"],
+            "along_param": al["param_name"],
+            "transitions": al["transitions"],
+        }
         if args.file is None:
             out |= {"model": al["model"], "gait": al["gait"]}
         text.append(_along_text(al))

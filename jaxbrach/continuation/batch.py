@@ -29,9 +29,16 @@ from .run import Prepared, finish, param_range, prepare
 
 @jit
 def correct_many(
-    problem: ShootingProblem, x_pred, a, b, tau_ref, point, metric: Metric,
-    newton: Newton = CORRECTOR, integ: Integrator = Integrator(),
-) -> Step:  # fmt: skip
+    problem: ShootingProblem,
+    x_pred,
+    a,
+    b,
+    tau_ref,
+    point,
+    metric: Metric,
+    newton: Newton = CORRECTOR,
+    integ: Integrator = Integrator(),
+) -> Step:
     """`corrector.correct` over a batch (leading axis of every argument but the problem)."""
 
     def one(xp, aa, bb, tr, pt, m):
@@ -53,7 +60,7 @@ def _run_group(preps: Sequence[Prepared], settings: Continuation) -> list:
     walkers = [
         Walker(
             p.follower, p.first, settings, p.target, param_range(p.model, p.param), p.gait.ricochet
-        )  # fmt: skip
+        )
         for p in preps
     ]
     problem, integ = preps[0].follower.problem, preps[0].integrator
@@ -66,8 +73,17 @@ def _run_group(preps: Sequence[Prepared], settings: Continuation) -> list:
             break
         filled = [a if a is not None else args[live[0]] for a in args]
         x_pred, a, b, tau = (np.stack([np.asarray(f[i], float) for f in filled]) for i in range(4))
-        steps = correct_many(problem, jnp.asarray(x_pred), jnp.asarray(a), jnp.asarray(b),
-                             jnp.asarray(tau), points, metric, CORRECTOR, integ)  # fmt: skip
+        steps = correct_many(
+            problem,
+            jnp.asarray(x_pred),
+            jnp.asarray(a),
+            jnp.asarray(b),
+            jnp.asarray(tau),
+            points,
+            metric,
+            CORRECTOR,
+            integ,
+        )
         steps = jax.tree.map(np.asarray, steps)
         for k in live:
             walkers[k].accept(jax.tree.map(lambda v, k=k: v[k], steps))
@@ -75,9 +91,13 @@ def _run_group(preps: Sequence[Prepared], settings: Continuation) -> list:
 
 
 def continue_many(
-    members: Sequence[tuple], param: str, to: float | None = None, *,
-    settings: Continuation = Continuation(), integrator: Integrator = Integrator(),
-) -> list[Family | Exception]:  # fmt: skip
+    members: Sequence[tuple],
+    param: str,
+    to: float | None = None,
+    *,
+    settings: Continuation = Continuation(),
+    integrator: Integrator = Integrator(),
+) -> list[Family | Exception]:
     """Continue many gaits in one parameter at once.  `members`: (model, gait, point)
     triples.  Returns one `Family` per member, in order, or the exception (ValueError,
     RuntimeError) that stopped that member's start."""

@@ -123,8 +123,9 @@ class Walker:
             name = result_name(s.result)
             return self._refuse(name if name != "successful" else ("jump" if jump else "turn"))
         p, q = st.points[-1], to_point(s, st.ds)
-        found = [locate(self.follower, p, q, k, settings, len(st.points) - 1)
-                 for k in _changes(p, q)]  # fmt: skip
+        found = [
+            locate(self.follower, p, q, k, settings, len(st.points) - 1) for k in _changes(p, q)
+        ]
         if any(sp.kind == "branch_point" and not sp.located for sp in found):
             return self._refuse("singular")  # the step crossed a singular point: see _stuck
         st.fails.clear()

@@ -77,14 +77,22 @@ def as_solution(p: Point, n_state: int) -> Solution:
     """A point of a branch as a converged `Solution` (its half stride's times; states not
     kept), for the solve-style report."""
     half = HalfStride(
-        jnp.asarray(p.t_release), jnp.zeros(n_state), jnp.asarray(p.t_section),
-        jnp.zeros(n_state), RESULTS.successful,
-    )  # fmt: skip
+        jnp.asarray(p.t_release),
+        jnp.zeros(n_state),
+        jnp.asarray(p.t_section),
+        jnp.zeros(n_state),
+        RESULTS.successful,
+    )
     r = jnp.asarray(p.residual)
     return Solution(
-        jnp.asarray(p.point), r[None], r, jnp.asarray(p.steps), RESULTS.successful, half,
+        jnp.asarray(p.point),
+        r[None],
+        r,
+        jnp.asarray(p.steps),
+        RESULTS.successful,
+        half,
         jnp.asarray(p.x),
-    )  # fmt: skip
+    )
 
 
 def point_dict(fam: Family, p: Point) -> dict:

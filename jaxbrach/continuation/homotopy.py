@@ -132,9 +132,14 @@ class _Path:
     def leg(self, name, model, gait, point, param, to) -> Family:
         try:
             fam = continue_gait(
-                model, gait, point, param, to, settings=self.settings,
+                model,
+                gait,
+                point,
+                param,
+                to,
+                settings=self.settings,
                 on_point=None if self.on_point is None else (lambda br: self.on_point(name, br)),
-            )  # fmt: skip
+            )
         except Interrupted as e:  # the leg so far (ended "interrupted"), then up
             self.legs.append(Leg(name, e.partial))
             raise
@@ -200,9 +205,16 @@ def homotopy(
         return _run(path, model, gait, np.asarray(point, float), to, release_deg, via_release)
     except KeyboardInterrupt:  # in a leg, between legs, or along an alternative
         raise Interrupted(
-            Homotopy(model.name, to, path.legs, None, path.alternatives, "interrupted",
-                     f"interrupted in leg {len(path.legs)}")
-        ) from None  # fmt: skip
+            Homotopy(
+                model.name,
+                to,
+                path.legs,
+                None,
+                path.alternatives,
+                "interrupted",
+                f"interrupted in leg {len(path.legs)}",
+            )
+        ) from None
 
 
 def _run(path: _Path, model, gait, point, to, release_deg, via_release) -> Homotopy:
@@ -228,8 +240,9 @@ def _run(path: _Path, model, gait, point, to, release_deg, via_release) -> Homot
             if fam.branch.ended != "reached":
                 return _stopped(model, to, path, f"the release leg ended ({fam.branch.message})")
             src, point = _model_of(fam), _point_of(fam)
-    return Homotopy(model.name, to, path.legs, (src, gait, point), path.alternatives,
-                    "reached", f"reached {to}")  # fmt: skip
+    return Homotopy(
+        model.name, to, path.legs, (src, gait, point), path.alternatives, "reached", f"reached {to}"
+    )
 
 
 def _stopped(model: Chain, to: str, path: _Path, why: str) -> Homotopy:

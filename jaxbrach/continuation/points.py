@@ -162,10 +162,19 @@ class Branch:
 def to_point(s: Step, ds: float) -> Point:
     f = lambda a: float(np.asarray(a))  # noqa: E731
     return Point(
-        np.asarray(s.x), np.asarray(s.point), f(s.residual_max), int(s.steps), ds,
-        np.asarray(s.tau), f(s.det), np.asarray(s.J_z), f(s.t_release), f(s.t_section),
-        f(s.release_rate), f(s.stride_length),
-    )  # fmt: skip
+        np.asarray(s.x),
+        np.asarray(s.point),
+        f(s.residual_max),
+        int(s.steps),
+        ds,
+        np.asarray(s.tau),
+        f(s.det),
+        np.asarray(s.J_z),
+        f(s.t_release),
+        f(s.t_section),
+        f(s.release_rate),
+        f(s.stride_length),
+    )
 
 
 class Follower:
@@ -178,9 +187,16 @@ class Follower:
 
     def call(self, x_pred, a, b, tau_ref) -> Step:
         return correct(
-            self.problem, jnp.asarray(x_pred), jnp.asarray(a), jnp.asarray(b),
-            jnp.asarray(tau_ref), self.point, self.metric, CORRECTOR, self.integ,
-        )  # fmt: skip
+            self.problem,
+            jnp.asarray(x_pred),
+            jnp.asarray(a),
+            jnp.asarray(b),
+            jnp.asarray(tau_ref),
+            self.point,
+            self.metric,
+            CORRECTOR,
+            self.integ,
+        )
 
     def arclength_args(self, p: Point, ds: float, tau=None):
         """(x_pred, a, b, tau_ref): predict from p along tau (default p.tau) by ds; the

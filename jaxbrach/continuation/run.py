@@ -132,9 +132,14 @@ def continue_gait(
     prep = prepare(model, gait, point, param, to, fix_rates, settings, integrator)
     try:
         br = follow(
-            prep.follower, prep.first, settings, prep.target, param_range(model, param),
-            prep.gait.ricochet, on_point,
-        )  # fmt: skip
+            prep.follower,
+            prep.first,
+            settings,
+            prep.target,
+            param_range(model, param),
+            prep.gait.ricochet,
+            on_point,
+        )
     except Interrupted as e:  # the points so far, as the family's (partial) branch
         raise Interrupted(
             Family(prep.model, prep.gait, param, e.partial, start_gait=prep.start_gait)
@@ -158,8 +163,9 @@ class Prepared:
     integrator: Integrator
 
 
-def prepare(model, gait, point, param, to, fix_rates=(), settings=Continuation(),
-            integrator=Integrator()) -> Prepared:  # fmt: skip
+def prepare(
+    model, gait, point, param, to, fix_rates=(), settings=Continuation(), integrator=Integrator()
+) -> Prepared:
     """Check the input, build the problem and correct the first point (see
     `continue_gait`)."""
     check_target(model, param, to)
@@ -176,8 +182,9 @@ def prepare(model, gait, point, param, to, fix_rates=(), settings=Continuation()
         metric = Metric.make(unit_scales(problem, x0, target), settings.theta)
         follower = Follower(problem, jnp.asarray(point, float), metric, integrator)
         first = start(follower, x0, 1.0 if target is None else math.copysign(1.0, target - x0[-1]))
-    return Prepared(model, gait, param, to, target, follower, first, start_gait,
-                    tuple(fix_rates), integrator)  # fmt: skip
+    return Prepared(
+        model, gait, param, to, target, follower, first, start_gait, tuple(fix_rates), integrator
+    )
 
 
 def finish(prep: Prepared, br: Branch) -> Family:
@@ -201,9 +208,13 @@ def finish(prep: Prepared, br: Branch) -> Family:
 
 
 def switch_branch(
-    fam: Family, bp, sign: float = 1.0, to: float | None = None,
-    settings: Continuation = Continuation(), integrator: Integrator = Integrator(),
-) -> Family:  # fmt: skip
+    fam: Family,
+    bp,
+    sign: float = 1.0,
+    to: float | None = None,
+    settings: Continuation = Continuation(),
+    integrator: Integrator = Integrator(),
+) -> Family:
     """Follow the other branch at a located branch point `bp` (a `Special` of
     `fam.branch.branch_points`) in the direction `sign * bp.direction` (the kernel vector of
     J_z w-orthogonal to the family's own tangent), towards `to` (user units)."""
@@ -211,8 +222,9 @@ def switch_branch(
     follower = Follower(br.problem, jnp.asarray(br.points[0].point), br.metric, integrator)
     first = dataclasses.replace(bp.at, tau=sign * np.asarray(bp.direction), ds=0.0)
     target = None if to is None else to_internal(fam.param, to)
-    other = follow(follower, first, settings, target, param_range(fam.model, fam.param),
-                   fam.gait.ricochet)  # fmt: skip
+    other = follow(
+        follower, first, settings, target, param_range(fam.model, fam.param), fam.gait.ricochet
+    )
     if other.ended == "reached":
         other.message = f"reached {fam.param} = {to:.10g}"
     return Family(fam.model, fam.gait, fam.param, other, start_gait=fam.start_gait)

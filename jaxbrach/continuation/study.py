@@ -90,11 +90,18 @@ def _solve_row(problem: ShootingProblem, names: tuple, values, u0, points, newto
 
     def one(v, u, p):
         model = problem.model.replace({names[0]: v[0], names[1]: v[1]})
-        out = newton_solve(ShootingProblem(model, problem.gait, problem.unknowns), u, p, newton,
-                           integ)  # fmt: skip
+        out = newton_solve(
+            ShootingProblem(model, problem.gait, problem.unknowns), u, p, newton, integ
+        )
         stride = 2.0 * model.shoulder(out.half.y_section, problem.gait.ricochet)[0][0]
-        return (out.point, out.result._value, out.residual_max, out.half.t_release,
-                out.half.t_section, stride)  # fmt: skip
+        return (
+            out.point,
+            out.result._value,
+            out.residual_max,
+            out.half.t_release,
+            out.half.t_section,
+            stride,
+        )
 
     return jax.vmap(one)(values, u0, points)
 
@@ -113,8 +120,15 @@ class _Row:
     def __call__(self, values, u0, points) -> dict:
         self.calls += 1
         f = jnp.asarray
-        out = _solve_row(self.problem, self.names, f(values, float), f(u0, float),
-                         f(points, float), self.newton, self.integ)  # fmt: skip
+        out = _solve_row(
+            self.problem,
+            self.names,
+            f(values, float),
+            f(u0, float),
+            f(points, float),
+            self.newton,
+            self.integ,
+        )
         keys = ("point", "code", "rmax", "t_release", "t_section", "stride")
         return dict(zip(keys, (np.asarray(o) for o in out)))
 
@@ -136,8 +150,9 @@ class _Field:
 
     def __init__(self, ny: int, nx: int, point0: np.ndarray):
         self.point0 = point0
-        self.data = {k: np.full((ny, nx), np.nan) for k in ("rmax", "t_release", "t_section",
-                                                             "stride")}  # fmt: skip
+        self.data = {
+            k: np.full((ny, nx), np.nan) for k in ("rmax", "t_release", "t_section", "stride")
+        }
         self.data["point"] = np.full((ny, nx, point0.size), np.nan)
         self.data["code"] = np.full((ny, nx), NOT_REACHED, dtype=int)
 
@@ -299,8 +314,10 @@ def _seed_list(model: Chain, gaits) -> list[tuple[str, Gait, list, float | None]
 
 def _check_axes(model: Chain, axes) -> tuple[tuple[str, str], np.ndarray, np.ndarray]:
     if not isinstance(axes, Mapping) or len(axes) != 2:
-        raise ValueError('axes must be a dict of exactly two parameter names -> values, e.g. '
-                         '{"arm.mass": [...], "arm.com": [...]}')  # fmt: skip
+        raise ValueError(
+            "axes must be a dict of exactly two parameter names -> values, e.g. "
+            '{"arm.mass": [...], "arm.com": [...]}'
+        )
     names = tuple(axes)
     check_names(model.structure, names, model.name)
     xs, ys = (np.asarray(axes[n], float).ravel() for n in names)
@@ -317,8 +334,10 @@ def _solve_seed(row: _Row, gait: Gait, rates, rel, base, nx: int, label: str) ->
     vals = np.tile(np.asarray(base, float), (nx, 1))
     out = row(vals, np.tile(p0[: row.n], (nx, 1)), np.tile(p0, (nx, 1)))
     if int(out["code"][0]) != SUCCESS:
-        raise ValueError(f"seed {label}: no gait at the model's parameters from {list(rates)} "
-                         f"({RESULT_NAMES[int(out['code'][0])]})")  # fmt: skip
+        raise ValueError(
+            f"seed {label}: no gait at the model's parameters from {list(rates)} "
+            f"({RESULT_NAMES[int(out['code'][0])]})"
+        )
     return out["point"][0]
 
 
@@ -327,10 +346,13 @@ def _judge_field(model, gait, names, xs, ys, f: _Field) -> dict:
     because, reason: the failed criterion of largest deviation) and verified on one stride
     of the JAX stride map (violations: `judge.verify`)."""
     ny, nx = f.code.shape
-    out = {"gibbon_like": np.zeros((ny, nx), bool), "score": np.zeros((ny, nx)),
-           "reason": np.full((ny, nx), "", dtype=object),
-           "because": [[None] * nx for _ in range(ny)],
-           "violations": [[None] * nx for _ in range(ny)]}  # fmt: skip
+    out = {
+        "gibbon_like": np.zeros((ny, nx), bool),
+        "score": np.zeros((ny, nx)),
+        "reason": np.full((ny, nx), "", dtype=object),
+        "because": [[None] * nx for _ in range(ny)],
+        "violations": [[None] * nx for _ in range(ny)],
+    }
     for i, j in zip(*np.nonzero(f.found)):
         m = model.replace({names[0]: xs[j], names[1]: ys[i]})
         rec = simulate_strides(m, gait, f.point[i, j], f.t_release[i, j], f.t_section[i, j], 1)
@@ -386,8 +408,15 @@ def parameter_study(
         row = rows.setdefault(gait, _Row(model, gait, names, newton, integrator))
         point0 = _solve_seed(row, gait, rates, rel, base, len(xs), label)
         fields.append((gait, _follow(row, point0, xs, ys, base, substeps)))
-        seeds.append({"label": label, "gait": gait.kind, "crossing": gait.crossing,
-                      "release_deg": rel, "rates": point0[: model.n].tolist()})  # fmt: skip
+        seeds.append(
+            {
+                "label": label,
+                "gait": gait.kind,
+                "crossing": gait.crossing,
+                "release_deg": rel,
+                "rates": point0[: model.n].tolist(),
+            }
+        )
     t1 = time.perf_counter()
     judged = [_judge_field(model, g, names, xs, ys, f) for g, f in fields]
     t2 = time.perf_counter()
@@ -411,16 +440,27 @@ def _assemble(model, names, values, base, seeds, fields, judged, seconds, calls)
         return np.where(found, a, np.nan)
 
     return ParameterStudy(
-        model=model.name, names=names, values=values, base=tuple(float(b) for b in base),
-        seeds=seeds, result=np.stack([f.code for _, f in fields]), found=found,
+        model=model.name,
+        names=names,
+        values=values,
+        base=tuple(float(b) for b in base),
+        seeds=seeds,
+        result=np.stack([f.code for _, f in fields]),
+        found=found,
         rates=np.where(found[..., None], np.stack([f.point[..., :n] for _, f in fields]), np.nan),
         period=masked(np.stack([2 * f.t_section for _, f in fields])),
         stride_length=masked(np.stack([f.stride for _, f in fields])),
-        gibbon_like=like, score=score, because=[j["because"] for j in judged],
-        reason=stack("reason"), violations=[j["violations"] for j in judged],
-        duplicate_of=_duplicates(seeds, fields), outcome=outcome, best=best,
-        seconds=seconds, row_calls=calls,
-    )  # fmt: skip
+        gibbon_like=like,
+        score=score,
+        because=[j["because"] for j in judged],
+        reason=stack("reason"),
+        violations=[j["violations"] for j in judged],
+        duplicate_of=_duplicates(seeds, fields),
+        outcome=outcome,
+        best=best,
+        seconds=seconds,
+        row_calls=calls,
+    )
 
 
 def _duplicates(seeds, fields, tol: float = 1e-6) -> np.ndarray:

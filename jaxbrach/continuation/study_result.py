@@ -89,27 +89,38 @@ class ParameterStudy:
         def entry(s, i, j):
             ok = bool(self.found[s, i, j])
             return {
-                "row": i, "column": j, "result": self.result_name(s, i, j),
+                "row": i,
+                "column": j,
+                "result": self.result_name(s, i, j),
                 "rates": [num(v) for v in self.rates[s, i, j]] if ok else None,
                 "period": num(self.period[s, i, j]),
                 "stride_length": num(self.stride_length[s, i, j]),
                 "gibbon_like": bool(self.gibbon_like[s, i, j]),
-                "gibbon_score": float(self.score[s, i, j]), "because": self.because[s][i][j],
-                "reason": str(self.reason[s, i, j]), "violations": self.violations[s][i][j],
+                "gibbon_score": float(self.score[s, i, j]),
+                "because": self.because[s][i][j],
+                "reason": str(self.reason[s, i, j]),
+                "violations": self.violations[s][i][j],
                 "duplicate_of": int(self.duplicate_of[s, i, j]),
-            }  # fmt: skip
+            }
 
         ny, nx = self.outcome.shape
         return {
             "model": self.model,
-            "axes": [{"name": n, "values": [float(v) for v in vals]}
-                     for n, vals in zip(self.names, self.values)],
-            "base": dict(zip(self.names, self.base)), "outcomes": list(OUTCOMES),
-            "outcome": self.outcome.tolist(), "best": self.best.tolist(),
-            "seeds": [{**seed, "points": [entry(s, i, j) for i in range(ny) for j in range(nx)]}
-                      for s, seed in enumerate(self.seeds)],
-            "seconds": self.seconds, "row_calls": self.row_calls,
-        }  # fmt: skip
+            "axes": [
+                {"name": n, "values": [float(v) for v in vals]}
+                for n, vals in zip(self.names, self.values)
+            ],
+            "base": dict(zip(self.names, self.base)),
+            "outcomes": list(OUTCOMES),
+            "outcome": self.outcome.tolist(),
+            "best": self.best.tolist(),
+            "seeds": [
+                {**seed, "points": [entry(s, i, j) for i in range(ny) for j in range(nx)]}
+                for s, seed in enumerate(self.seeds)
+            ],
+            "seconds": self.seconds,
+            "row_calls": self.row_calls,
+        }
 
     def __repr__(self) -> str:
         ny, nx = self.outcome.shape

@@ -89,8 +89,15 @@ def finish_zero_flight(model: Chain, gait: Gait, p: Point, fix_rates, integ: Int
     return rates
 
 
-def first_point(problem: ShootingProblem, model: Chain, gait: Gait, point, fix_rates,
-                integ: Integrator, settings: Continuation) -> tuple[Follower, Point]:  # fmt: skip
+def first_point(
+    problem: ShootingProblem,
+    model: Chain,
+    gait: Gait,
+    point,
+    fix_rates,
+    integ: Integrator,
+    settings: Continuation,
+) -> tuple[Follower, Point]:
     """(follower, first point) of the ricochet family (`problem`: rates and release, the
     release last) of the continuous gait at `point`, oriented away from zero flight.
 
@@ -159,9 +166,14 @@ def _by_rate(model: Chain, gait: Gait, fix_rates) -> ShootingProblem:
 
 
 def zero_flight_start(
-    problem: ShootingProblem, model: Chain, gait: Gait, rates, fix_rates, integ: Integrator,
+    problem: ShootingProblem,
+    model: Chain,
+    gait: Gait,
+    rates,
+    fix_rates,
+    integ: Integrator,
     factor: float = 0.01,
-):  # fmt: skip
+):
     """The first point of the ricochet family (`problem`: rates and release) of a
     continuous-contact gait (one-link support arm): released by rate at eps and 2 eps (eps
     = factor * max |rate|), each solved for the rates; returns (x at eps with theta_rel =

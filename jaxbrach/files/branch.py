@@ -58,7 +58,11 @@ def branch_points(doc) -> tuple[dict, Gait, list[tuple[float, Chain, list, float
             raise ValueError(f"point {i + 1} of a ricochet family has no release_deg")
         model = base.replace(p["parameters"]) if isinstance(p.get("parameters"), dict) else base
         out.append(
-            (float(p["param"]), model, [float(r) for r in rates],
-             math.radians(rel) if gait.ricochet else None)
-        )  # fmt: skip
+            (
+                float(p["param"]),
+                model,
+                [float(r) for r in rates],
+                math.radians(rel) if gait.ricochet else None,
+            )
+        )
     return fam, gait, out

@@ -131,8 +131,11 @@ def stride_map_first(
     m = verify_gait(model, gait, p[:n], float(p[n]) if gait.ricochet else None, strides)
     t_catch = m["catch_times"][0]
     if not gait.ricochet and t_catch < t_section - 1e-6:
-        return {**m, "verified_on": f"the hand is at the ceiling at rest at t = {t_catch:.6g} s, "
-                f"before the section at {t_section:.6g} s, and is caught there"}  # fmt: skip
+        return {
+            **m,
+            "verified_on": f"the hand is at the ceiling at rest at t = {t_catch:.6g} s, "
+            f"before the section at {t_section:.6g} s, and is caught there",
+        }
     failed = violations({**m, "residual": residual})
     return {**m, "verified_on": "stride map" if not failed else failed[0]}
 

@@ -49,19 +49,28 @@ def _row(model, gait, point, published, route: str, t0: float, strides: int):
     sol = solve(model, gait, list(point[:n]), release_deg=release, integrator=precise())
     report = solution_report(model, gait, sol, strides)
     row = {
-        "model": model.name, "gait": gait.kind, "release_deg": release, "crossing": None,
-        "reached_by": "homotopy", "route": route, "guess": None,
+        "model": model.name,
+        "gait": gait.kind,
+        "release_deg": release,
+        "crossing": None,
+        "reached_by": "homotopy",
+        "route": route,
+        "guess": None,
         "published_rates": None if published is None else published.values,
         "published_text": [] if published is None else list(published.rates),
         "rates": report["rates"],
         "digits_matched": 0 if published is None else digits_matched(report["rates"], published),
-        "digits_printed": 0, "converged": report["converged"], "residual": report["residual"],
-        "energy_drift": report["energy_drift"], "catch_speed": report["catch_speed"],
+        "digits_printed": 0,
+        "converged": report["converged"],
+        "residual": report["residual"],
+        "energy_drift": report["energy_drift"],
+        "catch_speed": report["catch_speed"],
         "periodicity_error": report["periodicity_error"],
-        "stride_length": report["stride_length"], "stride_period": report["stride_period"],
+        "stride_length": report["stride_length"],
+        "stride_period": report["stride_period"],
         "note": "reached by homotopy from a two-link gait (no three- or five-link guess)",
         "seconds": time.perf_counter() - t0,
-    }  # fmt: skip
+    }
     return row, report
 
 
@@ -81,8 +90,10 @@ def reproduce_by_homotopy(strides: int = 3, progress=None) -> list[tuple[dict, t
     out = []
     if h3.final is None:
         return out
-    route3 = (f"two-link ricochet search at 20° ({info['n_distinct']} gaits; the dominant "
-              f"gibbon-like one), torso.com 0 -> p_t")  # fmt: skip
+    route3 = (
+        f"two-link ricochet search at 20° ({info['n_distinct']} gaits; the dominant "
+        f"gibbon-like one), torso.com 0 -> p_t"
+    )
     row, rep = _row(*h3.final, pub[("three-link", "ricochet")], route3, t0, strides)
     out.append((row, (h3.final[0], h3.final[1], rep)))
     t1 = time.perf_counter()

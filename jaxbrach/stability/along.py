@@ -45,9 +45,14 @@ def transitions(along: list) -> list[dict]:
                 est = a["param"] + (b["param"] - a["param"]) * ga / (ga - gb)
             at = 1.0 if (ha + hb) > 0 else -1.0
         out.append(
-            {"from": a["kind"], "to": b["kind"], "between": [a["param"], b["param"]],
-             "param": est, "at": at}
-        )  # fmt: skip
+            {
+                "from": a["kind"],
+                "to": b["kind"],
+                "between": [a["param"], b["param"]],
+                "param": est,
+                "at": at,
+            }
+        )
     return out
 
 

@@ -182,16 +182,23 @@ class GaitMap:
         y0 = np.concatenate([np.zeros(model.n), rates])  # `initial_state`
         z0 = np.asarray(_section_coordinates(anon, jnp.asarray(y0)))
         return cls(
-            anon, bool(gait.ricochet), float(release) if gait.ricochet else 0.0,
-            float(_energy(anon, jnp.asarray(y0))), float(np.sign(rates[0])), z0, y0,
-        )  # fmt: skip
+            anon,
+            bool(gait.ricochet),
+            float(release) if gait.ricochet else 0.0,
+            float(_energy(anon, jnp.asarray(y0))),
+            float(np.sign(rates[0])),
+            z0,
+            y0,
+        )
 
     def _args(self):
         f64 = jnp.float64
         return (
-            jnp.asarray(self.energy, f64), jnp.asarray(self.sign, f64),
-            jnp.asarray(self.ricochet), jnp.asarray(self.release, f64),
-        )  # fmt: skip
+            jnp.asarray(self.energy, f64),
+            jnp.asarray(self.sign, f64),
+            jnp.asarray(self.ricochet),
+            jnp.asarray(self.release, f64),
+        )
 
     def linearize(self, settings=None, integ=None):
         """(J reduced, J full, the gait's stride as numpy) from jax.jacfwd."""
@@ -208,9 +215,13 @@ class GaitMap:
         energy, sign, _, _ = self._args()
         y = _lift(self.model, jnp.asarray(z, jnp.float64), energy, sign)
         r = stride_map(
-            self.model, y, ricochet=self.ricochet, release=self.release,
-            settings=settings, integ=integ,
-        )  # fmt: skip
+            self.model,
+            y,
+            ricochet=self.ricochet,
+            release=self.release,
+            settings=settings,
+            integ=integ,
+        )
         _check_stride(r)
         return np.asarray(_section_coordinates(self.model, r.y))
 
@@ -284,7 +295,7 @@ def trivial_multipliers(J_full: np.ndarray, mu: np.ndarray) -> dict:
         "removed": ["time shift (the section)", "energy (the level E)"],
         "full_state_multipliers": [
             [float(np.real(f)), float(np.imag(f))] for f in np.linalg.eigvals(J_full)
-        ],  # fmt: skip
+        ],
         "time_shift_multiplier": float(np.real(rest[0])) if rest else None,
         "energy_multiplier": float(np.real(rest[-1])) if rest else None,
         "energy_multiplier_error": float(abs(rest[-1] - 1.0)) if rest else None,
@@ -400,12 +411,22 @@ def _from_jacobian(base: dict, J, J_full, r, fd_error, tol) -> Floquet:
     mu, krein = mu[order], [krein[k] for k in order]
     kind, stability = multiplier_kind(mu, tol)
     return Floquet(
-        **base, smooth=True, multipliers=mu, kind=kind, stability=stability,
-        krein=krein if sym_err <= tol else None, jacobian=J, det=float(np.linalg.det(J)),
-        symplectic_error=sym_err, reciprocity_error=reciprocity_error(mu),
-        reversibility_error=reversibility_error(J), fd_error=fd_error, tol=tol,
-        trivial=trivial_multipliers(J_full, mu), periodicity_error=float(r.periodicity_error),
-    )  # fmt: skip
+        **base,
+        smooth=True,
+        multipliers=mu,
+        kind=kind,
+        stability=stability,
+        krein=krein if sym_err <= tol else None,
+        jacobian=J,
+        det=float(np.linalg.det(J)),
+        symplectic_error=sym_err,
+        reciprocity_error=reciprocity_error(mu),
+        reversibility_error=reversibility_error(J),
+        fd_error=fd_error,
+        tol=tol,
+        trivial=trivial_multipliers(J_full, mu),
+        periodicity_error=float(r.periodicity_error),
+    )
 
 
 def floquet(
@@ -454,13 +475,24 @@ def floquet(
         return Floquet(**base, smooth=False, reason=NOT_SMOOTH, catch_speed_fit=fit)
     if model.n == 1:
         return Floquet(
-            **base, smooth=True, multipliers=np.zeros(0, complex), kind="elliptic",
-            stability="neutral", krein=[], jacobian=np.zeros((0, 0)), det=1.0,
-            symplectic_error=0.0, reciprocity_error=0.0, reversibility_error=0.0, tol=tol,
-            trivial={"method": "none needed: the reduced map is 0-dimensional",
-                     "removed": ["time shift (the section)", "energy (the level E)"]},
+            **base,
+            smooth=True,
+            multipliers=np.zeros(0, complex),
+            kind="elliptic",
+            stability="neutral",
+            krein=[],
+            jacobian=np.zeros((0, 0)),
+            det=1.0,
+            symplectic_error=0.0,
+            reciprocity_error=0.0,
+            reversibility_error=0.0,
+            tol=tol,
+            trivial={
+                "method": "none needed: the reduced map is 0-dimensional",
+                "removed": ["time shift (the section)", "energy (the level E)"],
+            },
             note=POINT_MASS_NOTE,
-        )  # fmt: skip
+        )
     J, J_full, r = gm.linearize(settings, integ)
     _check_stride(r)
     if not float(r.periodicity_error) <= PERIODIC_TOL:

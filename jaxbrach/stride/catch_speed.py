@@ -147,13 +147,17 @@ def catch_speed_fit(
     speeds = np.asarray([c.speed for c in cross])
     good = np.asarray([c.caught for c in cross]) & np.isfinite(speeds) & (speeds > 0)
     out = {
-        "exponent": None, "prefactor": None, "fit_residual": None, "eps": eps.tolist(),
+        "exponent": None,
+        "prefactor": None,
+        "fit_residual": None,
+        "eps": eps.tolist(),
         "catch_speed": [float(c.speed) if g else None for c, g in zip(cross, good, strict=True)],
-        "peak_height": [float(c.peak_height) if g else None
-                        for c, g in zip(cross, good, strict=True)],
+        "peak_height": [
+            float(c.peak_height) if g else None for c, g in zip(cross, good, strict=True)
+        ],
         "range": [float(eps.min()), float(eps.max())],
         "perturbation": "rates * sqrt(1 + eps): mid-swing kinetic energy * (1 + eps)",
-    }  # fmt: skip
+    }
     if np.count_nonzero(good) >= 3:
         x, y = np.log(eps[good]), np.log(speeds[good])
         slope, icpt = np.polyfit(x, y, 1)

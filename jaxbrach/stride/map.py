@@ -186,15 +186,31 @@ def _after_catch(c: _Carry, model, t, y, free: bool, back, ea, integ):
     jump = model.energy(y_new) - model.energy(y_post, free_post)
     return eqx.tree_at(
         lambda k: (
-            k.mode, k.t, k.y_pin, k.hold_rel, k.catch_time, k.catch_speed,
-            k.catch_height, k.energy_lost, k.energy_jump, k.caught,
+            k.mode,
+            k.t,
+            k.y_pin,
+            k.hold_rel,
+            k.catch_time,
+            k.catch_speed,
+            k.catch_height,
+            k.energy_lost,
+            k.energy_jump,
+            k.caught,
         ),
         c,
         (
-            jnp.asarray(ON), t, y_new, hold_rel, t, speed, height, lost, jump,
+            jnp.asarray(ON),
+            t,
+            y_new,
+            hold_rel,
+            t,
+            speed,
+            height,
+            lost,
+            jump,
             jnp.asarray(True),
         ),
-    )  # fmt: skip
+    )
 
 
 def _event_args(model, kin, c: _Carry, sign, ricochet, release, s: StrideSettings):
@@ -331,14 +347,27 @@ def stride(
     sign = jnp.where(y[n] < 0, -1.0, 1.0)
     zero = jnp.zeros((), f64)
     c0 = _Carry(
-        mode=jnp.asarray(SWING), count=jnp.asarray(0), t=zero, y_pin=y,
-        y_free=jnp.zeros(2 * n + 4, f64), hold_rel=zero, catch_time=jnp.asarray(jnp.nan),
-        catch_speed=jnp.asarray(jnp.nan), catch_height=jnp.asarray(jnp.nan),
-        energy_lost=zero, energy_jump=zero, energy_end=zero, clearance=jnp.asarray(-jnp.inf),
-        energy_start=model.energy(y), energy_drift=zero,
-        caught=jnp.asarray(False), missed=jnp.asarray(False), fell=jnp.asarray(False),
-        status=jnp.asarray(STATUS_OK), armed=jnp.asarray(True),
-    )  # fmt: skip
+        mode=jnp.asarray(SWING),
+        count=jnp.asarray(0),
+        t=zero,
+        y_pin=y,
+        y_free=jnp.zeros(2 * n + 4, f64),
+        hold_rel=zero,
+        catch_time=jnp.asarray(jnp.nan),
+        catch_speed=jnp.asarray(jnp.nan),
+        catch_height=jnp.asarray(jnp.nan),
+        energy_lost=zero,
+        energy_jump=zero,
+        energy_end=zero,
+        clearance=jnp.asarray(-jnp.inf),
+        energy_start=model.energy(y),
+        energy_drift=zero,
+        caught=jnp.asarray(False),
+        missed=jnp.asarray(False),
+        fell=jnp.asarray(False),
+        status=jnp.asarray(STATUS_OK),
+        armed=jnp.asarray(True),
+    )
 
     kin = st.Kin.of(model)
 

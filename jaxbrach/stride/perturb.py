@@ -105,8 +105,12 @@ class GridAxis:
         return rate_perturbation(self.index, v, n)
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "kind": self.kind, "index": self.index,
-                "values": list(self.values)}  # fmt: skip
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "index": self.index,
+            "values": list(self.values),
+        }
 
 
 def grid_perturbations(

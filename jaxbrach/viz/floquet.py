@@ -47,9 +47,12 @@ def plot_floquet(doc: dict, out_path) -> str:
         for ax in (ax1, ax2):
             ax.axvline(t["param"], color="k", ls="--", lw=0.8)
         ax1.annotate(
-            f"{t['from']} -> {t['to']}\n{t['param']:.4g}", (t["param"], 1.0),
-            textcoords="offset points", xytext=(4, 6), fontsize=7,
-        )  # fmt: skip
+            f"{t['from']} -> {t['to']}\n{t['param']:.4g}",
+            (t["param"], 1.0),
+            textcoords="offset points",
+            xytext=(4, 6),
+            fontsize=7,
+        )
     unit = " (deg)" if doc.get("param_units") == "deg" else ""
     ax2.set_xlabel(f"{doc['param_name']}{unit}")
     ax1.set_ylabel("|mu|")

@@ -56,15 +56,30 @@ def _write_criteria(ax, lines: list[tuple[str, bool]]) -> None:
     ax.set_axis_off()
     step = 1.0 / max(len(lines) // 2 + 2, 1)
     head, ok = lines[0]
-    ax.text(0.0, 1.0, head, transform=ax.transAxes, fontsize=8, fontweight="bold",
-            color=C_PASS if ok else C_FAIL, va="top")  # fmt: skip
+    ax.text(
+        0.0,
+        1.0,
+        head,
+        transform=ax.transAxes,
+        fontsize=8,
+        fontweight="bold",
+        color=C_PASS if ok else C_FAIL,
+        va="top",
+    )
     rest = lines[1:]
     half = (len(rest) + 1) // 2
     for col, chunk in enumerate((rest[:half], rest[half:])):
         for row, (text, passed) in enumerate(chunk):
-            ax.text(0.5 * col, 1.0 - step * (row + 1.3), text, transform=ax.transAxes,
-                    fontsize=6.6, family="monospace", va="top",
-                    color=C_PASS if passed else C_FAIL)  # fmt: skip
+            ax.text(
+                0.5 * col,
+                1.0 - step * (row + 1.3),
+                text,
+                transform=ax.transAxes,
+                fontsize=6.6,
+                family="monospace",
+                va="top",
+                color=C_PASS if passed else C_FAIL,
+            )
 
 
 def ranked(entries: Sequence[tuple]) -> list[tuple]:

@@ -19,8 +19,14 @@ OUTCOME_COLOURS = ("#1b9e77", "#e6901a", "#c8c8c8")
 
 HATCHES = ("////", "\\\\\\\\", "xxx", "...", "++", "oo", "||", "--", "**", "OO")
 
-UNITS = {"mass": "kg", "com": "m from the shoulder", "length": "m", "inertia": "kg m²",
-         "g": "m/s²", "compliance": "0 locked .. 1 free"}  # fmt: skip
+UNITS = {
+    "mass": "kg",
+    "com": "m from the shoulder",
+    "length": "m",
+    "inertia": "kg m²",
+    "g": "m/s²",
+    "compliance": "0 locked .. 1 free",
+}
 
 
 def axis_label(name: str) -> str:
@@ -51,9 +57,17 @@ def _panel(ax, study, outcome, reason, dots, hatch_of: dict, title: str) -> None
     ax.pcolormesh(xe, ye, outcome, cmap=cmap, norm=norm, edgecolors="white", linewidth=0.4)
     for (i, j), why in np.ndenumerate(reason):
         if why and outcome[i, j] == 1:
-            ax.add_patch(Rectangle((xe[j], ye[i]), xe[j + 1] - xe[j], ye[i + 1] - ye[i],
-                                   fill=False, hatch=hatch_of[why], edgecolor="#5a3a00",
-                                   linewidth=0.0))  # fmt: skip
+            ax.add_patch(
+                Rectangle(
+                    (xe[j], ye[i]),
+                    xe[j + 1] - xe[j],
+                    ye[i + 1] - ye[i],
+                    fill=False,
+                    hatch=hatch_of[why],
+                    edgecolor="#5a3a00",
+                    linewidth=0.0,
+                )
+            )
     if dots is not None and dots.any():
         ii, jj = np.nonzero(dots)
         ax.plot(np.asarray(xs)[jj], np.asarray(ys)[ii], ".", color="k", ms=3)
@@ -119,8 +133,12 @@ def plot_study(study, out_path=None, *, per_seed: bool = True, title: str | None
     axes[0].set_ylabel(axis_label(study.names[1]), fontsize=8)
     _legend(fig, hatch_of, any_dots)
     ny, nx = study.outcome.shape
-    fig.suptitle(title or f"{study.model}: gibbon-like gaits over {study.names[0]} x "
-                 f"{study.names[1]} ({nx} x {ny} points)", fontsize=10)  # fmt: skip
+    fig.suptitle(
+        title
+        or f"{study.model}: gibbon-like gaits over {study.names[0]} x "
+        f"{study.names[1]} ({nx} x {ny} points)",
+        fontsize=10,
+    )
     return save_figure(fig, out_path)
 
 
