@@ -6,8 +6,8 @@
 
 Without FILEs, the scripts' default outputs that exist are read: benchmarks/bench_solve.json,
 bench_search.json, bench_continue.json, bench_distributed.json,
-bench_distributed_simulate.json, and asymmetric_search.json in the current folder
-(`benchmarks/study.py` writes only with `--json FILE`: name it).
+bench_distributed_simulate.json, bench_compile.json, and asymmetric_search.json in the
+current folder (`benchmarks/study.py` writes only with `--json FILE`: name it).
 
 Each table sits on the page between `<!-- bench:NAME -->` and `<!-- /bench:NAME -->`.  Which
 script wrote a file is read from its keys (`kind`), and each script's file fills its own
@@ -15,8 +15,8 @@ tables (`TABLES`): bench_solve.py `solve` and `process` (the whole-process start
 timings of bench_process.py), bench_search.py `search`, `search-scipy` and
 `search-devices`, bench_continue.py `continue`, bench_distributed.py `distributed` (or,
 with --simulate, `distributed-simulate`), study.py `study`, asymmetric_search.py
-`asymmetric`.  A table whose part of the run is not in the file (bench_solve.py
---skip-cli, bench_search.py --skip-processes) is left as it is.
+`asymmetric`, bench_compile.py `compile`.  A table whose part of the run is not in the file
+(bench_solve.py --skip-cli, bench_search.py --skip-processes) is left as it is.
 
 The first line of each table says where and when: the machine from the file's `machine`
 (its `description`, or its cores, accelerators, system and jax version) and the date from
@@ -48,6 +48,7 @@ DEFAULT_FILES = (
     HERE / "bench_distributed.json",
     HERE / "bench_distributed_simulate.json",
     Path("asymmetric_search.json"),
+    HERE / "bench_compile.json",
 )
 
 
@@ -602,6 +603,68 @@ def render_asymmetric(doc: dict, date: str) -> str | None:
     return "\n".join([stamp(doc, date, cmd), "", intro, ""] + table(head, rows))
 
 
+# ------------------------------------------------------------------ bench_compile.py
+
+COMPILE_PROGRAMS = {
+    "solve": "Newton solve",
+    "family": "family Jacobian",
+    "stride-map": "stride map",
+    "search": "search chunk",
+    "corrector": "continuation step",
+}
+
+
+def render_compile(doc: dict, date: str) -> str | None:
+    rows_in = doc.get("rows")
+    if not rows_in:
+        return None
+    head = [
+        "model",
+        "program",
+        "command",
+        "HLO instructions",
+        "StableHLO ops",
+        "trace (s)",
+        "lower (s)",
+        "XLA compile (s)",
+        "warm run (ms)",
+    ]
+    rows = []
+    for r in rows_in:
+        name = COMPILE_PROGRAMS.get(r.get("program"), r.get("program", DASH))
+        command = f"`{r['command']}`" if r.get("command") else DASH
+        if "error" in r:
+            rows.append([r.get("model", DASH), name, command, "failed", *[DASH] * 5])
+            continue
+        rows.append(
+            [
+                r.get("model", DASH),
+                name,
+                command,
+                num(r.get("hlo_instructions"), "d"),
+                num(r.get("stablehlo_ops"), "d"),
+                num(r.get("trace_s"), ".2f"),
+                num(r.get("lower_s"), ".2f"),
+                num(r.get("compile_s"), ".2f"),
+                num(r.get("run_ms"), ".1f"),
+            ]
+        )
+    intro = (
+        "Each program a command compiles, traced, lowered and compiled in one process with "
+        "jaxbrach's XLA options, nothing from a cache (stored programs and the compilation "
+        "cache off); HLO instructions of the compiled module, StableHLO ops of the lowered "
+        f"one; warm run: the median of {doc.get('repeats', DASH)} calls."
+    )
+    cmd = "python benchmarks/bench_compile.py"
+    models = list(dict.fromkeys(r.get("model") for r in rows_in if r.get("model")))
+    if set(models) != {"two-link", "five-link"}:
+        cmd += " --models " + " ".join(models)
+    programs = list(dict.fromkeys(r.get("program") for r in rows_in if r.get("program")))
+    if set(programs) != set(COMPILE_PROGRAMS):
+        cmd += " --programs " + " ".join(programs)
+    return "\n".join([stamp(doc, date, cmd), "", intro, ""] + table(head, rows))
+
+
 # ------------------------------------------------------------------ files and the page
 
 TABLES = {
@@ -616,11 +679,14 @@ TABLES = {
     "distributed-simulate": (("distributed-simulate", render_distributed_simulate),),
     "study": (("study", render_study),),
     "asymmetric": (("asymmetric", render_asymmetric),),
+    "compile": (("compile", render_compile),),
 }
 
 
 def kind(doc: dict) -> str:
     """Which script wrote `doc` (a key of TABLES), from its keys."""
+    if doc.get("kind") == "compile":
+        return "compile"
     if "solves" in doc:
         return "solve"
     if doc.get("benchmark") == "bench_distributed":

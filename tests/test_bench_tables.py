@@ -338,6 +338,25 @@ def test_asymmetric_table():
     assert rows(text) == ["| three-link continuous | 300 | 96 | 3 | 3 | 0 | 3 | 3 | 102 |"]
 
 
+def test_compile_table():
+    row = {
+        "model": "two-link", "program": "stride-map", "command": "jaxbrach solve two-link ...",
+        "hlo_instructions": 12870, "stablehlo_ops": 9492, "trace_s": 3.791, "lower_s": 1.16,
+        "compile_s": 10.634, "run_ms": 6.84,
+    }  # fmt: skip
+    failed = {"model": "five-link", "program": "corrector", "error": "RuntimeError: x"}
+    doc = {"kind": "compile", "machine": MACHINE, "date": DATE, "repeats": 3}
+    (text,) = tables.render(doc | {"rows": [row, failed]}, DATE).values()
+    assert "median of 3 calls" in text
+    assert "`python benchmarks/bench_compile.py --programs stride-map corrector`" in text
+    assert rows(text) == [
+        "| two-link | stride map | `jaxbrach solve two-link ...` | 12870 | 9492 | 3.79 | 1.16 "
+        "| 10.63 | 6.8 |",
+        "| five-link | continuation step | — | failed | — | — | — | — | — |",
+    ]
+    assert tables.render(doc | {"rows": []}, DATE) == {}  # no rows: the page's table stays
+
+
 def test_unknown_json_is_refused():
     with pytest.raises(ValueError, match="not the JSON of a benchmark script"):
         tables.kind({"hello": 1})
