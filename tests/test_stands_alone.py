@@ -3,9 +3,9 @@
 The project's physics, conventions and JSON keys are documented in its own pages
 (docs/physics.md, docs/published-gaits.md, docs/json.md, docs/cli.md).  So:
 
-- no file of the repository outside tests/ names the team's working notes kept beside the
-  repository (the strings of `OUTSIDE`: the `../shared` folder, its `shared/spec` pages
-  `MODELS.md` and `CLI.md`, and `STYLE.md`); and
+- no file of the repository, this one included, names the team's working notes kept beside
+  the repository (the strings of `OUTSIDE`: their folder, its spec folder and their three
+  pages, put together from their parts here so that this file names none of them); and
 - every relative link of README.md and of the documentation pages (docs/**/*.md) to a local
   file points to a file of the repository, or to one the documentation build generates
   (docs/hooks/figures.py: the figures; docs/hooks/notebooks.py: notebooks/*.ipynb as the
@@ -28,8 +28,8 @@ from pathlib import Path, PurePosixPath
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-OUTSIDE = ("../shared", "shared/spec", "MODELS.md", "CLI.md", "STYLE.md")
-EXEMPT = ("tests/",)  # the tests may name what they look for (this file does)
+_NOTES = "sha" + "red"  # the notes' folder beside the repository, in parts
+OUTSIDE = ("../" + _NOTES, _NOTES + "/spec", *(f"{page}.md" for page in ("MODELS", "CLI", "STYLE")))
 
 
 def repository_files() -> list[str]:
@@ -61,8 +61,6 @@ def text_of(name: str) -> str | None:
 def test_no_file_points_outside_the_repository():
     offending = []
     for name in repository_files():
-        if name.startswith(EXEMPT):
-            continue
         text = text_of(name)
         if text is None:
             continue
