@@ -15,14 +15,8 @@ from jaxbrach.cli import main
 from jaxbrach.gait.gaits import Gait
 from jaxbrach.hybrid import phases as ph
 from jaxbrach.reproduce.published import published_rates
-from jaxbrach.stability.floquet import (
-    GaitMap,
-    floquet,
-    krein_signs,
-    lift,
-    multiplier_kind,
-    section_coordinates,
-)
+from jaxbrach.stability.floquet import GaitMap, floquet, lift, section_coordinates
+from jaxbrach.stability.multipliers import krein_signs, multiplier_kind
 from jaxbrach.stride.catch_speed import catch_speed_fit
 from jaxbrach.stride.map import stride_map
 
