@@ -60,8 +60,9 @@ from jaxbrach.hybrid.phases import Integrator
 from jaxbrach.infra.exported import array_leaves, flat_function, unflatten_out
 from jaxbrach.infra.xla_options import XLA_OPTIONS
 from jaxbrach.searcher import box_sample, energy_phase_grid
-from jaxbrach.searcher.batch import CONVERGED, SearchSettings, _batch_chunk, _static_args
+from jaxbrach.searcher.batch import CONVERGED, _batch_chunk, _static_args
 from jaxbrach.searcher.layout import search_params
+from jaxbrach.searcher.settings import SearchSettings
 from jaxbrach.solver.newton import Newton
 from jaxbrach.solver.results import result_name
 from jaxbrach.solver.solve import make_params, solve_problem

@@ -116,7 +116,7 @@ _EXPORTS = {
     "save_solution": "files.solution",
     "BatchResult": "searcher.batch",
     "SEARCH_CODES": "searcher.batch:CODES",
-    "SearchSettings": "searcher.batch",
+    "SearchSettings": "searcher.settings",
     "batch_newton": "searcher.batch",
     "deduplicate": "searcher.dedup",
     "box_sample": "searcher.guesses",
@@ -191,7 +191,6 @@ if TYPE_CHECKING:
     from .model.segments import segment as segment
     from .searcher.batch import CODES as SEARCH_CODES
     from .searcher.batch import BatchResult as BatchResult
-    from .searcher.batch import SearchSettings as SearchSettings
     from .searcher.batch import batch_newton as batch_newton
     from .searcher.dedup import deduplicate as deduplicate
     from .searcher.guesses import box_sample as box_sample
@@ -199,6 +198,7 @@ if TYPE_CHECKING:
     from .searcher.guesses import mid_swing_kinetic_energy as mid_swing_kinetic_energy
     from .searcher.run import SearchResult as SearchResult
     from .searcher.run import search as search
+    from .searcher.settings import SearchSettings as SearchSettings
     from .solver.newton import Newton as Newton
     from .solver.newton import NewtonResult as NewtonResult
     from .solver.newton import ShootingFn as ShootingFn

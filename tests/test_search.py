@@ -243,7 +243,7 @@ def test_device_choices_follow_the_devices_searched_on():
     dev = jax.devices("cpu")[0]
     assert SearchSettings().resolved_strategy("cpu") == "map"
     assert SearchSettings().resolved_strategy("gpu") == "vmap"
-    from jaxbrach.searcher.batch import cpu_cores
+    from jaxbrach.searcher.settings import cpu_cores
 
     assert SearchSettings().resolved_workers([dev]) == cpu_cores()  # one device: every core
     with pytest.raises(ValueError, match="distinct JAX devices"):

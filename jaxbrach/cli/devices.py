@@ -13,7 +13,7 @@ def describe() -> dict:
     import jax
 
     from ..infra.exported import exported_dir
-    from ..searcher.batch import SearchSettings, cpu_cores
+    from ..searcher.settings import SearchSettings, cpu_cores
 
     devices = jax.devices()
     settings = SearchSettings()

@@ -11,7 +11,6 @@ from .batch import NO_SECTION as NO_SECTION
 from .batch import NONFINITE as NONFINITE
 from .batch import OUT_OF_RANGE as OUT_OF_RANGE
 from .batch import BatchResult as BatchResult
-from .batch import SearchSettings as SearchSettings
 from .batch import batch_newton as batch_newton
 from .batch import masked_newton as masked_newton
 from .classify import classify_root as classify_root
@@ -23,3 +22,4 @@ from .guesses import energy_phase_grid as energy_phase_grid
 from .guesses import mid_swing_kinetic_energy as mid_swing_kinetic_energy
 from .run import SearchResult as SearchResult
 from .run import search as search
+from .settings import SearchSettings as SearchSettings

@@ -34,9 +34,10 @@ import numpy as np
 from ..distributed.cluster import Cluster, PeerLost, share
 from ..gait.gaits import Gait
 from ..model.chain import Chain
-from .batch import BatchResult, SearchSettings, batch_newton
+from .batch import BatchResult, batch_newton
 from .progress import FIELDS
 from .run import SearchResult, finish_search, warm_verification
+from .settings import SearchSettings
 
 
 @dataclasses.dataclass
