@@ -42,9 +42,10 @@ def random_state(model, free, seed=0):
 @pytest.mark.parametrize("model", models(), ids=lambda m: m.name)
 @pytest.mark.parametrize("free", [False, True], ids=["pinned", "free"])
 def test_mass_matrix_spd(model, free):
+    mass_matrix = jax.jit(lambda q: model.mass_matrix(q, free))  # one program, not eager ops
     for seed in range(3):
         q, _ = random_state(model, free, seed)
-        M = np.asarray(model.mass_matrix(q, free))
+        M = np.asarray(mass_matrix(q))
         np.testing.assert_allclose(M, M.T, atol=1e-15)
         assert np.linalg.eigvalsh(M).min() > 0
 
@@ -56,13 +57,18 @@ def test_unrolled_cholesky_solves_the_mass_matrix(model, free):
     the LAPACK answer to within the condition number."""
     from jaxbrach.model.chain import solve_spd
 
+    @jax.jit  # one program (eager, each operation is one: ~10x slower)
+    def both(q, dq):
+        return (
+            model.mass_matrix(q, free),
+            model.forces(q, dq, free),
+            model.accelerations(q, dq, free, "unrolled"),
+            model.accelerations(q, dq, free, "lapack"),
+        )
+
     for seed in range(3):
-        q, dq = random_state(model, free, seed)
-        M = np.asarray(model.mass_matrix(q, free))
-        f = np.asarray(model.forces(q, dq, free))
-        x = np.asarray(model.accelerations(q, dq, free, "unrolled"))
+        M, f, x, ref = map(np.asarray, both(*random_state(model, free, seed)))
         assert np.linalg.norm(M @ x - f) <= 1e-14 * np.linalg.norm(M, 2) * np.linalg.norm(x)
-        ref = np.asarray(model.accelerations(q, dq, free, "lapack"))
         np.testing.assert_allclose(ref, np.linalg.solve(M, f), rtol=1e-12, atol=1e-12)
         err = np.linalg.norm(x - ref) / np.linalg.norm(ref)
         assert err <= 1e-15 * np.linalg.cond(M) * 10
@@ -83,14 +89,16 @@ def test_lagrangian_autodiff_matches_closed_form(model, free):
         T, V = model.lagrangian_parts(q, dq, free)
         return T - V
 
-    q, dq = random_state(model, free, seed=3)
-    M_ad = jax.hessian(lag, argnums=1)(q, dq)
-    rhs_ad = (
-        jax.grad(lag, argnums=0)(q, dq)
-        - jax.jacfwd(jax.grad(lag, argnums=1), argnums=0)(q, dq) @ dq
-    )
-    M = model.mass_matrix(q, free)
-    f = model.forces(q, dq, free)
+    @jax.jit  # one program (eager, each operation is one: ~10x slower)
+    def both(q, dq):
+        M_ad = jax.hessian(lag, argnums=1)(q, dq)
+        rhs_ad = (
+            jax.grad(lag, argnums=0)(q, dq)
+            - jax.jacfwd(jax.grad(lag, argnums=1), argnums=0)(q, dq) @ dq
+        )
+        return M_ad, rhs_ad, model.mass_matrix(q, free), model.forces(q, dq, free)
+
+    M_ad, rhs_ad, M, f = map(np.asarray, both(*random_state(model, free, seed=3)))
     if free:  # frozen links: the closed form puts a unit diagonal there
         keep = np.concatenate([[True, True], model.flight_dof])
         M_ad, rhs_ad = M_ad[np.ix_(keep, keep)], rhs_ad[keep]
@@ -107,7 +115,7 @@ def test_energy_conserved(model, free):
     ts = jnp.linspace(0.0, 1.0, 21)
     sol = run_to_time(model, free, y0, 0.0, 1.0, TIGHT, diffrax.SaveAt(ts=ts))
     assert sol.result == diffrax.RESULTS.successful
-    E = np.asarray(jax.vmap(lambda y: model.energy(y, free))(sol.ys))
+    E = np.asarray(jax.jit(jax.vmap(lambda y: model.energy(y, free)))(sol.ys))
     scale = max(abs(E[0]), float(jnp.sum(model.masses) + model.shoulder_mass) * 9.81 * 0.1)
     assert np.max(np.abs(E - E[0])) / scale <= 1e-10
 
@@ -132,7 +140,7 @@ def test_free_fall_momentum(name):
             ]
         )
 
-    P = np.asarray(jax.vmap(momentum)(sol.ys))
+    P = np.asarray(jax.jit(jax.vmap(momentum))(sol.ys))
     mg = float(model.total_mass) * 9.81
     np.testing.assert_allclose(P[:, 0], P[0, 0], atol=1e-10)
     np.testing.assert_allclose(P[:, 1], P[0, 1] - mg * np.asarray(ts), atol=1e-10)
