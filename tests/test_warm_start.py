@@ -4,6 +4,9 @@ background by `preload`; and the two jaxlib bugs its workarounds are for, reprod
 
 from __future__ import annotations
 
+import os
+import re
+import stat
 import subprocess
 import sys
 import textwrap
@@ -17,6 +20,7 @@ import jaxbrach
 from jaxbrach.infra import ahead as _ahead
 from jaxbrach.infra import exported as _exported
 from jaxbrach.infra import stored as _stored
+from jaxbrach.infra.jit import jit
 
 
 def _fresh_process(monkeypatch, folder=None):
@@ -73,6 +77,68 @@ def test_damaged_stored_program_is_compiled_again(tmp_path, monkeypatch):
     _assert_same(want, got)
     _fresh_process(monkeypatch, folder)  # and stored again, whole
     _assert_same(want, _fields(_solve()))
+
+
+@jit(store="test-small")
+def _small(x):
+    return 2.0 * x + 1.0
+
+
+def _small_file_loads(folder, x, match=None):
+    """Call `_small` in a fresh process (its stored program loaded ahead first): the result,
+    after exactly one warning matching `match`, or none where `match` is None."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        (path,) = folder.glob("test-small-*.bin")
+        _ahead.load_ahead(folder, [path.name])  # a foreign file is refused there too
+        out = np.asarray(_small(x))
+    mine = [w for w in seen if "stored program" in str(w.message)]
+    if match is None:
+        assert not mine, [str(w.message) for w in mine]
+    else:
+        assert len(mine) == 1 and re.search(match, str(mine[0].message)), mine
+    return out
+
+
+@pytest.mark.skipif(not hasattr(os, "getuid"), reason="no user ids on this system")
+def test_only_this_users_own_stored_programs_are_loaded(tmp_path, monkeypatch):
+    """A stored program is a pickle (it runs code as it loads): a file another user owns,
+    or that others may write, is refused, built anew and stored again as this user's, with
+    one warning; the same for a traced program (`exported`)."""
+    folder, x = tmp_path / "programs", np.arange(3.0)
+    _fresh_process(monkeypatch, folder)
+    want = np.asarray(_small(x))
+    (path,) = folder.glob("test-small-*.bin")
+    assert stat.S_IMODE(path.stat().st_mode) == 0o600  # written for this user alone
+    path.chmod(0o666)
+    _fresh_process(monkeypatch, folder)
+    got = _small_file_loads(folder, x, r"other users may write to it \(mode 0o666\)")
+    np.testing.assert_array_equal(got, want)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o600  # stored again
+    _fresh_process(monkeypatch, folder)
+    np.testing.assert_array_equal(_small_file_loads(folder, x), want)  # loaded, silently
+    uid = os.getuid()
+    monkeypatch.setattr(os, "getuid", lambda: uid + 1)  # as if another user had written it
+    _fresh_process(monkeypatch, folder)
+    got = _small_file_loads(folder, x, f"belongs to another user \\(uid {uid}\\)")
+    np.testing.assert_array_equal(got, want)
+    monkeypatch.setattr(os, "getuid", lambda: uid)
+    # a traced program (the search's chunk) alike
+    monkeypatch.setattr(_exported, "exported_dir", lambda: tmp_path / "exported")
+    monkeypatch.setattr(_exported, "_LOADED", {})
+    args = (jax.numpy.arange(3.0),)
+    first = _exported.exported_program("test-small", _small.__wrapped__, args)
+    (traced,) = (tmp_path / "exported").glob("test-small-*.bin")
+    assert stat.S_IMODE(traced.stat().st_mode) == 0o600
+    traced.chmod(0o646)
+    monkeypatch.setattr(_exported, "_LOADED", {})
+    with pytest.warns(RuntimeWarning, match="other users may write to it"):
+        again = _exported.exported_program("test-small", _small.__wrapped__, args)
+    for prog in (first, again):
+        np.testing.assert_array_equal(np.asarray(prog.lower(*args).compile()(*args)), want)
+    assert stat.S_IMODE(traced.stat().st_mode) == 0o600
 
 
 def test_program_that_cannot_be_stored_runs_traced(tmp_path, monkeypatch):

@@ -25,6 +25,7 @@ import contextlib
 import hashlib
 import os
 import pickle
+import stat
 import threading
 from concurrent.futures import Future
 from pathlib import Path
@@ -73,13 +74,42 @@ def initialize_lapack() -> None:
         lapack.initialize()
 
 
+class ForeignFile(OSError):
+    """A stored program that this user did not write, or that other users could have
+    changed: it is not loaded (a pickle runs code as it loads), but built anew."""
+
+
+def read_own_bytes(path: Path) -> bytes:
+    """The bytes of a stored file that only this user can have written: owned by this
+    user, not writable by the group or others, not a symbolic link (checked on the open file
+    itself, so it cannot be swapped between the check and the read).  Stored files are
+    written so (`exported.store_file`: mode 0o600); where the system has no user ids
+    (Windows) the folder's permissions are all there is.
+
+    Raises:
+        ForeignFile: the file is another user's, writable by others or a link.
+        OSError: it cannot be read.
+    """
+    if not hasattr(os, "getuid"):  # no owners to compare
+        return path.read_bytes()
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(f.fileno())
+        if st.st_uid != os.getuid():
+            raise ForeignFile(f"it belongs to another user (uid {st.st_uid})")
+        if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+            raise ForeignFile(f"other users may write to it (mode {stat.S_IMODE(st.st_mode):#o})")
+        return f.read()
+
+
 def deserialize(path: Path) -> tuple:
     """The compiled program in a stored file (`infra.stored`) and its output's skeleton,
     still pickled (bytes) in files written since 22 December 2026, so that this part needs
-    jax alone (the object itself in older files)."""
+    jax alone (the object itself in older files).  Only a file this user wrote is unpickled
+    (`read_own_bytes`)."""
     from jax.experimental import serialize_executable
 
-    blob, in_tree, out_tree, skeleton = pickle.loads(path.read_bytes())
+    blob, in_tree, out_tree, skeleton = pickle.loads(read_own_bytes(path))
     initialize_lapack()
     compiled = serialize_executable.deserialize_and_load(
         blob, in_tree, out_tree, execution_devices=[default_device()]

@@ -40,7 +40,7 @@ import jax
 import numpy as np
 
 from .._compat.error_mode import own_error_mode
-from .ahead import store_root
+from .ahead import read_own_bytes, store_root
 from .xla_options import XLA_OPTIONS
 
 _PACKAGES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax")
@@ -149,7 +149,7 @@ def unflatten_out(skeleton, arrays) -> object:
 def _load(path: Path):
     """The exported program in a stored file, or None (warned) where it cannot be read."""
     try:
-        return jax.export.deserialize(bytearray(path.read_bytes()))
+        return jax.export.deserialize(bytearray(read_own_bytes(path)))
     except Exception as e:  # noqa: BLE001  (unreadable, damaged or foreign: trace anew)
         _warn(
             f"cannot load the stored program {path} ({type(e).__name__}: {e}); "
@@ -163,6 +163,7 @@ def store_file(path: Path, name: str, data: bytes) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp.write_bytes(data)
+        os.chmod(tmp, 0o600)  # this user's alone (`ahead.read_own_bytes` loads no other)
         os.replace(tmp, path)  # atomic: a concurrent reader sees all or nothing
     except OSError as e:  # a read-only or full disk: use it, but only in this process
         _warn(

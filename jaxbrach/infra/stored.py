@@ -20,10 +20,12 @@ on two cores the loads overlap the solve).  A call of a program being loaded wai
 that load instead of starting its own.  A command line can start its loads earlier still,
 before it imports the rest of jaxbrach, from the hint its last run left (`infra.ahead`).
 
-A stored program that cannot be read is compiled anew, with a `RuntimeWarning` that says
-why; one that cannot be stored (its arguments are spread over several devices, or XLA
-cannot serialise it) runs as the plain jitted function.  With the cache off (or
-JAXBRACH_EXPORTED=off) the function is the plain `jit`.
+A stored program that cannot be read, or that this user did not write (a pickle runs code
+as it loads: `ahead.read_own_bytes` loads only a file owned by this user and writable by no
+one else, as every stored file is written), is compiled anew and stored again, with one
+`RuntimeWarning` that says why; one that cannot be stored (its arguments are spread over
+several devices, or XLA cannot serialise it) runs as the plain jitted function.  With the
+cache off (or JAXBRACH_EXPORTED=off) the function is the plain `jit`.
 
 A program is traced inside `own_error_mode()` (`jaxbrach._compat.error_mode`), on whatever
 thread builds it (the preload worker too), so its checks are NaN checks, as in `jit`; a
