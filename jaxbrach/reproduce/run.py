@@ -11,7 +11,7 @@ import numpy as np
 from ..files.solution import save_solution
 from ..gait.gaits import Gait
 from ..hybrid.phases import precise
-from ..judge.report import solution_report
+from ..judge.report import preload_report, solution_report
 from ..model.builders import get_model
 from ..model.closed_form import point_mass_continuous, point_mass_ricochet
 from ..solver.solve import solve
@@ -113,9 +113,11 @@ def reproduce(
         if unknown:
             raise ValueError(f"no published gait of {', '.join(unknown)}")
         by_homotopy = by_homotopy and bool({"three-link", "five-link"} & set(only))
-    for pub in PUBLISHED:
-        if only is not None and pub.model not in only:
-            continue
+    selected = [pub for pub in PUBLISHED if only is None or pub.model in only]
+    for pub in selected:  # each gait's report programs built on a background thread (XLA
+        # compiles with Python's lock released) while this one builds and runs the solves
+        preload_report(get_model(pub.model), Gait(pub.gait))
+    for pub in selected:
         if progress:
             progress(f"solving {pub.model} {pub.gait} ...")
         row, (model, gait, report) = reproduce_one(pub, strides)
