@@ -23,15 +23,43 @@ if "JAXBRACH_CACHE_DIR" not in os.environ and not os.environ.get("PYTEST_XDIST_W
     os.environ["JAXBRACH_CACHE_DIR"] = tempfile.mkdtemp(prefix="jaxbrach-test-cache-")
     os.environ[_SESSION_CACHE] = os.environ["JAXBRACH_CACHE_DIR"]
 
+# ... and switched on in every worker from the start, as the command line and the notebooks
+# switch it on: a program any worker, notebook kernel or command compiles is compiled once for
+# the session (before, seven files switched it on as they ran, and the files before them in
+# the same worker compiled for themselves alone).
+jaxbrach.enable_compilation_cache()
+
 MODEL_NAMES = ("point-mass", "rigid-body", "two-link", "three-link", "five-link")
+
+# The files that take longest (minutes of a CI run, measured), handed to the two workers
+# first (`--dist loadfile` gives each worker whole files in collection order): the run ends
+# when the busier worker ends, and a long file collected last (the notebooks are) would
+# leave the other worker idle while it runs.  Any file not named keeps its place after them.
+LONGEST_FIRST = (
+    "notebooks/05_homotopy.ipynb",
+    "tests/test_shooting.py",
+    "tests/test_continuation.py",
+    "tests/test_distributed.py",
+    "tests/test_search.py",
+    "notebooks/06_stability.ipynb",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))
 
 
 @pytest.fixture(scope="session")
 def reproduced():
     """Every published gait solved once (shared by the tests that check them)."""
+    from jaxbrach.gait.gaits import Gait
+    from jaxbrach.judge.report import preload_report
     from jaxbrach.reproduce.published import PUBLISHED
     from jaxbrach.reproduce.run import reproduce_one
 
+    for pub in PUBLISHED:  # as `jaxbrach reproduce` does: built in the background meanwhile
+        preload_report(jaxbrach.get_model(pub.model), Gait(pub.gait))
     out = {}
     for pub in PUBLISHED:
         row, (model, gait, report) = reproduce_one(pub)
