@@ -31,27 +31,6 @@ jaxbrach.enable_compilation_cache()
 
 MODEL_NAMES = ("point-mass", "rigid-body", "two-link", "three-link", "five-link")
 
-# The files that take longest (seconds of test time in a CI-size run on 2 cores, 24
-# December: 161, 150, 95, 91, 89, 68, 57), handed to the two workers first: `--dist
-# loadfile` gives each worker whole files in collection order (pyproject.toml turns off
-# xdist's own reordering by test count, which put the one-test notebooks last), and the run
-# ends when the busier worker ends, so a long file handed out last leaves the other worker
-# idle while it runs.  Any file not named keeps its place after them.
-LONGEST_FIRST = (
-    "tests/test_shooting.py",
-    "tests/test_continuation.py",
-    "tests/test_search.py",
-    "notebooks/05_homotopy.ipynb",
-    "tests/test_distributed.py",
-    "notebooks/06_stability.ipynb",
-    "tests/test_warm_start.py",
-)
-
-
-def pytest_collection_modifyitems(config, items):
-    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))
-
 
 @pytest.fixture(scope="session")
 def reproduced():
