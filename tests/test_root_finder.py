@@ -16,6 +16,7 @@ from jaxbrach.solver.newton import (
     NewtonState,
     ShootingFn,
     ShootingNewton,
+    StepArgs,
     ThroughIterations,
     _optx_result,
 )
@@ -116,3 +117,24 @@ def test_the_settings_are_the_root_finders_tolerances(problem):
     solver = ShootingNewton(problem, Newton(rtol=1e-9, atol=1e-8))
     assert isinstance(solver, optx.AbstractRootFinder)
     assert (solver.rtol, solver.atol, solver.norm) == (1e-9, 1e-8, optx.max_norm)
+
+
+def test_a_stopped_member_integrates_nothing_and_a_running_one_as_before(problem, published):
+    """`StepArgs`: a running solve's evaluation is the plain residual, bit for bit (the
+    tolerance as a plain `args`); a stopped member's (under vmap the loop still runs its
+    body) has no time to reach its event, so it costs no integration, and its values are
+    never used (the vmap and map strategies agree: tests/test_search.py)."""
+    fn = ShootingFn(problem, jnp.asarray(GUESS), jb.Integrator(), has_aux=True)
+    tol = jnp.asarray(1e-12)
+
+    @jax.jit
+    def both(u):
+        return fn(u, tol), fn(u, StepArgs(tol, jnp.asarray(True))), fn(u, StepArgs(tol, False))
+
+    u = jnp.asarray(published.params)
+    (r, (_, half, _)), (r_on, (_, half_on, _)), (_, (_, half_off, _)) = both(u)
+    np.testing.assert_array_equal(np.asarray(r_on), np.asarray(r))
+    assert float(half_on.t_section) == float(half.t_section) > 0.1
+    assert result_name(int(half.status._value)) == "successful"
+    assert result_name(int(half_off.status._value)) == "no_section"
+    assert float(half_off.t_section) == 0.0  # no time to run: nothing integrated

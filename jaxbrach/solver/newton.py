@@ -139,19 +139,19 @@ def _classify_point(problem, point, newton, integ) -> NewtonResult:
     return NewtonResult(jnp.zeros((0,)), p, res, rmax, jnp.asarray(0), out, hs, jac)
 
 
-def _evaluate(F, newton: Newton, u, tol, J_old, fresh, rprev):
-    """(J, (r, half, point)) at u of F(u, tol) -> (r, (r, half, point)) (a `ShootingFn` with
+def _evaluate(F, newton: Newton, u, args, J_old, fresh, rprev):
+    """(J, (r, half, point)) at u of F(u, args) -> (r, (r, half, point)) (a `ShootingFn` with
     has_aux, as optimistix hands it to the step): a fresh Jacobian for "newton"; for "chord"
     the old one while the residual contracts (|r| <= contraction |r_prev|), else a fresh one
     at once.  The chord's Jacobian appears once in the program (a second copy doubled the
     five-link compile time), at the cost of one residual evaluation more when it is refreshed."""
     if newton.method == "newton":
-        return jax.jacfwd(F, has_aux=True)(u, tol)
-    r, aux = F(u, tol)
+        return jax.jacfwd(F, has_aux=True)(u, args)
+    r, aux = F(u, args)
     refresh = fresh | ~(jnp.max(jnp.abs(r)) <= newton.contraction * rprev)
     return jax.lax.cond(
         refresh,
-        lambda: jax.jacfwd(F, has_aux=True)(u, tol),
+        lambda: jax.jacfwd(F, has_aux=True)(u, args),
         lambda: (J_old, aux),
     )
 
@@ -196,6 +196,9 @@ class ShootingFn(eqx.Module):
 
     def __call__(self, u, args=None):
         integ = self.integ
+        if isinstance(args, StepArgs):  # from `ShootingNewton.step`
+            idle = jnp.where(args.active, integ.t_max, 0.0)  # (`StepArgs`)
+            integ, args = dataclasses.replace(integ, t_max=idle), args.tol
         if args is not None:
             tol = args
             integ = dataclasses.replace(integ, rtol=tol, atol=tol * (integ.atol / integ.rtol))
@@ -203,6 +206,26 @@ class ShootingFn(eqx.Module):
         if self.linear is not None:
             res = jnp.concatenate([res, self.linear.A @ u - self.linear.b])
         return (res, (res, hs, p)) if self.has_aux else res
+
+
+class StepArgs(eqx.Module):
+    """`args` of a root find by `ShootingNewton` (`newton_solve` passes one; a plain
+    tolerance works too): the integration tolerance a root is accepted at, and, in what
+    `step` evaluates `ShootingFn` with, its tolerance for this step and whether this solve
+    is still running.
+
+    A solve that has stopped takes no more steps, except under `vmap`: there the loop runs
+    its body for every member until the last one stops, and throws away what the stopped
+    ones compute.  A stopped member that never reaches its event (no release, no section)
+    would integrate up to `t_max` again at every one of those steps, and every member of
+    its batch would wait for it at each (measured: the two-link search's non-converging
+    guesses 33.7 ms each with `--strategy vmap`, 2.5 ms with `map`;
+    `benchmarks/bench_lockstep.py`).  Its phases get no time to run instead (t_max = 0):
+    what they would give is thrown away, so no result changes, and a solve that is not
+    batched never calls `step` once it has stopped (`active` is always True there)."""
+
+    tol: Float[Array, ""]
+    active: Bool[Array, ""]
 
 
 class NewtonState(eqx.Module):
@@ -271,7 +294,7 @@ class ShootingNewton(optx.AbstractRootFinder):
 
     def init(self, fn, y, args, options, f_struct, aux_struct, tags) -> NewtonState:
         del fn, aux_struct, tags
-        floor = jnp.asarray(args)
+        floor = _floor(args)
         loose = floor if self.loose is None else jnp.maximum(jnp.asarray(self.loose), floor)
         bad = ~jnp.all(jnp.isfinite(y)) | jnp.asarray(options.get("not_finite", False))
         return NewtonState(
@@ -286,12 +309,14 @@ class ShootingNewton(optx.AbstractRootFinder):
 
     def step(self, fn, y, args, options, state: NewtonState, tags):
         del options, tags
-        newton, floor = self.newton, jnp.asarray(args)
+        newton, floor = self.newton, _floor(args)
         loose = floor if self.loose is None else jnp.maximum(jnp.asarray(self.loose), floor)
         rprev = state.residual_max
         tol = jnp.minimum(state.tol, jnp.clip(INEXACT_FACTOR * rprev, floor, loose))
         fresh = state.evaluations == 0  # chord: `_evaluate` refreshes when it must
-        J, (r, hs, p) = _evaluate(fn, newton, y, tol, state.jacobian, fresh, rprev)
+        # what `fn` is called with has the form of `args`: a StepArgs says who is running
+        at = StepArgs(tol, ~state.stop) if isinstance(args, StepArgs) else tol
+        J, (r, hs, p) = _evaluate(fn, newton, y, at, state.jacobian, fresh, rprev)
         rmax = jnp.max(jnp.abs(r))
         finite = jnp.all(jnp.isfinite(y)) & _finite_where_reached(r, hs) & jnp.all(jnp.isfinite(J))
         converged = (rmax <= newton.residual_tol) & (tol <= floor) & state.small
@@ -415,7 +440,7 @@ def newton_solve(
         ShootingFn(problem, point, integ, linear, has_aux=True),
         ShootingNewton(problem, newton, loose),
         jnp.where(bad0, 0.0, u0),
-        args=jnp.asarray(integ.rtol),
+        args=StepArgs(jnp.asarray(integ.rtol), jnp.asarray(True)),
         options={"not_finite": bad0},
         has_aux=True,
         max_steps=None,  # the solver's own cap: `newton.max_steps`
@@ -431,6 +456,11 @@ def newton_solve(
     return NewtonResult(
         u, p, r[:nc], state.residual_max, steps, state.result, hs, state.jacobian[:nc]
     )
+
+
+def _floor(args):
+    """The integration tolerance a root is accepted at: `args` of the root find."""
+    return jnp.asarray(args.tol if isinstance(args, StepArgs) else args)
 
 
 def _finite_where_reached(r, hs: HalfStride):
