@@ -2,8 +2,9 @@
 first of several events, the crossing back-located onto the ceiling, the catch (the
 perfectly plastic impulse at the grabbing hand, `plastic_impulse`) and the hand swaps.
 
-Everything here is a pure JAX function of arrays (no host round trips), so the stride map
-built from it (`jaxbrach.stride.map`) jits, vmaps and differentiates.
+Everything here is a pure JAX function of arrays (no host round trips), so the stride
+built from it (`jaxbrach.stride.machine`; `stride.map` compiles it) jits, vmaps and
+differentiates.
 
 States: pinned y = (theta, dtheta) (2n) with the support hand at the origin; free
 y = (x, y, theta, dx, dy, dtheta) (2n + 4) with (x, y) the shoulder, in the frame of the hold
