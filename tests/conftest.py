@@ -35,13 +35,10 @@ MODEL_NAMES = ("point-mass", "rigid-body", "two-link", "three-link", "five-link"
 @pytest.fixture(scope="session")
 def reproduced():
     """Every published gait solved once (shared by the tests that check them)."""
-    from jaxbrach.gait.gaits import Gait
-    from jaxbrach.judge.report import preload_report
     from jaxbrach.reproduce.published import PUBLISHED
-    from jaxbrach.reproduce.run import reproduce_one
+    from jaxbrach.reproduce.run import preload_reports, reproduce_one
 
-    for pub in PUBLISHED:  # as `jaxbrach reproduce` does: built in the background meanwhile
-        preload_report(jaxbrach.get_model(pub.model), Gait(pub.gait))
+    preload_reports(PUBLISHED)  # as `jaxbrach reproduce` does
     out = {}
     for pub in PUBLISHED:
         row, (model, gait, report) = reproduce_one(pub)

@@ -88,13 +88,11 @@ def launched(tmp_path_factory):
 @pytest.fixture(scope="module")
 def reference(launched):
     """The one-process search of the grid (this process; the compilation cache on, as the
-    command line has it)."""
-    import jaxbrach as jb
+    command line has it: tests/conftest.py switches it on)."""
     from jaxbrach.gait.gaits import Gait
     from jaxbrach.model.builders import get_model
     from jaxbrach.searcher import SearchSettings, energy_phase_grid, search
 
-    jb.enable_compilation_cache()  # honours JAXBRACH_CACHE_DIR, as the CLI does
     model = get_model("two-link")
     guesses, _, _ = energy_phase_grid(model, GRID, (0.5, 30.0))  # the command's default range
     settings = SearchSettings(chunk=CHUNK, workers=1)

@@ -32,11 +32,6 @@ TWO_LINK = list(published_rates("two-link", "continuous"))
 RIGID_BODY = list(published_rates("rigid-body", "continuous"))
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _cache():
-    jb.enable_compilation_cache()  # honours JAXBRACH_CACHE_DIR, as the CLI does
-
-
 BATCH = 16  # every batch of states padded to this: one compiled program per model and form
 
 

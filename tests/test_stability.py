@@ -35,7 +35,6 @@ TWO_LINK = list(published_rates("two-link", "continuous"))
 
 @pytest.fixture(scope="module")
 def rigid():
-    jb.enable_compilation_cache()  # honours JAXBRACH_CACHE_DIR, as the CLI does
     return jb.get_model("rigid-body")
 
 

@@ -34,7 +34,6 @@ POINT_MASS = {"continuous": ([5.0], None), "ricochet": ([7.0], 45.0)}
 @pytest.fixture(scope="module")
 def solved():
     """Every published gait solved once: name -> (model, gait, rates, release rad, report)."""
-    jb.enable_compilation_cache()  # honours JAXBRACH_CACHE_DIR, as the CLI does
     out = {}
     for name, (kind, guess, rel, fix) in GAITS.items():
         model, gait = jb.get_model(name), Gait(kind)

@@ -18,7 +18,6 @@ RIGID = list(published_rates("rigid-body", "continuous"))
 
 @pytest.fixture(scope="module")
 def two_link():
-    jb.enable_compilation_cache()
     model = jb.two_link()
     sol = jb.solve(model, "continuous", TWO_LINK)
     assert bool(sol.converged)

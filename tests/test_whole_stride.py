@@ -23,7 +23,6 @@ REL = math.radians(20.0)
 @pytest.fixture(scope="module")
 def gaits():
     """The symmetric gaits (symmetric solver) and their whole-stride unknowns z."""
-    jb.enable_compilation_cache()
     m2, m3 = jb.get_model("two-link"), jb.get_model("three-link")
     s2 = jb.solve(m2, Gait("continuous"), TWO_LINK)
     s3 = jb.solve(m3, Gait("ricochet"), THREE_LINK, release_deg=20.0)

@@ -32,6 +32,16 @@ def gibbon_columns(report: dict) -> dict:
     return {k: report.get(k) for k in ("gibbon_like", "gibbon_score", "because")}
 
 
+def preload_reports(pubs) -> None:
+    """Have the report programs of every gait of `pubs` built (or loaded) on the background
+    preload thread (`judge.report.preload_report`; XLA compiles with Python's lock
+    released) while the caller builds and runs the solves: `reproduce` and the tests'
+    shared reproduction call it before `reproduce_one`.  Without the compilation cache it
+    does nothing."""
+    for pub in pubs:
+        preload_report(get_model(pub.model), Gait(pub.gait))
+
+
 def reproduce_one(pub: Published, strides: int = 3) -> tuple[dict, tuple]:
     """Solve one published gait; returns (row, (model, gait, solution report))."""
     t0 = time.perf_counter()
@@ -114,9 +124,7 @@ def reproduce(
             raise ValueError(f"no published gait of {', '.join(unknown)}")
         by_homotopy = by_homotopy and bool({"three-link", "five-link"} & set(only))
     selected = [pub for pub in PUBLISHED if only is None or pub.model in only]
-    for pub in selected:  # each gait's report programs built on a background thread (XLA
-        # compiles with Python's lock released) while this one builds and runs the solves
-        preload_report(get_model(pub.model), Gait(pub.gait))
+    preload_reports(selected)
     for pub in selected:
         if progress:
             progress(f"solving {pub.model} {pub.gait} ...")

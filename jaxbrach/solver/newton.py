@@ -196,9 +196,10 @@ class ShootingFn(eqx.Module):
 
     def __call__(self, u, args=None):
         integ = self.integ
-        if isinstance(args, StepArgs):  # from `ShootingNewton.step`
-            idle = jnp.where(args.active, integ.t_max, 0.0)  # (`StepArgs`)
-            integ, args = dataclasses.replace(integ, t_max=idle), args.tol
+        if isinstance(args, StepArgs):  # from `ShootingNewton.step`: a stopped solve's
+            # phases get no time to run (`StepArgs`)
+            t_max = jnp.where(args.active, integ.t_max, 0.0)
+            integ, args = dataclasses.replace(integ, t_max=t_max), args.tol
         if args is not None:
             tol = args
             integ = dataclasses.replace(integ, rtol=tol, atol=tol * (integ.atol / integ.rtol))
