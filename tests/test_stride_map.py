@@ -109,6 +109,23 @@ def test_event_kinematics_match_the_chain(name, free):
     assert float(got) == pytest.approx(float(top), abs=1e-14)
 
 
+def test_a_downward_condition_counts_as_an_upward_one():
+    """`down_as_up(g)` crosses upwards (diffrax's rule for direction True) exactly where g
+    crosses downwards (direction False), for every pair of signs, zeros of both signs and
+    NaN included, with g's root and g's Newton step: what lets the peak and the trough,
+    the swing back and the section end, be one condition each."""
+    vals = np.array([-2.0, -1e-300, -0.0, 0.0, 1e-300, 3.0, np.nan])
+    old, new = (a.ravel() for a in np.meshgrid(vals, vals))
+    v_old, v_new = np.asarray(stages.down_as_up(old)), np.asarray(stages.down_as_up(new))
+    down = (np.sign(old) > 0) & (np.sign(new) <= 0)
+    up = (np.sign(v_old) <= 0) & (np.sign(v_new) > 0)
+    np.testing.assert_array_equal(up, down)
+    g, dg = jax.jvp(stages.down_as_up, (jnp.asarray(0.37),), (jnp.asarray(-1.9),))
+    assert float(g) == -0.37 and float(dg) == 1.9  # the Newton step g / g' unchanged
+    args = (jnp.asarray(False), 5.0, jnp.asarray(False), 5.0)
+    assert float(stages._either(*args)) == stages._OFF  # neither on: never crosses
+
+
 def test_one_program_serves_every_gait_of_a_model(solved):
     """Gait kind, release and hold are arrays: no recompilation between them."""
     model = solved["point-mass continuous"][0]

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from typing import Any
 
 import equinox as eqx
+import jax.numpy as jnp
 
 from .._compat.clip_floor import diffeqsolve
 from ..model.chain import Chain
@@ -200,6 +201,22 @@ def _over_interval(vector_field, t0, t1, y0, args, integ: Integrator, saveat):
 
 
 # --- event functions (`t, y, args` by those names, as diffrax requires) -------
+
+
+_TINY = 1e-300  # > 0: where a condition is exactly 0, `down_as_up` says "crossed"
+
+
+def down_as_up(g):
+    """A value whose upward crossing (diffrax, direction True: sign(old) <= 0 and
+    sign(new) > 0) is exactly a downward crossing of `g` (direction False: sign(old) > 0
+    and sign(new) <= 0): -g, and a tiny positive number where g is exactly 0 (-0 would
+    not count as above zero); NaN stays NaN (neither crosses).  Its root and its
+    derivative are g's negated, so Newton's steps on it are g's bit for bit.  It lets two
+    conditions that are never on together, one downward and one upward, be one condition
+    (`stages`), and phases of either direction share one event (`legs`)."""
+    return -g + jnp.where(g == 0, _TINY, 0.0)
+
+
 
 
 def release_gap(y, release, sign=None):

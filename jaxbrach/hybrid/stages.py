@@ -28,7 +28,7 @@ from ..model.chain import Chain
 from ..model.swap import swap_pairs, wrap
 from .event_root import NewtonFromStepStart as NewtonFromStepStart
 from .event_root import stride_event_root_finder
-from .phases import Integrator, field, release_gap
+from .phases import Integrator, down_as_up, field, release_gap
 
 
 class Kin(eqx.Module):
@@ -58,6 +58,8 @@ class EventArgs(eqx.Module):
     unless the gait's rule fixes it: `StrideSettings.release_side`).
     delta: catch tolerance (m): a swing-hand peak within delta of the ceiling is a catch.
     cross, peak, trough, rest, rel, back, end, fall: which conditions are on (bools).
+    Peak and trough are never on together, nor are back and end: each pair is one
+    condition of the phase (`HAND_VY`, `SECTION`), its direction chosen by which is on.
     """
 
     kin: Kin
@@ -77,9 +79,11 @@ class EventArgs(eqx.Module):
 
 
 # Event indices of the pinned phase (tuple order = diffrax's priority within one step).
-P_CROSS, P_PEAK, P_TROUGH, P_REST, P_RELEASE, P_BACK, P_END = range(7)
+# P_VY is a peak or a trough of the swing hand (whichever `EventArgs` has on), P_SECTION
+# the swing back through the vertical (`back`) or the end-of-stride section (`end`).
+P_CROSS, P_VY, P_REST, P_RELEASE, P_SECTION = range(5)
 # ... and of the free flight.
-F_CROSS, F_PEAK, F_TROUGH, F_NORMAL, F_FALL = range(5)
+F_CROSS, F_VY, F_NORMAL, F_FALL = range(4)
 
 _OFF = 1.0  # value of a disabled condition: never crosses zero
 
@@ -130,16 +134,38 @@ def _on(flag, value):
     return jnp.where(flag, value, _OFF)
 
 
-def _hand_cond(free: bool, flag: str, what: str):
-    """Swing-hand conditions: "height" (h - delta: up, the hand rose through the ceiling)
-    or "vy" (its vertical velocity: down at a peak, up at a trough)."""
+def _either(first, value_first, second, value_second):
+    """One condition standing for two that are never on together (diffrax's event root find
+    evaluates every condition of a phase apart, each with its own interpolation of the
+    step, so every condition costs program size): `first`'s value (a
+    downward crossing, as `down_as_up` turns it) where `first` is on, `second`'s (an
+    upward one) where `second` is, off (never crossing) where neither is."""
+    return jnp.where(first, down_as_up(value_first), _on(second, value_second))
+
+
+def _hand_cross(free: bool):
+    """The swing hand rose through the ceiling: h - delta, upwards (CROSS)."""
 
     def cond(t, y, args, **kwargs):
         _, ea = args
         if not ea.massive:
             return jnp.asarray(_OFF)
-        h, vy, _, _ = swing_hand(ea.kin, y, free)
-        return _on(getattr(ea, flag), h - ea.delta if what == "height" else vy)
+        h = swing_hand(ea.kin, y, free)[0]
+        return _on(ea.cross, h - ea.delta)
+
+    return cond
+
+
+def _hand_vy(free: bool):
+    """A peak (vy downwards; `peak` on) or a trough (vy upwards; `trough` on) of the swing
+    hand's height, as one upward condition (`_either`)."""
+
+    def cond(t, y, args, **kwargs):
+        _, ea = args
+        if not ea.massive:
+            return jnp.asarray(_OFF)
+        vy = swing_hand(ea.kin, y, free)[1]
+        return _either(ea.peak, vy, ea.trough, vy)
 
     return cond
 
@@ -156,16 +182,13 @@ def cond_release(t, y, args, **kwargs):
     return _on(ea.rel, release_gap(y, ea.release, ea.rel_sign))
 
 
-def cond_back(t, y, args, **kwargs):
-    """sign * sin(theta_1) (down): the swing came back through the vertical."""
+def cond_section(t, y, args, **kwargs):
+    """sign * sin(theta_1), one upward condition (`_either`): downwards where `back` is on
+    (the swing came back through the vertical), upwards where `end` is (the end-of-stride
+    section theta_1 = 0 mod 2 pi)."""
     model, ea = args
-    return _on(ea.back, ea.sign * jnp.sin(y[0]))
-
-
-def cond_end(t, y, args, **kwargs):
-    """sign * sin(theta_1) (up): the end-of-stride section theta_1 = 0 (mod 2 pi)."""
-    model, ea = args
-    return _on(ea.end, ea.sign * jnp.sin(y[0]))
+    g = ea.sign * jnp.sin(y[0])
+    return _either(ea.back, g, ea.end, g)
 
 
 def _normal_gap(reach, y):
@@ -191,24 +214,10 @@ def cond_fall(t, y, args, **kwargs):
     return _on(ea.fall, y[1] + ea.kin.reach)
 
 
-PINNED_EVENTS = (
-    _hand_cond(False, "cross", "height"),
-    _hand_cond(False, "peak", "vy"),
-    _hand_cond(False, "trough", "vy"),
-    cond_rest,
-    cond_release,
-    cond_back,
-    cond_end,
-)
-PINNED_DIRECTIONS = (True, False, True, False, True, False, True)
-FLIGHT_EVENTS = (
-    _hand_cond(True, "cross", "height"),
-    _hand_cond(True, "peak", "vy"),
-    _hand_cond(True, "trough", "vy"),
-    cond_normal,
-    cond_fall,
-)
-FLIGHT_DIRECTIONS = (True, False, True, False, False)
+PINNED_EVENTS = (_hand_cross(False), _hand_vy(False), cond_rest, cond_release, cond_section)
+PINNED_DIRECTIONS = (True, True, False, True, True)
+FLIGHT_EVENTS = (_hand_cross(True), _hand_vy(True), cond_normal, cond_fall)
+FLIGHT_DIRECTIONS = (True, True, False, False)
 
 
 # --- one phase ---------------------------------------------------------------------

@@ -40,6 +40,9 @@ Catch events.
   shoulder sinking to one arm length below the ceiling (no hold within reach), or no
   catch within t_max, is a fall.  In ON the catch is disarmed (the new swing hand has just
   let go).
+  PEAK and TROUGH are never on together, nor the swing back and the section: each pair is
+  one condition of the phase (`stages.P_VY`, `stages.P_SECTION`; `stages.down_as_up`),
+  since diffrax's event root find costs program size per condition.
   Massless arms (point mass, rigid body; docs/physics.md, "Massless arms"): in continuous
   contact the new arm grabs when dtheta_1 = 0 (the shoulder at rest), in flight when the
   ceiling is one arm length from the shoulder along the upward normal to the shoulder's
@@ -275,7 +278,8 @@ def _pinned_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> 
     ph = st.run_phase(model, False, c.y_pin, c.t, s.t_max, ea, integ)
     c = _track(c, ph)
     w = ph.which
-    peak, (high, over) = w == st.P_PEAK, _peak_band(model, ea, ph.y, False)
+    peak, trough = (w == st.P_VY) & ea.peak, (w == st.P_VY) & ea.trough
+    high, over = _peak_band(model, ea, ph.y, False)
     catch = (w == st.P_CROSS) | (peak & high) | (w == st.P_REST)
     back = (w == st.P_CROSS) | (peak & over)
     caught = _after_catch(c, model, ph.t, ph.y, False, back, ea, integ)
@@ -295,11 +299,12 @@ def _pinned_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> 
         (jnp.asarray(DONE), ph.t, ph.y, model.energy(ph.y)),
     )
     failed = eqx.tree_at(lambda k: (k.mode, k.status), c, (jnp.asarray(DONE), _phase_code(ph)))
-    out = _select(w == st.P_END, ended, failed)
-    out = _select(w == st.P_BACK, again, out)
+    section = w == st.P_SECTION
+    out = _select(section & ea.end, ended, failed)
+    out = _select(section & ea.back, again, out)
     out = _select(w == st.P_RELEASE, released, out)
     out = _select(peak & ~high, _restart(c, ph.t, ph.y, False, False), out)
-    out = _select(w == st.P_TROUGH, _restart(c, ph.t, ph.y, False, True), out)
+    out = _select(trough, _restart(c, ph.t, ph.y, False, True), out)
     out = _select(catch, caught, out)
     return _select(ph.status == 0, out, failed)
 
@@ -314,7 +319,8 @@ def _flight_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> 
     ph = st.run_phase(model, True, c.y_free, c.t, s.t_max, ea, integ)
     c = _track(c, ph)
     w = ph.which
-    peak, (high, over) = w == st.F_PEAK, _peak_band(model, ea, ph.y, True)
+    peak, trough = (w == st.F_VY) & ea.peak, (w == st.F_VY) & ea.trough
+    high, over = _peak_band(model, ea, ph.y, True)
     catch = (w == st.F_CROSS) | (peak & high) | (w == st.F_NORMAL)
     back = (w == st.F_CROSS) | (peak & over)
     caught = _after_catch(c, model, ph.t, ph.y, True, back, ea, integ)
@@ -326,7 +332,7 @@ def _flight_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> 
     )
     failed = eqx.tree_at(lambda k: (k.mode, k.status), c, (jnp.asarray(DONE), _phase_code(ph)))
     out = _select(peak & ~high, _restart(c, ph.t, ph.y, True, False), fell)
-    out = _select(w == st.F_TROUGH, _restart(c, ph.t, ph.y, True, True), out)
+    out = _select(trough, _restart(c, ph.t, ph.y, True, True), out)
     out = _select(catch, caught, out)
     return _select(ph.status == 2, failed, out)
 
