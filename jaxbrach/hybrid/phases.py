@@ -217,8 +217,6 @@ def down_as_up(g):
     return -g + jnp.where(g == 0, _TINY, 0.0)
 
 
-
-
 def release_gap(y, release, sign=None):
     """The release condition, the one definition every release event uses:
     (sign *) theta_1 - theta_rel, zero at release (an upcrossing).  `sign` (+1 or -1, for a
