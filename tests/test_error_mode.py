@@ -28,7 +28,7 @@ SCRIPT = textwrap.dedent("""
         import equinox
     import jaxbrach as jb
     import equinox as eqx, equinox._errors, jax, jax.monitoring, jax.numpy as jnp
-    from jaxbrach.infra import ahead, exported, stored
+    from jaxbrach.infra import disk, exported, stored
     from jaxbrach.infra.jit import jit
 
     out = {"env": os.environ.get("EQX_ON_ERROR"), "mode": equinox._errors.EQX_ON_ERROR}
@@ -67,7 +67,7 @@ SCRIPT = textwrap.dedent("""
         out["solve"] = [bool(sol.converged), [float(p) for p in sol.params]]
         out["user_after_solve"] = outcome(jax.jit(users_end), x)
     if step in ("store", "load"):  # jaxbrach's stored programs: traced here, or loaded
-        ahead.programs_dir = lambda: folder / "programs"
+        disk.programs_dir = lambda: folder / "programs"
         exported.exported_dir = lambda: folder / "exported"
         traced.clear()
         out["stored"] = outcome(jit(store="error-mode")(ours), x)

@@ -10,6 +10,7 @@ import stat
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import equinox as eqx
 import jax
@@ -17,21 +18,18 @@ import numpy as np
 import pytest
 
 import jaxbrach
-from jaxbrach.infra import ahead as _ahead
+from jaxbrach.infra import disk as _disk
 from jaxbrach.infra import exported as _exported
 from jaxbrach.infra import stored as _stored
 from jaxbrach.infra.jit import jit
 
 
 def _fresh_process(monkeypatch, folder=None):
-    """Forget the programs this process compiled or loaded ahead (as a new process would);
-    store programs in `folder` (None: the store is off)."""
+    """Forget the programs this process compiled or loaded (as a new process would); store
+    programs in `folder` (None: the store is off)."""
     monkeypatch.setattr(_stored, "_COMPILED", {})
     monkeypatch.setattr(_stored, "_UNSTORABLE", set())
-    monkeypatch.setattr(_ahead, "_AHEAD", {})
-    monkeypatch.setattr(_ahead, "_USED", {})
-    monkeypatch.setattr(_ahead, "_FIRST", [0])
-    monkeypatch.setattr(_ahead, "programs_dir", lambda: folder)
+    monkeypatch.setattr(_disk, "programs_dir", lambda: folder)
 
 
 def _solve():
@@ -85,14 +83,12 @@ def _small(x):
 
 
 def _small_file_loads(folder, x, match=None):
-    """Call `_small` in a fresh process (its stored program loaded ahead first): the result,
-    after exactly one warning matching `match`, or none where `match` is None."""
+    """Call `_small` in a fresh process (its stored program in `folder`): the result, after
+    exactly one warning matching `match`, or none where `match` is None."""
     import warnings
 
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
-        (path,) = folder.glob("test-small-*.bin")
-        _ahead.load_ahead(folder, [path.name])  # a foreign file is refused there too
         out = np.asarray(_small(x))
     mine = [w for w in seen if "stored program" in str(w.message)]
     if match is None:
@@ -178,70 +174,6 @@ def test_preload_loads_in_the_background_and_a_call_waits_for_it(tmp_path, monke
     got = _fields(_solve())  # finds it there: not loaded twice
     assert loads == ["jaxbrach-preload"]
     _assert_same(want, got)
-
-
-def test_programs_loaded_ahead_by_hint(tmp_path, monkeypatch, recwarn):
-    """`infra.ahead`: the hint a command leaves names the programs it called; a later
-    process loads them ahead on background threads, and its calls take them there (not
-    loaded again, bit-identical); a hinted file that no call's key names stays unused."""
-    import shutil
-    import threading
-
-    folder = tmp_path / "programs"
-    _fresh_process(monkeypatch, folder)
-    want = _fields(_solve())
-    _ahead.remember("solve two-link #")
-    (name,) = _ahead.used()
-    assert _ahead.hinted("solve two-link #") == [name]  # (the tag's own line not listed)
-    assert _ahead.hinted("solve five-link #") == []
-    stale = "solve-00000000000000000000000000000000-000000000000.bin"
-    shutil.copy(folder / name, folder / stale)  # as a program of code since changed
-    (hint,) = (folder / "hints").iterdir()
-    hint.write_text(f"solve two-link #\n{stale}\n{name}\n")
-    _fresh_process(monkeypatch, folder)
-    threads = []
-    deserialize = _ahead.deserialize
-    monkeypatch.setattr(
-        _ahead,
-        "deserialize",
-        lambda path: (
-            threads.append((path.name, threading.current_thread().name)) or deserialize(path)
-        ),
-    )
-    monkeypatch.setattr(_stored, "_load", lambda path: pytest.fail(f"{path} loaded again"))
-    _ahead.start("solve two-link #")
-    got = _fields(_solve())
-    assert (name, "jaxbrach-ahead") in threads
-    _assert_same(want, got)
-    assert _ahead.used() == [name] and stale in _ahead._AHEAD  # loaded, never taken
-    _ahead.start("solve two-link #")  # what this process has called is not loaded again
-    assert list(_ahead._AHEAD) == [stale]
-    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
-
-
-def test_damaged_program_loaded_ahead_is_loaded_again_with_a_warning(tmp_path, monkeypatch):
-    folder = tmp_path / "programs"
-    _fresh_process(monkeypatch, folder)
-    want = _fields(_solve())
-    _ahead.remember("solve two-link #")
-    (path,) = folder.glob("solve-*.bin")
-    path.write_bytes(b"not a program")
-    _fresh_process(monkeypatch, folder)
-    _ahead.start("solve two-link #")
-    with pytest.warns(RuntimeWarning, match="cannot load the stored program") as caught:
-        got = _fields(_solve())
-    assert len(caught) == 1  # said once, by the call that loads it again
-    _assert_same(want, got)
-
-
-def test_ahead_tag_blanks_numbers_only():
-    from jaxbrach.cli.main import _ahead_tag
-
-    tag = _ahead_tag(
-        ["solve", "five-link", "--release=22.3", "--guess", "1,-2.5,3e1", "--set", "g=9.7"]
-    )
-    assert tag == "solve five-link --release=# --guess # --set g=#"
-    assert _ahead_tag(["stability", "gait-1.json", "--json"]) == "stability gait-1.json --json"
 
 
 def _solve_args(monkeypatch):
@@ -333,7 +265,7 @@ def test_cache_answered_compiles_are_not_stored():
 
 def test_lapack_workaround_is_needed_and_scoped(tmp_path):
     """A process that only loads a stored program with a LAPACK call segfaults without
-    `ahead.initialize_lapack` (jax-ml/jax#28908), and runs it with it; the workaround runs
+    `disk.initialize_lapack` (jax-ml/jax#28908), and runs it with it; the workaround runs
     only where a stored program is loaded."""
     code = f"""
     import pickle, sys
@@ -351,8 +283,8 @@ def test_lapack_workaround_is_needed_and_scoped(tmp_path):
         real = linalg.initialize_lapack
         linalg.initialize_lapack = lambda: calls.append(1) or real()
         if sys.argv[1] == "bare":
-            from jaxbrach.infra import ahead
-            ahead.initialize_lapack = lambda: None
+            from jaxbrach.infra import disk
+            disk.initialize_lapack = lambda: None
         from pathlib import Path
         prog = stored._load(Path(path))
         print(len(calls), prog(2 * np.eye(3), np.ones(3)).tolist())
@@ -373,11 +305,11 @@ def test_lapack_workaround_is_needed_and_scoped(tmp_path):
     assert run("bare").returncode == -11  # SIGSEGV: remove the workaround once this fails
 
 
-def test_a_second_solve_process_takes_every_program_loaded_ahead(tmp_path):
-    """End to end, as `jaxbrach solve` runs: the first process leaves its hint, the second
-    (other rates: the same tag) takes every program it calls from the loads ahead, solves
-    to the same digits, and never imports diffrax (`hybrid.phases`: only tracing needs it).
-    The compilation cache of CI where set (warm: ~5 s), else a fresh one (~16 s cold)."""
+def test_a_second_solve_process_loads_every_program_and_traces_none(tmp_path):
+    """End to end, as `jaxbrach solve` runs: the second process (other rates: the same
+    programs) loads every program the first one stored (it stores none anew), solves to the
+    same digits, and never imports diffrax (`hybrid.phases`: only tracing needs it).  The
+    compilation cache of CI where set (warm: ~5 s), else a fresh one (~16 s cold)."""
     import json
     import os
 
@@ -385,8 +317,8 @@ def test_a_second_solve_process_takes_every_program_loaded_ahead(tmp_path):
     import json, sys
     from jaxbrach.cli.main import main
     rc = main(["solve", "two-link", "--gait", "continuous", "--guess", sys.argv[1], "--json"])
-    from jaxbrach.infra import ahead
-    mine = {"rc": rc, "used": ahead.used(), "taken": sorted(ahead._TAKEN)}
+    from jaxbrach.infra import stored
+    mine = {"rc": rc, "programs": len(stored._COMPILED)}
     print(json.dumps({**mine, "diffrax": "diffrax" in sys.modules}))
     """
     cache = os.environ.get("JAXBRACH_CACHE_DIR") or str(tmp_path / "cache")
@@ -404,10 +336,14 @@ def test_a_second_solve_process_takes_every_program_loaded_ahead(tmp_path):
         report, mine = (json.loads(line) for line in p.stdout.strip().splitlines()[-2:])
         return report, mine
 
+    def stored_files():
+        return {(p.name, p.stat().st_mtime_ns) for p in Path(cache).glob("programs/*.bin")}
+
     first, _ = solve("1.55,11.7")
+    before = stored_files()
     second, mine = solve("1.5,11.6")
-    assert mine["rc"] == 0 and len(mine["used"]) >= 5  # solve, family, stride map, ...
-    assert mine["taken"] == sorted(mine["used"])
+    assert mine["rc"] == 0 and mine["programs"] >= 5  # solve, family, stride map, ...
+    assert stored_files() == before  # every one loaded, none built and stored again
     assert not mine["diffrax"]
     np.testing.assert_allclose(second["rates"], first["rates"], rtol=1e-10)
 

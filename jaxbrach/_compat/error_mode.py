@@ -57,8 +57,8 @@ has the lines below), nothing is wrapped, a `RuntimeWarning` says so once, and j
 checks take equinox's mode (set EQX_ON_ERROR=nan to keep the speed).
 
 The user context is created once, when this module is imported (JAX asks that this not
-happen while other threads call JAX): `infra.ahead` imports it before it starts the threads
-that load programs ahead, and every other jaxbrach thread starts later.
+happen while other threads call JAX): `infra.stored` imports it before it starts the thread
+that loads programs in the background, and every other jaxbrach thread starts later.
 
 Cost: entering and leaving a block, at every call of a `jit` function, took ~10 us on a
 busy 2-core machine (~2 us nested in another block of the same thread); a call of a `jit`

@@ -6,7 +6,7 @@ pointers that jaxlib 0.10 fills in only when some program with a linear-algebra 
 *lowered* in the process.  A process that only loads stored programs (`infra.stored`: the
 warm start) segfaults at its first `lax.linalg` call (tests/test_warm_start.py reproduces
 it, and fails once jax fixes it: then remove this).  `jax.export` does the same
-initialisation before its calls; `infra.ahead.deserialize` calls `initialize()` before each
+initialisation before its calls; `infra.disk.deserialize` calls `initialize()` before each
 load, on CPU only.  The function is jax's own, `jax._src.lax.linalg.initialize_lapack`, not
 re-exported by jax 0.10 (idempotent; under a lock: one initialisation at a time).
 """

@@ -77,8 +77,11 @@ def continue_one(path, args, label, on_point=None, show_progress=None):
     """Continue the gait in `path` (`on_point(branch)` also after every point; the progress
     line unless --no-progress or `show_progress` False)."""
     from ..continuation.run import continue_gait
+    from ..judge.report import preload_report
 
     model, gait, point = load_start(path)
+    if not getattr(args, "distributed", False):  # (a cluster's processes load their own)
+        preload_report(model, gait)  # the final point's report: loaded while the branch runs
     show = not args.no_progress if show_progress is None else show_progress
     bar = branch_bar(show, label)
     if on_point is not None:

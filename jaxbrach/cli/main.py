@@ -18,7 +18,7 @@ from . import (
     solve,
     stability,
 )
-from .common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput, Parser, check_output_paths
+from .common import EXIT_BAD_INPUT, EXIT_OK, BadInput, Parser, check_output_paths
 from .names import GAIT_NAMES, MODEL_NAMES
 
 
@@ -55,27 +55,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-# the short commands whose stored programs are loaded ahead (`infra.ahead`), except with
-# --distributed (continue, simulate): a process must touch no device before it joins its
-# cluster (tests/test_distributed.py)
-_AHEAD_COMMANDS = ("solve", "stability", "simulate", "plot", "animate", "continue", "homotopy")
-
-
-def _ahead_tag(argv: list[str]) -> str:
-    """The command line with its numbers blanked out (`--guess 1,-2` and `--guess 3,4` run the
-    same programs): the key of its hint of programs to load ahead."""
-
-    def blank(token: str) -> str:
-        head, eq, value = token.rpartition("=")
-        try:
-            [float(v) for v in value.split(",")]
-        except ValueError:
-            return token
-        return f"{head}{eq}#"
-
-    return " ".join(blank(t) for t in argv)
-
-
 def _fix_negative_values(argv: list[str]) -> list[str]:
     """Let `--guess -1.5,2` work (argparse would read `-1.5,2` as an option)."""
     out, i = [], 0
@@ -110,23 +89,12 @@ def main(argv: list[str] | None = None) -> int:
             from ..infra.cache import enable_compilation_cache
 
             enable_compilation_cache()
-        early = args.command in _AHEAD_COMMANDS and not getattr(args, "distributed", False)
-        tag = _ahead_tag(argv) if early else None
-        if tag is not None:  # before the imports of the command: see infra.ahead
-            from ..infra import ahead
-
-            ahead.start(tag)
         func = args.func
         if getattr(args, "distributed", False):  # joins its cluster before any JAX computation
             from .cluster_jobs import DISTRIBUTED
 
             func = DISTRIBUTED[args.command]
-        rc = func(args)
-        if tag is not None and rc in (EXIT_OK, EXIT_FAILED):
-            from ..infra import ahead
-
-            ahead.remember(tag)
-        return rc
+        return func(args)
     except BadInput as e:
         print(f"jaxbrach: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT

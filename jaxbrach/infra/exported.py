@@ -21,7 +21,7 @@ keeps *compiled* programs under `<compilation cache>/programs/`.
 
 A program is traced for export inside `own_error_mode()` (`jaxbrach._compat.error_mode`):
 its checks are NaN checks, as in `jit`, and stay so in the file.  Third in the chain
-`jit` -> `stored` -> `exported` -> `ahead`, `xla_options`.
+`jit` -> `stored` -> `exported` -> `disk`, `xla_options`.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ import jax
 import numpy as np
 
 from .._compat.error_mode import own_error_mode
-from .ahead import read_own_bytes, store_root
+from .disk import read_own_bytes, store_root
 from .xla_options import XLA_OPTIONS
 
 _PACKAGES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax")
@@ -163,7 +163,7 @@ def store_file(path: Path, name: str, data: bytes) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp.write_bytes(data)
-        os.chmod(tmp, 0o600)  # this user's alone (`ahead.read_own_bytes` loads no other)
+        os.chmod(tmp, 0o600)  # this user's alone (`disk.read_own_bytes` loads no other)
         os.replace(tmp, path)  # atomic: a concurrent reader sees all or nothing
     except OSError as e:  # a read-only or full disk: use it, but only in this process
         _warn(

@@ -10,7 +10,7 @@ Every call and `.lower` of a `jit` function traces inside `own_error_mode()`
 (`jaxbrach._compat.error_mode`): the checks of jaxbrach's programs are NaN checks (failures
 are result codes), and nobody else's are.
 
-The top of the chain `jit` -> `stored` -> `exported` -> `ahead`, `xla_options`: each
+The top of the chain `jit` -> `stored` -> `exported` -> `disk`, `xla_options`: each
 module imports only modules after it.
 """
 

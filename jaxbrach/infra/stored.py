@@ -17,11 +17,10 @@ Results are bit-identical to the traced program's (tests/test_warm_start.py).
 `preload` loads programs on a background thread, so that a command can have its later
 programs ready while it runs its first (XLA deserialises with Python's lock released:
 on two cores the loads overlap the solve).  A call of a program being loaded waits for
-that load instead of starting its own.  A command line can start its loads earlier still,
-before it imports the rest of jaxbrach, from the hint its last run left (`infra.ahead`).
+that load instead of starting its own, and one not yet started is built by its caller.
 
 A stored program that cannot be read, or that this user did not write (a pickle runs code
-as it loads: `ahead.read_own_bytes` loads only a file owned by this user and writable by no
+as it loads: `disk.read_own_bytes` loads only a file owned by this user and writable by no
 one else, as every stored file is written), is compiled anew and stored again, with one
 `RuntimeWarning` that says why; one that cannot be stored (its arguments are spread over
 several devices, or XLA cannot serialise it) runs as the plain jitted function.  With the
@@ -30,7 +29,7 @@ cache off (or JAXBRACH_EXPORTED=off) the function is the plain `jit`.
 A program is traced inside `own_error_mode()` (`jaxbrach._compat.error_mode`), on whatever
 thread builds it (the preload worker too), so its checks are NaN checks, as in `jit`; a
 loaded program is not traced and keeps the checks it was stored with.  Second in the chain
-`jit` -> `stored` -> `exported` -> `ahead`, `xla_options`.
+`jit` -> `stored` -> `exported` -> `disk`, `xla_options`.
 """
 
 from __future__ import annotations
@@ -51,9 +50,9 @@ import jax
 
 from .._compat.error_mode import own_error_mode
 from .._compat.fresh_compile import fresh_compile
-from . import ahead as _ahead
+from . import disk as _disk
 from . import exported as _exported
-from .ahead import default_device
+from .disk import default_device
 from .xla_options import XLA_OPTIONS
 
 _COMPILED: dict[str, Callable] = {}  # key -> compiled program of this process
@@ -81,7 +80,7 @@ def call_stored(name: str, jitted, args: tuple, kwargs: dict):
 
 def _program(name: str, jitted, args: tuple) -> Callable:
     """The compiled program of `jitted` at `args`: this process's, the stored one, or new."""
-    folder = _ahead.programs_dir()
+    folder = _disk.programs_dir()
     if folder is None:
         return jitted._options
     key = f"{folder}:{_exported.program_key(name, args)}{_placement()}"
@@ -126,7 +125,7 @@ def preload(jitted, *args, **kwargs) -> None:
     A failure costs only the time: it is warned about and the program is loaded again
     where it is first called."""
     name = jitted._store
-    if name is None or _ahead.programs_dir() is None:
+    if name is None or _disk.programs_dir() is None:
         return
     _JOBS.put((name, jitted, _positional(jitted.__wrapped__, args, kwargs)))
     with _GUARD:
@@ -153,9 +152,6 @@ def _work() -> None:
 
 def _load_or_build(folder: Path, name: str, jitted, args: tuple, key: str) -> Callable:
     path = folder / f"{name}-{key.rsplit(':', 1)[-1]}.bin"
-    ahead = _ahead.take(path.name)  # loaded ahead (`infra.ahead`), under this very key
-    if ahead is not None:
-        return _calling(ahead[0], _skeleton(ahead[1]))
     if path.exists():
         loaded = _load(path)
         if loaded is not None:
@@ -187,8 +183,7 @@ def _build(fn: Callable, args: tuple, key: str) -> tuple[Callable, bytes]:
         lowered = jax.jit(flat).lower(*specs)
     compiled = _fresh_compile(lowered, key)
     blob, in_tree, out_tree = serialize_executable.serialize(compiled)
-    # the skeleton (jaxbrach's classes) pickled apart: `ahead.deserialize` needs jax alone
-    data = pickle.dumps((blob, in_tree, out_tree, pickle.dumps(skeleton[0])))
+    data = pickle.dumps((blob, in_tree, out_tree, skeleton[0]))
     return _calling(compiled, skeleton[0]), data
 
 
@@ -202,8 +197,7 @@ def _fresh_compile(lowered, key: str):
 def _load(path: Path) -> Callable | None:
     """The stored program at `path`, or None (warned) where it cannot be loaded."""
     try:
-        compiled, skeleton = _ahead.deserialize(path)
-        skeleton = _skeleton(skeleton)
+        compiled, skeleton = _disk.deserialize(path)
     except Exception as err:  # noqa: BLE001  (unreadable, damaged or foreign: build anew)
         warnings.warn(
             f"jaxbrach: cannot load the stored program {path} ({type(err).__name__}: "
@@ -213,11 +207,6 @@ def _load(path: Path) -> Callable | None:
         )
         return None
     return _calling(compiled, skeleton)
-
-
-def _skeleton(skeleton):
-    """An output's skeleton from its file: pickled apart since 22 December 2026."""
-    return pickle.loads(skeleton) if isinstance(skeleton, bytes) else skeleton
 
 
 def _calling(compiled, skeleton) -> Callable:

@@ -6,7 +6,7 @@
   XLA compile, runs within noise (1.4-1.8 ms/guess either way); the five-link 3.0 vs 4.1 s.
   It is a CPU-only option; other backends ignore it.
 
-The lowest module of the chain `jit` -> `stored` -> `exported` -> `ahead`, `xla_options`
+The lowest module of the chain `jit` -> `stored` -> `exported` -> `disk`, `xla_options`
 (each imports only those after it): `jit` compiles with these options, `stored` and
 `exported` compile the programs they keep with them and `exported` hashes them into its keys.
 """

@@ -130,7 +130,7 @@ def joint_energy(chain: eqx.Module, sq):
     return jnp.where(c > 0, 0.5 * J * sq, jnp.where(sq == 0, 0.0, jnp.inf))
 
 
-@jit(store="mass-matrix-zero")  # stored: a warm process loads it with the rest (`infra.ahead`)
+@jit(store="mass-matrix-zero")  # stored: a warm process loads it (`infra.stored`)
 def _mass_matrix_zero(chain: eqx.Module):
     return chain.mass_matrix(jnp.zeros(chain.n))
 

@@ -1,6 +1,6 @@
 """The compiled stride map: `stride.machine`'s one stride as a program, one per model
 structure (every gait of a model, every stride, every setting), for one state
-(`stride_map`, stored on disk and loaded ahead by the verification of every solve) or a
+(`stride_map`, stored on disk and preloaded for the verification of every solve) or a
 batch of them (`stride_map_batch`).  The state machine, its events, catches, settings and
 result are described in `stride.machine`."""
 
