@@ -122,7 +122,7 @@ def test_a_downward_condition_counts_as_an_upward_one():
     np.testing.assert_array_equal(up, down)
     g, dg = jax.jvp(stages.down_as_up, (jnp.asarray(0.37),), (jnp.asarray(-1.9),))
     assert float(g) == -0.37 and float(dg) == 1.9  # the Newton step g / g' unchanged
-    args = (jnp.asarray(False), 5.0, jnp.asarray(False), 5.0)
+    args = (jnp.asarray(False), jnp.asarray(False), 5.0)
     assert float(stages._either(*args)) == stages._OFF  # neither on: never crosses
 
 

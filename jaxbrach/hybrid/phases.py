@@ -213,7 +213,7 @@ def down_as_up(g):
     not count as above zero); NaN stays NaN (neither crosses).  Its root and its
     derivative are g's negated, so Newton's steps on it are g's bit for bit.  It lets two
     conditions that are never on together, one downward and one upward, be one condition
-    (`stages`), and phases of either direction share one event (`legs`)."""
+    (`stages._either`)."""
     return -g + jnp.where(g == 0, _TINY, 0.0)
 
 

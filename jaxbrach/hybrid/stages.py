@@ -134,13 +134,13 @@ def _on(flag, value):
     return jnp.where(flag, value, _OFF)
 
 
-def _either(first, value_first, second, value_second):
-    """One condition standing for two that are never on together (diffrax's event root find
-    evaluates every condition of a phase apart, each with its own interpolation of the
-    step, so every condition costs program size): `first`'s value (a
-    downward crossing, as `down_as_up` turns it) where `first` is on, `second`'s (an
-    upward one) where `second` is, off (never crossing) where neither is."""
-    return jnp.where(first, down_as_up(value_first), _on(second, value_second))
+def _either(down, up, g):
+    """One condition standing for two on the same value `g` that are never on together
+    (diffrax's event root find evaluates every condition of a phase apart, each with its
+    own interpolation of the step, so every condition costs program size): g's downward
+    crossing (as `down_as_up` turns it) where `down` is on, its upward one where `up` is,
+    off (never crossing) where neither is."""
+    return jnp.where(down, down_as_up(g), _on(up, g))
 
 
 def _hand_cross(free: bool):
@@ -165,7 +165,7 @@ def _hand_vy(free: bool):
         if not ea.massive:
             return jnp.asarray(_OFF)
         vy = swing_hand(ea.kin, y, free)[1]
-        return _either(ea.peak, vy, ea.trough, vy)
+        return _either(ea.peak, ea.trough, vy)
 
     return cond
 
@@ -188,7 +188,7 @@ def cond_section(t, y, args, **kwargs):
     section theta_1 = 0 mod 2 pi)."""
     model, ea = args
     g = ea.sign * jnp.sin(y[0])
-    return _either(ea.back, g, ea.end, g)
+    return _either(ea.back, ea.end, g)
 
 
 def _normal_gap(reach, y):

@@ -274,15 +274,29 @@ def _track(c: _Carry, ph) -> _Carry:
     )
 
 
+def _swing_hand(model, c: _Carry, ea, ph, free: bool, events, otherwise, integ) -> _Carry:
+    """The carry after a phase `ph` that ended at one of its swing-hand events, else
+    `otherwise`.  `events`: the phase's indices of CROSS (the hand rose through the
+    ceiling), VY (a peak or a trough of its height, whichever `ea` has on) and the other
+    catch (pinned: REST, flight: NORMAL).  A catch at CROSS, at a peak at the ceiling
+    (`_peak_band`) or at the other catch; at a peak below it, on in the same mode with
+    the peak event disarmed; at a trough, re-armed."""
+    cross, vy, grab = events
+    w = ph.which
+    peak, trough = (w == vy) & ea.peak, (w == vy) & ea.trough
+    high, over = _peak_band(model, ea, ph.y, free)
+    catch = (w == cross) | (peak & high) | (w == grab)
+    back = (w == cross) | (peak & over)
+    caught = _after_catch(c, model, ph.t, ph.y, free, back, ea, integ)
+    out = _select(peak & ~high, _restart(c, ph.t, ph.y, free, False), otherwise)
+    out = _select(trough, _restart(c, ph.t, ph.y, free, True), out)
+    return _select(catch, caught, out)
+
+
 def _pinned_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> _Carry:
     ph = st.run_phase(model, False, c.y_pin, c.t, s.t_max, ea, integ)
     c = _track(c, ph)
     w = ph.which
-    peak, trough = (w == st.P_VY) & ea.peak, (w == st.P_VY) & ea.trough
-    high, over = _peak_band(model, ea, ph.y, False)
-    catch = (w == st.P_CROSS) | (peak & high) | (w == st.P_REST)
-    back = (w == st.P_CROSS) | (peak & over)
-    caught = _after_catch(c, model, ph.t, ph.y, False, back, ea, integ)
     released = eqx.tree_at(
         lambda k: (k.mode, k.t, k.y_free, k.armed),
         c,
@@ -303,9 +317,7 @@ def _pinned_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> 
     out = _select(section & ea.end, ended, failed)
     out = _select(section & ea.back, again, out)
     out = _select(w == st.P_RELEASE, released, out)
-    out = _select(peak & ~high, _restart(c, ph.t, ph.y, False, False), out)
-    out = _select(trough, _restart(c, ph.t, ph.y, False, True), out)
-    out = _select(catch, caught, out)
+    out = _swing_hand(model, c, ea, ph, False, (st.P_CROSS, st.P_VY, st.P_REST), out, integ)
     return _select(ph.status == 0, out, failed)
 
 
@@ -318,12 +330,6 @@ def _phase_code(ph):
 def _flight_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> _Carry:
     ph = st.run_phase(model, True, c.y_free, c.t, s.t_max, ea, integ)
     c = _track(c, ph)
-    w = ph.which
-    peak, trough = (w == st.F_VY) & ea.peak, (w == st.F_VY) & ea.trough
-    high, over = _peak_band(model, ea, ph.y, True)
-    catch = (w == st.F_CROSS) | (peak & high) | (w == st.F_NORMAL)
-    back = (w == st.F_CROSS) | (peak & over)
-    caught = _after_catch(c, model, ph.t, ph.y, True, back, ea, integ)
     # FALL (no hold within reach), or no catch within t_max: a fall, not a failure
     fell = eqx.tree_at(
         lambda k: (k.mode, k.t, k.fell, k.energy_end),
@@ -331,9 +337,7 @@ def _flight_step(model, c: _Carry, ea, s: StrideSettings, integ: Integrator) -> 
         (jnp.asarray(DONE), ph.t, jnp.asarray(True), model.energy(ph.y, True)),
     )
     failed = eqx.tree_at(lambda k: (k.mode, k.status), c, (jnp.asarray(DONE), _phase_code(ph)))
-    out = _select(peak & ~high, _restart(c, ph.t, ph.y, True, False), fell)
-    out = _select(trough, _restart(c, ph.t, ph.y, True, True), out)
-    out = _select(catch, caught, out)
+    out = _swing_hand(model, c, ea, ph, True, (st.F_CROSS, st.F_VY, st.F_NORMAL), fell, integ)
     return _select(ph.status == 2, failed, out)
 
 
