@@ -305,28 +305,28 @@ def test_lapack_workaround_is_needed_and_scoped(tmp_path):
     assert run("bare").returncode == -11  # SIGSEGV: remove the workaround once this fails
 
 
-def test_a_second_solve_process_loads_every_program_and_traces_none(tmp_path):
-    """End to end, as `jaxbrach solve` runs: the second process (other rates: the same
-    programs) loads every program the first one stored (it stores none anew), solves to the
-    same digits, and never imports diffrax (`hybrid.phases`: only tracing needs it).  The
-    compilation cache of CI where set (warm: ~5 s), else a fresh one (~16 s cold)."""
-    import json
-    import os
+_SECOND_PROCESS = """
+import json, sys
+from jaxbrach.cli.main import main
+rc = main(json.loads(sys.argv[1]))
+from jaxbrach.infra import stored
+mine = {"rc": rc, "programs": len(stored._COMPILED)}
+print(json.dumps({**mine, "diffrax": "diffrax" in sys.modules}))
+"""
 
-    code = """
-    import json, sys
-    from jaxbrach.cli.main import main
-    rc = main(["solve", "two-link", "--gait", "continuous", "--guess", sys.argv[1], "--json"])
-    from jaxbrach.infra import stored
-    mine = {"rc": rc, "programs": len(stored._COMPILED)}
-    print(json.dumps({**mine, "diffrax": "diffrax" in sys.modules}))
-    """
+
+def _command_twice(tmp_path, first: list[str], second: list[str]):
+    """`jaxbrach FIRST --json` then `jaxbrach SECOND --json`, each in a new process, with the
+    compilation cache of CI where set, else a fresh one: both reports, what the second
+    process had compiled and loaded, and the stored files each one left."""
+    import json
+
     cache = os.environ.get("JAXBRACH_CACHE_DIR") or str(tmp_path / "cache")
     env = {**os.environ, "JAXBRACH_CACHE_DIR": cache}
 
-    def solve(guess):
+    def run(argv):
         p = subprocess.run(
-            [sys.executable, "-c", textwrap.dedent(code), guess],
+            [sys.executable, "-c", _SECOND_PROCESS, json.dumps([*argv, "--json"])],
             capture_output=True,
             text=True,
             timeout=300,
@@ -334,18 +334,43 @@ def test_a_second_solve_process_loads_every_program_and_traces_none(tmp_path):
         )
         assert p.returncode == 0, p.stderr[-2000:]
         report, mine = (json.loads(line) for line in p.stdout.strip().splitlines()[-2:])
-        return report, mine
+        stored = {(f.name, f.stat().st_mtime_ns) for f in Path(cache).glob("programs/*.bin")}
+        return report, mine, stored
 
-    def stored_files():
-        return {(p.name, p.stat().st_mtime_ns) for p in Path(cache).glob("programs/*.bin")}
+    (one, _, after_one), (two, mine, after_two) = run(first), run(second)
+    return one, two, mine, after_one, after_two
 
-    first, _ = solve("1.55,11.7")
-    before = stored_files()
-    second, mine = solve("1.5,11.6")
+
+def test_a_second_solve_process_loads_every_program_and_traces_none(tmp_path):
+    """End to end, as `jaxbrach solve` runs: the second process (other rates: the same
+    programs) loads every program the first one stored (it stores none anew), solves to the
+    same digits, and never imports diffrax (`hybrid.phases`: only tracing needs it).  The
+    compilation cache of CI where set (warm: ~5 s), else a fresh one (~16 s cold)."""
+    solve = ["solve", "two-link", "--gait", "continuous", "--guess"]
+    first, second, mine, before, after = _command_twice(
+        tmp_path, [*solve, "1.55,11.7"], [*solve, "1.5,11.6"]
+    )
     assert mine["rc"] == 0 and mine["programs"] >= 5  # solve, family, stride map, ...
-    assert stored_files() == before  # every one loaded, none built and stored again
+    assert after == before  # every one loaded, none built and stored again
     assert not mine["diffrax"]
     np.testing.assert_allclose(second["rates"], first["rates"], rtol=1e-10)
+
+
+def test_a_second_continue_process_loads_its_step_program(tmp_path):
+    """`jaxbrach continue` runs one compiled continuation step per point
+    (`continuation.corrector.correct`, stored as "continuation-step"): a second process
+    loads it with every other program (stores none anew) and follows the same branch bit
+    for bit (the whole JSON but the elapsed time)."""
+    gait = tmp_path / "rigid.json"
+    gait.write_text('{"model": "rigid-body", "gait": "continuous", "rates": [9.0, -8.94693865402]}')
+    argv = ["continue", str(gait), "--param", "rate:1", "--to", "9.7", "--max-points", "4"]
+    argv += ["--strides", "1", "--no-figures", "--no-progress", "--out", str(tmp_path / "out")]
+    first, second, mine, before, after = _command_twice(tmp_path, argv, argv)
+    assert any(name.startswith("continuation-step-") for name, _ in before)
+    assert mine["rc"] == 0 and after == before
+    assert len(first["branch"]) >= 2 and first["branch"][-1]["iterations"] > 0  # corrected
+    first.pop("elapsed_s"), second.pop("elapsed_s")
+    assert second == first
 
 
 def test_building_a_solve_on_the_host_runs_no_jax_program():

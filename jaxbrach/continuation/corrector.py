@@ -152,5 +152,5 @@ def _stride_length(problem: ShootingProblem, out) -> Float[Array, ""]:
     return 2.0 * model.shoulder(out.half.y_section)[0][0]
 
 
-correct = jit(correct_one)
+correct = jit(correct_one, store="continuation-step")
 """`correct_one`, compiled (one program per problem shape, reused for every step)."""

@@ -201,7 +201,7 @@ def zero_flight_start(
     return x0, x1 - x0, xs[0]
 
 
-_newton_jit = jit(newton_solve)
+_newton_jit = jit(newton_solve, store="zero-flight-newton")
 
 
 def _newton(problem, u0, point, integ):
