@@ -29,6 +29,42 @@ if "JAXBRACH_CACHE_DIR" not in os.environ and not os.environ.get("PYTEST_XDIST_W
 # the same worker compiled for themselves alone).
 jaxbrach.enable_compilation_cache()
 
+# The order in which the two workers take the files (pyproject: `--dist loadfile
+# --no-loadscope-reorder`): the longest first, so that the files left for the end are short
+# and both workers finish together.  xdist's own order (the most tests first) left the two
+# longest notebooks to the end: one worker ran alone for 87-195 s.  Seconds measured on the
+# 2-core machine at CI sizes (25 December, one worker's share of each file); a file not
+# listed comes after these, in collection order.  Only the finishing time depends on it.
+LONGEST_FIRST = (
+    "tests/test_continuation.py",  # 339 s
+    "tests/test_shooting.py",  # 324 s
+    "notebooks/05_homotopy.ipynb",  # 274 s
+    "tests/test_search.py",  # 235 s
+    "tests/test_distributed.py",  # 215 s
+    "notebooks/06_stability.ipynb",  # 194 s
+    "tests/test_python_api.py",  # 171 s
+    "tests/test_model_params.py",  # 104 s
+    "tests/test_five_link_continuous.py",  # 102 s
+    "tests/test_warm_start.py",  # 96 s
+    "tests/test_problem.py",  # 86 s
+    "tests/test_dynamics.py",  # 82 s
+    "tests/test_whole_stride.py",  # 74 s
+    "tests/test_interrupt.py",  # 74 s
+    "tests/test_root_finder.py",  # 60 s
+    "tests/test_plastic.py",  # 56 s
+    "notebooks/04_build_your_own.ipynb",  # 53 s
+    "tests/test_stride_map.py",  # 51 s
+    "notebooks/01_tour.ipynb",  # 51 s
+    "tests/test_sensitivity.py",  # 39 s
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files in `LONGEST_FIRST`'s order, each file's tests in their own order."""
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))
+
+
 MODEL_NAMES = ("point-mass", "rigid-body", "two-link", "three-link", "five-link")
 
 
