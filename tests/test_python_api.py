@@ -139,12 +139,6 @@ def test_errors_name_the_python_arguments():
 
 
 # ------------------------------------------------------------ derivatives
-def test_jacobian_reverse_mode_equals_forward_mode(two):
-    fwd = np.asarray(jb.jacobian("two-link", "continuous", two.params, mode="fwd"))
-    rev = np.asarray(jb.jacobian("two-link", "continuous", two.params, mode="rev"))
-    np.testing.assert_allclose(rev, fwd, rtol=1e-9, atol=1e-9 * np.max(np.abs(fwd)))
-
-
 def test_vmap_and_jit_of_solve_equal_separate_solves(two):
     guesses = jnp.array([[1.55, 11.7], [1.56, 11.76], [50.0, -40.0]])
     batch = jax.vmap(lambda g: jb.solve("two-link", "continuous", g))(guesses)

@@ -77,23 +77,17 @@ def two_link_cc():
     return jb.two_link(), Gait("continuous"), jnp.asarray(published_rates("two-link", "continuous"))
 
 
-def three_link_ric():
-    return (
-        jb.three_link(),
-        Gait("ricochet"),
-        jnp.array([9.9915440796, 3.5008409270, -6.9199699825, np.deg2rad(20.0)]),
-    )
-
-
-@pytest.mark.parametrize("case", [two_link_cc, three_link_ric], ids=["continuous", "ricochet"])
-def test_jacobian_fwd_rev_fd(case):
-    """jacfwd (ForwardMode) vs jacrev (RecursiveCheckpointAdjoint) vs central differences,
-    all including the event-time terms; off-root to make those terms matter."""
-    model, gait, p = case()
+def test_jacobian_fwd_rev_fd():
+    """jacfwd (ForwardMode) vs jacrev (the default integrator, whose adjoint `jacobian`
+    switches to RecursiveCheckpointAdjoint) vs central differences, all including the
+    event-time terms; off-root to make those terms matter.  The ricochet case (the release
+    event, flight, a named parameter among the unknowns) is
+    test_problem.test_unknowns_may_be_named_parameters_and_the_problem_need_not_be_square,
+    on the three-link model."""
+    model, gait, p = two_link_cc()
     p = p * (1 + 1e-3)
     J_fwd = np.asarray(jacobian(model, gait, p))
-    rev = Integrator(adjoint=diffrax.RecursiveCheckpointAdjoint())
-    J_rev = np.asarray(jacobian(model, gait, p, rev, mode="rev"))
+    J_rev = np.asarray(jacobian(model, gait, p, mode="rev"))
     f = jax.jit(lambda q: jb.residual(model, gait, q, Integrator())[0])
     h = 1e-6
     J_fd = np.stack(
