@@ -50,6 +50,10 @@ CASES = [
     ([*SOLVE2, "1,2", "--save", "{afile}/x.json"], "is a file, not a folder"),
     ([*SOLVE2, "1,2", "--save", "{dir}"], "is a folder"),
     ([*SOLVE2, "inf,2"], "finite"),
+    ([*SOLVE2, "1.55,,11.7"], "field 2 of '1.55,,11.7' is empty"),  # not dropped
+    ([*SOLVE2, "1.55,11.7,"], "field 3"),
+    ([*SOLVE2, " "], "--guess is empty"),
+    ([*SEARCH2, "--energy", "1,,5"], "--energy: field 2"),
     ([*SEARCH2, "--grid", "0"], "--grid"),
     ([*SEARCH2, "--grid", "-5"], "--grid"),
     ([*SEARCH2, "--grid", "1000000000000"], "GB"),

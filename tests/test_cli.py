@@ -192,6 +192,32 @@ def test_not_converged_exits_1(capsys):
     assert doc["energy_drift"] is None
 
 
+def test_release_in_radians_by_mistake_is_said_in_the_flags_words(capsys):
+    """`--release 0.35` (radians given to a degrees flag): one warning line naming
+    `--release`, not the library's `release_deg` warning with a source line."""
+    import warnings
+
+    argv = ["solve", "three-link", "--gait", "ricochet", "--release", "0.35"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rc, _, err = run([*argv, "--guess", "9.99,3.5,-6.92", "--json"], capsys)
+    assert rc == 1  # no release at 0.35 degrees
+    hints = [ln for ln in err.splitlines() if "radians" in ln]
+    assert hints == [
+        "jaxbrach: warning: --release 0.35 is below 2 degrees: is it in radians? "
+        "(0.35 rad = 20.05 degrees; --release takes degrees)"
+    ]
+    assert not [w for w in caught if "radians" in str(w.message)]
+
+
+def test_family_legend_says_what_its_number_means():
+    from jaxbrach.cli.solve import _family_words
+
+    assert _family_words(0) == "0-dimensional (an isolated gait)"
+    assert _family_words(1) == "1-dimensional (a one-parameter family of gaits)"
+    assert _family_words(2) == "2-dimensional (a 2-parameter family of gaits)"
+
+
 def test_negative_guess_and_console_script():
     exe = [sys.executable, "-m", "jaxbrach.cli"]
     p = subprocess.run(

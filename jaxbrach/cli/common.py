@@ -26,12 +26,21 @@ class Parser(argparse.ArgumentParser):
 
 
 def parse_floats(text: str, what: str) -> list[float]:
+    """The comma-separated numbers of the flag `what`; an empty field (`1.55,,11.7`, a
+    trailing comma) is refused, not dropped: it is a number left out."""
+    if not text.strip():
+        raise BadInput(f"{what} is empty")
+    fields = text.split(",")
+    empty = [k + 1 for k, x in enumerate(fields) if not x.strip()]
+    if empty:
+        raise BadInput(
+            f"{what}: field {empty[0]} of {text!r} is empty (give one number per field, "
+            "separated by commas)"
+        )
     try:
-        vals = [float(x) for x in text.split(",") if x.strip() != ""]
+        vals = [float(x) for x in fields]
     except ValueError:
         raise BadInput(f"{what} must be comma-separated numbers, got {text!r}") from None
-    if not vals:
-        raise BadInput(f"{what} is empty")
     if not all(math.isfinite(v) for v in vals):
         raise BadInput(f"{what} must be finite numbers, got {text!r}")
     return vals
@@ -133,6 +142,11 @@ def check_gait_args(args):
             raise BadInput("the ricochet gait needs --release DEG (release angle, 0 < DEG < 180)")
         if not (math.isfinite(args.release) and 0 < args.release < 180):
             raise BadInput(f"--release must be in (0, 180) degrees, got {args.release}")
+        from ..gait.angles import radians_in_degrees_slot
+
+        hint = radians_in_degrees_slot(args.release, "--release")
+        if hint is not None:  # (the library's own warning names release_deg: not shown)
+            status_line(f"jaxbrach: warning: {hint}")
     elif args.release is not None:
         raise BadInput("--release applies to --gait ricochet only")
     if args.crossing is not None and args.crossing < 1:

@@ -3,6 +3,8 @@ respect to named model parameters)."""
 
 from __future__ import annotations
 
+import warnings
+
 from .common import (
     EXIT_FAILED,
     EXIT_OK,
@@ -34,12 +36,23 @@ def _summary(rep: dict) -> str:
             f"  energy:       {rep['energy']:.12g} J (relative drift {rep['energy_drift']:.1e})",
             f"  catch speed:  {rep['catch_speed']:.1e} m/s; periodicity error over "
             f"{_strides(_checked_strides(rep))} {rep['periodicity_error']:.1e}",
-            f"  family:       {rep['family_dimension']}-dimensional (0: an isolated gait)",
+            f"  family:       {_family_words(rep['family_dimension'])}",
             "  verified:     " + _verified_line(rep),
         ]
     if rep.get("sensitivity"):
         lines += _sensitivity_table(rep["sensitivity"], len(rep["rates"]), rep["gait"])
     return "\n".join(lines)
+
+
+def _family_words(dimension) -> str:
+    """What the family dimension of a gait means, for its number."""
+    if dimension is None:
+        return "not computed"
+    if dimension == 0:
+        return "0-dimensional (an isolated gait)"
+    if dimension == 1:
+        return "1-dimensional (a one-parameter family of gaits)"
+    return f"{dimension}-dimensional (a {dimension}-parameter family of gaits)"
 
 
 def _checked_strides(rep: dict) -> int:
@@ -141,14 +154,16 @@ def cmd_solve(args) -> int:
     preload_report(model, gait)  # loaded on another thread while Newton runs
     preload_family_dimension(model, gait)
     try:
-        sol = solve(
-            model,
-            gait,
-            guess,
-            release_deg=args.release,
-            fix_rates=tuple(sorted(fixed)),
-            free_release=args.free_release,
-        )
+        with warnings.catch_warnings():  # check_gait_args said it in the flag's words
+            warnings.filterwarnings("ignore", "release_deg .* is it in radians", UserWarning)
+            sol = solve(
+                model,
+                gait,
+                guess,
+                release_deg=args.release,
+                fix_rates=tuple(sorted(fixed)),
+                free_release=args.free_release,
+            )
     except ValueError as e:
         raise BadInput(str(e)) from None
     family = (None, None)

@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.angles import radians_in_degrees_slot
 from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.problem import ShootingProblem, unknowns_from_mask
@@ -118,9 +119,6 @@ def solve(
     return sol
 
 
-RADIANS_LIKE_DEG = 2.0  # release_deg below this (degrees) looks like radians: a warning
-
-
 def make_params(model, gait, rates, release_deg, fix_rates=(), free_release=False):
     """Validate user input and build (p0, free mask).  Traced rates or release angles (under
     jit/vmap/jacfwd) are checked for their shape only."""
@@ -186,13 +184,9 @@ def _release_rad(release_deg):
         raise ValueError(f"release_deg must be a number of degrees, got {release_deg!r}") from None
     if not (math.isfinite(deg) and 0.0 < deg < 180.0):
         raise ValueError(f"release_deg must be in (0, 180) degrees, got {release_deg}")
-    if deg < RADIANS_LIKE_DEG:
-        warnings.warn(
-            f"release_deg={deg} is below {RADIANS_LIKE_DEG} degrees: is it in radians? "
-            f"({deg} rad = {math.degrees(deg):.4g} degrees; release_deg takes degrees)",
-            UserWarning,
-            stacklevel=4,
-        )
+    hint = radians_in_degrees_slot(deg, "release_deg")
+    if hint is not None:
+        warnings.warn(hint, UserWarning, stacklevel=4)
     return math.radians(deg)
 
 
