@@ -176,6 +176,46 @@ def test_preload_loads_in_the_background_and_a_call_waits_for_it(tmp_path, monke
     _assert_same(want, got)
 
 
+_EXIT_WHILE_COMPILING = """
+import sys, time
+import jax.numpy as jnp
+import jaxbrach
+from jaxbrach.infra import stored
+from jaxbrach.infra.jit import jit
+
+jaxbrach.enable_compilation_cache(sys.argv[1])
+
+
+def chain(x, n):
+    for k in range(n):  # unrolled: a program that takes a while to compile
+        x = jnp.sin(1.0001 * x + k) + jnp.cos(x)
+    return x
+
+
+first = jit(lambda x: chain(x, 300), store="exit-first")  # ~1-3 s to build
+second = jit(lambda x: chain(x, 10), store="exit-second")
+stored.preload(first, jnp.zeros(4))
+stored.preload(second, jnp.zeros(4))
+time.sleep(0.5)  # the script ends here, with `first` still compiling
+"""
+
+
+def test_a_script_that_ends_while_a_preload_compiles_exits_cleanly(tmp_path):
+    """The preload thread is a daemon: a script (or a test session) that ended while it was
+    inside XLA was aborted at interpreter teardown (exit 134, "FATAL: exception not
+    rethrown").  At exit the program being compiled is waited for and stored; the preloads
+    not started are dropped."""
+    p = subprocess.run(
+        [sys.executable, "-c", _EXIT_WHILE_COMPILING, str(tmp_path / "cache")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0 and "FATAL" not in p.stderr, (p.returncode, p.stderr[-2000:])
+    names = sorted(f.name.split("-")[1] for f in (tmp_path / "cache").glob("programs/*.bin"))
+    assert names == ["first"]  # finished; `second` never started
+
+
 def _solve_args(monkeypatch):
     """The arguments `jaxbrach.solve` passes to its stored program (recorded from a call)."""
     seen = []

@@ -130,15 +130,28 @@ def preload(jitted, *args, **kwargs) -> None:
     _JOBS.put((name, jitted, _positional(jitted.__wrapped__, args, kwargs)))
     with _GUARD:
         if not _WORKER:
-            _WORKER.append(threading.Thread(target=_work, name="jaxbrach-preload", daemon=True))
+            _WORKER.append(threading.Thread(target=_work, name="jaxbrach-preload"))
             _WORKER[0].start()
 
 
 def _work() -> None:
+    """The preload worker.  It is not a daemon: a daemon thread still inside XLA when the
+    interpreter tears down crashes the process (exit 134 "FATAL: exception not rethrown",
+    or a segmentation fault), as a script or a test session did that ended while a program
+    it no longer needed was compiling.  Once the main thread has finished, the program
+    being built is finished and stored, the preloads not started are dropped, and the
+    worker ends (the console script leaves with `os._exit` and never waits)."""
+    main = threading.main_thread()
     while True:
-        name, jitted, args = _JOBS.get()
         try:
-            _program(name, jitted, args)
+            name, jitted, args = _JOBS.get(timeout=0.1)
+        except queue.Empty:
+            if main.is_alive():
+                continue
+            return
+        try:
+            if main.is_alive():
+                _program(name, jitted, args)
         except Exception as err:  # noqa: BLE001  (a preload only: the caller loads it again)
             warnings.warn(
                 f"jaxbrach: loading the program {name!r} in the background failed "
