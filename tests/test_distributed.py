@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -168,12 +169,14 @@ def test_command_two_processes_through_launcher(launched, reference):
 
 def _start_cluster(n: int, timeout: float, grid: int = 6000) -> list[subprocess.Popen]:
     """n processes of a search long enough to kill one mid-run, returned once process 0
-    shows progress (so every process has joined)."""
+    has finished a chunk (so every process has joined, and process 0 has its chunk program:
+    on a cold compilation cache compiling it takes longer than the bound the failure tests
+    allow for noticing a loss, which process 0 does between chunks)."""
     port = _free_port()
     args = SEARCH + ["--grid", grid, "--chunk", CHUNK, "--json"]
     procs = [_jaxbrach(*args, *_cluster_args(port, n, i, timeout)) for i in range(n)]
     seen = ""
-    while "guesses" not in seen:  # process 0's progress bar: every process has joined
+    while not re.search(r"\] [1-9][0-9]*/[0-9]+ guesses", seen):  # process 0's progress bar
         ch = procs[0].stderr.read(1)
         assert ch, f"process 0 ended early: {procs[0].wait()} {seen}"
         seen += ch
