@@ -7,6 +7,7 @@ import json
 import math
 import os
 import sys
+import warnings
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERRUPTED = 130  # Ctrl-C or SIGTERM: the partial result written (128 + SIGINT)
@@ -31,10 +32,10 @@ def parse_floats(text: str, what: str) -> list[float]:
     if not text.strip():
         raise BadInput(f"{what} is empty")
     fields = text.split(",")
-    empty = [k + 1 for k, x in enumerate(fields) if not x.strip()]
-    if empty:
+    empty = next((k for k, x in enumerate(fields, 1) if not x.strip()), None)
+    if empty is not None:
         raise BadInput(
-            f"{what}: field {empty[0]} of {text!r} is empty (give one number per field, "
+            f"{what}: field {empty} of {text!r} is empty (give one number per field, "
             "separated by commas)"
         )
     try:
@@ -142,11 +143,12 @@ def check_gait_args(args):
             raise BadInput("the ricochet gait needs --release DEG (release angle, 0 < DEG < 180)")
         if not (math.isfinite(args.release) and 0 < args.release < 180):
             raise BadInput(f"--release must be in (0, 180) degrees, got {args.release}")
-        from ..gait.angles import radians_in_degrees_slot
+        from ..gait.angles import ReleaseUnitWarning, radians_in_degrees_slot
 
         hint = radians_in_degrees_slot(args.release, "--release")
-        if hint is not None:  # (the library's own warning names release_deg: not shown)
-            status_line(f"jaxbrach: warning: {hint}")
+        if hint is not None:  # said once, in the flag's words: the library's (which names
+            status_line(f"jaxbrach: warning: {hint}")  # release_deg) not again, on any thread
+            warnings.filterwarnings("ignore", category=ReleaseUnitWarning)
     elif args.release is not None:
         raise BadInput("--release applies to --gait ricochet only")
     if args.crossing is not None and args.crossing < 1:

@@ -3,8 +3,6 @@ respect to named model parameters)."""
 
 from __future__ import annotations
 
-import warnings
-
 from .common import (
     EXIT_FAILED,
     EXIT_OK,
@@ -46,8 +44,6 @@ def _summary(rep: dict) -> str:
 
 def _family_words(dimension) -> str:
     """What the family dimension of a gait means, for its number."""
-    if dimension is None:
-        return "not computed"
     if dimension == 0:
         return "0-dimensional (an isolated gait)"
     if dimension == 1:
@@ -154,16 +150,14 @@ def cmd_solve(args) -> int:
     preload_report(model, gait)  # loaded on another thread while Newton runs
     preload_family_dimension(model, gait)
     try:
-        with warnings.catch_warnings():  # check_gait_args said it in the flag's words
-            warnings.filterwarnings("ignore", "release_deg .* is it in radians", UserWarning)
-            sol = solve(
-                model,
-                gait,
-                guess,
-                release_deg=args.release,
-                fix_rates=tuple(sorted(fixed)),
-                free_release=args.free_release,
-            )
+        sol = solve(
+            model,
+            gait,
+            guess,
+            release_deg=args.release,
+            fix_rates=tuple(sorted(fixed)),
+            free_release=args.free_release,
+        )
     except ValueError as e:
         raise BadInput(str(e)) from None
     family = (None, None)

@@ -9,6 +9,11 @@ import math
 RADIANS_LIKE_DEG = 2.0  # a release in degrees below this looks like radians: a warning
 
 
+class ReleaseUnitWarning(UserWarning):
+    """A release angle that looks like the other unit (its own category, so that the
+    command line, which says it in its flags' words, can silence the library's)."""
+
+
 def radians_in_degrees_slot(deg: float, name: str) -> str | None:
     """The warning for the release angle `deg`, given in degrees through `name`
     (`release_deg=`, `--release`), where it looks like radians; None where it does not."""

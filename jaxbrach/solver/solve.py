@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..gait.angles import radians_in_degrees_slot
+from ..gait.angles import ReleaseUnitWarning, radians_in_degrees_slot
 from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.problem import ShootingProblem, unknowns_from_mask
@@ -186,7 +186,7 @@ def _release_rad(release_deg):
         raise ValueError(f"release_deg must be in (0, 180) degrees, got {release_deg}")
     hint = radians_in_degrees_slot(deg, "release_deg")
     if hint is not None:
-        warnings.warn(hint, UserWarning, stacklevel=4)
+        warnings.warn(hint, ReleaseUnitWarning, stacklevel=4)
     return math.radians(deg)
 
 
