@@ -10,6 +10,7 @@ progress; the subprocesses inherit JAXBRACH_CACHE_DIR (a warm cache: stored prog
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import signal
@@ -22,6 +23,7 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach.cli.main import main
+from jaxbrach.infra.interrupt import interrupts_raised
 from jaxbrach.reproduce.published import published_rates
 
 TIMEOUT_S = 240
@@ -33,6 +35,34 @@ ENTRY = (
     "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
     "from jaxbrach.cli.main import entry; entry()"
 )
+
+
+def test_interrupts_raised_is_scoped_and_outlives_a_gc_callback():
+    """SIGTERM and Ctrl-C raise KeyboardInterrupt inside the block only; one that lands in
+    a gc callback (where Python would drop the exception, as it did in jax's
+    _xla_gc_callback: jax-ml/jax#18246) is raised once the callback has returned."""
+    term, intr = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+    landed = []
+
+    def callback(phase, info):  # a signal that arrives while a gc callback runs
+        if phase == "start" and not landed:
+            landed.append(phase)
+            signal.raise_signal(signal.SIGTERM)  # its handler runs here, in this frame
+
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        with pytest.raises(KeyboardInterrupt), interrupts_raised():
+            assert signal.getsignal(sig) not in (term, intr)
+            os.kill(os.getpid(), sig)
+            time.sleep(5)
+    gc.callbacks.append(callback)
+    try:
+        with pytest.raises(KeyboardInterrupt, match="signal 15"), interrupts_raised():
+            gc.collect()
+            assert landed  # returned from the callback, the interrupt not yet raised
+            time.sleep(5)  # the signal sent again: raised here
+    finally:
+        gc.callbacks.remove(callback)
+    assert signal.getsignal(signal.SIGTERM) is term and signal.getsignal(signal.SIGINT) is intr
 
 
 @pytest.fixture(scope="module")

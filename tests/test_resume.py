@@ -7,7 +7,6 @@ program instead of tracing it.
 
 from __future__ import annotations
 
-import gc
 import json
 import os
 import signal
@@ -149,18 +148,3 @@ def test_resume_needs_an_interrupted_search(tmp_path, capsys):
     assert main(["search", *ARGS, "--out", str(tmp_path), "--resume", *FLAGS]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "holds no interrupted search" in err[0]
-
-
-def test_terminate_as_interrupt_is_scoped():
-    from jaxbrach.searcher.progress import terminate_as_interrupt
-
-    before = signal.getsignal(signal.SIGTERM)
-    gc.disable()  # the handler raises at the next bytecode: not in jax's gc callback, which
-    try:  # would swallow it ("Exception ignored in: _xla_gc_callback", seen once)
-        with pytest.raises(KeyboardInterrupt), terminate_as_interrupt():
-            assert signal.getsignal(signal.SIGTERM) is not before
-            os.kill(os.getpid(), signal.SIGTERM)
-            time.sleep(5)
-    finally:
-        gc.enable()
-    assert signal.getsignal(signal.SIGTERM) is before

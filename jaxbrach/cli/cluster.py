@@ -71,13 +71,13 @@ def run_on_cluster(args, job: str, work) -> int:
     there).  A cluster that cannot be joined, or processes given different jobs, are bad
     input (exit 2, one line); a process lost or failed mid-run is one line, exit 1."""
     from ..distributed.cluster import MESSAGE_PREFIX, ClusterError, PeerLost
-    from ..searcher.progress import terminate_as_interrupt
+    from ..infra.interrupt import interrupts_raised
 
     cluster = join_cluster(args)
     cluster.job = job
     line = ProgressLine()
     try:
-        with cluster.session(), terminate_as_interrupt():
+        with cluster.session(), interrupts_raised():
             after = work(cluster, line)
     except ClusterError as e:
         line.end()

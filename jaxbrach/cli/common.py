@@ -67,7 +67,7 @@ def emit(obj: dict, as_json: bool, text: str, environment: bool = False) -> None
 def emit_interrupted(
     obj: dict, as_json: bool, text: str, line: str, progress_open: bool = False
 ) -> int:
-    """Ctrl-C or SIGTERM (`searcher.progress.terminate_as_interrupt`): print the partial
+    """Ctrl-C or SIGTERM (`infra.interrupt.interrupts_raised`): print the partial
     result `obj` (marked `"partial": true`) as `emit` does, then `line` on stderr (one
     line; `progress_open`: a progress line (\\r) is to be ended first), and return
     EXIT_INTERRUPTED."""

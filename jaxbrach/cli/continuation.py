@@ -309,14 +309,14 @@ def _interrupted(args, fams: list, exc: KeyboardInterrupt, n_files: int, t0) -> 
 
 
 def cmd_continue(args) -> int:
-    from ..searcher.progress import terminate_as_interrupt
+    from ..infra.interrupt import interrupts_raised
     from .cluster import check_cluster_args
 
     check_cluster_args(args)
     t0 = time.perf_counter()
     files = input_files(args.files)
     fams: list = []
-    with terminate_as_interrupt():
+    with interrupts_raised():
         try:
             if args.batched and len(files) > 1:
                 fams = continue_batched(files, args)

@@ -93,11 +93,11 @@ def _interrupted(args, h, t0, source: str = "") -> int:
 def cmd_homotopy(args) -> int:
     from ..continuation.homotopy import check_path, homotopy
     from ..continuation.points import Interrupted
-    from ..searcher.progress import terminate_as_interrupt
+    from ..infra.interrupt import interrupts_raised
 
     t0 = time.perf_counter()
     model, gait, point = load_start(args.file)
-    with terminate_as_interrupt():
+    with interrupts_raised():
         try:
             check_path(model.name, args.to)
             h = homotopy(

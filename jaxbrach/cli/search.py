@@ -291,8 +291,9 @@ def result_doc(args, model, gait, res, processes: int = 1) -> dict:
 def cmd_search(args) -> int:
     import time
 
+    from ..infra.interrupt import interrupts_raised
     from ..searcher import search
-    from ..searcher.progress import ResumeError, SearchProgress, terminate_as_interrupt
+    from ..searcher.progress import ResumeError, SearchProgress
     from .cluster import check_cluster_args
     from .progress import search_bar
 
@@ -307,7 +308,7 @@ def cmd_search(args) -> int:
     except ResumeError as e:
         raise BadInput(str(e)) from None
     bar = None if args.no_progress else search_bar(len(guesses))
-    with terminate_as_interrupt():
+    with interrupts_raised():
         try:
             res = search(
                 model,

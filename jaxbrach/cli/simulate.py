@@ -234,13 +234,13 @@ def head_doc(args, model, gait, rates, release_deg, base) -> dict:
 
 
 def cmd_simulate(args) -> int:
-    from ..searcher.progress import terminate_as_interrupt
+    from ..infra.interrupt import interrupts_raised
 
     check_args(args)
     model, gait, rates, release, release_deg = load_simulated(args)
     base, axes = perturbations_from_args(args, model.n)
     head = head_doc(args, model, gait, rates, release_deg, base)
-    with terminate_as_interrupt():
+    with interrupts_raised():
         if axes:
             return _run_grid(args, head, model, gait, rates, release, base, axes)
         return _run_strides(args, head, model, gait, rates, release, base)

@@ -18,7 +18,7 @@ ENDED = ("reached", "zero_flight", "left_range", "ds_min", "max_steps", "interru
 
 
 class Interrupted(KeyboardInterrupt):
-    """Ctrl-C (or SIGTERM under `searcher.progress.terminate_as_interrupt`) while following:
+    """Ctrl-C (or SIGTERM under `infra.interrupt.interrupts_raised`) while following:
     a KeyboardInterrupt that carries what was done so far in `partial` (`follow`: the
     `Branch` of the points accepted, ended "interrupted"; `continue_gait`: that branch's
     `Family`; `homotopy`: the `Homotopy` of the legs run)."""

@@ -19,9 +19,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import signal
 import tempfile
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -36,26 +34,6 @@ FIELDS = ("params", "residual", "steps", "code", "t_release", "t_section", "y_se
 
 class ResumeError(ValueError):
     """The folder holds no resumable search, or another search than this one (one line)."""
-
-
-@contextlib.contextmanager
-def terminate_as_interrupt():
-    """Within this block SIGTERM raises KeyboardInterrupt in the main thread (as Ctrl-C
-    does), so that a terminated search saves its work; the previous handler is restored
-    on leaving.  Off the main thread (where signal handlers cannot be set) it does nothing."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        # None: a handler set outside Python; the default is the closest we can restore
-        signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 def _write_npz_atomic(path: Path, arrays: dict) -> None:
