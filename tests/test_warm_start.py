@@ -413,6 +413,22 @@ def test_a_second_continue_process_loads_its_step_program(tmp_path):
     assert second == first
 
 
+def test_a_second_stability_process_loads_its_floquet_program(tmp_path):
+    """`jaxbrach stability` linearises the stride map in one compiled program
+    (`stability.floquet._linearize`, stored as "floquet-jacobian"; before, an eager jacfwd
+    of the stride map that every process traced anew): a second process loads it with
+    every other program (stores none anew) and gives the same multipliers bit for bit."""
+    gait = tmp_path / "rigid.json"
+    gait.write_text('{"model": "rigid-body", "gait": "continuous", "rates": [9.0, -8.94693865402]}')
+    argv = ["stability", str(gait), "--no-fd"]
+    first, second, mine, before, after = _command_twice(tmp_path, argv, argv)
+    assert any(name.startswith("floquet-jacobian-") for name, _ in before)
+    assert mine["rc"] == 0 and after == before
+    assert first["kind"] == "elliptic" and len(first["multipliers"]) == 2
+    first.pop("elapsed_s", None), second.pop("elapsed_s", None)
+    assert second == first
+
+
 def test_building_a_solve_on_the_host_runs_no_jax_program():
     """`infra.arrays`: a fresh process builds a model (with parameters set), its derived
     quantities, the Newton's unknowns and the verification's stride-map arguments with

@@ -70,10 +70,11 @@ import numpy as np
 from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..hybrid.phases import Integrator
+from ..infra.arrays import host_array
 from ..infra.jit import jit
 from ..model.chain import Chain
 from ..stride.catch_speed import catch_speed_fit
-from ..stride.map import STATUS_NAMES, STATUS_OK, StrideSettings, stride_map
+from ..stride.map import STATUS_NAMES, STATUS_OK, StrideSettings, stride, stride_map
 from ..stride.simulation import PERIODIC_TOL
 from .multipliers import (
     krein_signs,
@@ -126,31 +127,23 @@ _section_coordinates = jit(section_coordinates)
 _energy = jit(lambda model, y: model.energy(y))
 
 
-@jit
-def _d_lift(model, z0, energy, sign):
-    return jax.jacfwd(lambda z: lift(model, z, energy, sign))(z0)
-
-
-@jit
-def _d_proj(model, y):
-    return jax.jacfwd(lambda y: section_coordinates(model, y))(y)
-
-
+@jit(store="floquet-jacobian")  # a later process (`jaxbrach stability`) loads it compiled
 def _linearize(model, z0, energy, sign, ricochet, release, settings, integ):
-    """(J reduced, J full, the gait's StrideResult) at z0: jacfwd through the stride.
+    """(J reduced, J full, the gait's StrideResult) at z0: jacfwd through the stride (events
+    included), lift and projection by the chain rule; one program per model structure.
 
-    The stride is differentiated as `jax.jacfwd` of the compiled `stride_map` (its forward
-    derivative program is compiled once per model structure and shared with every other
-    `jacfwd` of the stride map); lift and projection by the chain rule."""
-    y0 = _lift(model, z0, energy, sign)
+    Traced as one program rather than as `jax.jacfwd` of the compiled `stride_map` at top
+    level: that transformed the stride's whole jaxpr eagerly (jvp, then vmap, ~25 s of
+    every `jaxbrach stability` process, warm cache or not), and a program can be stored."""
+    y0 = lift(model, z0, energy, sign)
 
     def full(y):
-        r = stride_map(model, y, ricochet=ricochet, release=release, settings=settings, integ=integ)
+        r = stride(model, y, jnp.zeros((), jnp.float64), ricochet, release, settings, integ)
         return r.y, r
 
     J_full, r = jax.jacfwd(full, has_aux=True)(y0)
-    d_lift = _d_lift(model, z0, energy, sign)
-    d_proj = _d_proj(model, r.y)
+    d_lift = jax.jacfwd(lambda z: lift(model, z, energy, sign))(z0)
+    d_proj = jax.jacfwd(lambda y: section_coordinates(model, y))(r.y)
     return d_proj @ J_full @ d_lift, J_full, r
 
 
@@ -194,19 +187,20 @@ class GaitMap:
         )
 
     def _args(self):
-        f64 = jnp.float64
         return (
-            jnp.asarray(self.energy, f64),
-            jnp.asarray(self.sign, f64),
-            jnp.asarray(self.ricochet),
-            jnp.asarray(self.release, f64),
+            host_array(self.energy),
+            host_array(self.sign),
+            host_array(self.ricochet, bool),
+            host_array(self.release),
         )
 
     def linearize(self, settings=None, integ=None):
         """(J reduced, J full, the gait's stride as numpy) from jax.jacfwd."""
         energy, sign, ric, rel = self._args()
+        settings = settings if settings is not None else StrideSettings()
+        integ = integ if integ is not None else Integrator()
         J, J_full, r = _linearize(
-            self.model, jnp.asarray(self.z0), energy, sign, ric, rel, settings, integ
+            self.model, host_array(self.z0), energy, sign, ric, rel, settings, integ
         )
         return np.asarray(J), np.asarray(J_full), jax.tree_util.tree_map(np.asarray, r)
 
