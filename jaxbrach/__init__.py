@@ -84,6 +84,8 @@ _EXPORTS = {
     "solve": "solver.solve",
     "StrideRecord": "stride.reconstruct",
     "simulate_strides": "stride.reconstruct",
+    "simulate": "stability.simulate",
+    "simulate_grid": "stability.simulate",
     "verify_gait": "judge.verify",
     "WholeStride": "asymmetric.shooting",
     "solve_whole_stride": "asymmetric.newton",
@@ -214,6 +216,8 @@ if TYPE_CHECKING:
     from .stability.floquet import floquet as floquet
     from .stability.sensitivity import Sensitivity as Sensitivity
     from .stability.sensitivity import sensitivity as sensitivity
+    from .stability.simulate import simulate as simulate
+    from .stability.simulate import simulate_grid as simulate_grid
     from .stride.catch_speed import catch_speed_fit as catch_speed_fit
     from .stride.reconstruct import StrideRecord as StrideRecord
     from .stride.reconstruct import simulate_strides as simulate_strides
@@ -308,6 +312,8 @@ __all__ = [
     "segments",
     "sensitivity",
     "shooting_residual",
+    "simulate",
+    "simulate_grid",
     "simulate_strides",
     "snapshot_times",
     "solution_report",

@@ -17,7 +17,7 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach.cli import main
-from jaxbrach.cli.perturb_specs import parse_perturbation
+from jaxbrach.files.solution import json_ready
 from jaxbrach.gait.gaits import Gait
 from jaxbrach.hybrid import stages
 from jaxbrach.reproduce.published import published_rates
@@ -25,6 +25,7 @@ from jaxbrach.stride import simulation
 from jaxbrach.stride.map import StrideResult
 from jaxbrach.stride.perturb import Perturbation
 from jaxbrach.stride.simulation import run_outcome, simulate_gait
+from jaxbrach.stride.specs import parse_perturbation
 
 from .pictures import assert_picture
 
@@ -303,7 +304,7 @@ def test_grid_members_stop_on_their_own(monkeypatch):
 
     monkeypatch.setattr(simulation, "stride_map_batch", fake_batch)
     points = [parse_perturbation(f"rate=1:{d}", 1) for d in (0.1, 0.2, 0.3)]
-    sims = simulation.simulate_grid(model, Gait("continuous"), [5.0], None, points, 3)
+    sims = simulation.simulate_many(model, Gait("continuous"), [5.0], None, points, 3)
     assert calls == [(4, 2)] * 3  # 3 starts padded to one batch of 4, 3 strides
     assert [len(s.strides) for s in sims] == [1, 2, 3]
     assert [s.outcome for s in sims] == ["fell", "failed", "bounded"]
@@ -381,3 +382,50 @@ def test_a_file_that_is_not_a_solution(tmp_path, capsys):
     rc, out, err = _run(["simulate", str(path), "--perturb", "energy=1e-3"], capsys)
     assert rc == 2 and out == "" and "not a jaxbrach solution file" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_python_simulate_is_the_command_lines_json(gait_file, capsys):
+    """`jb.simulate` and `jb.simulate_grid` give the object `simulate --json` prints (less
+    `environment`), from a solution file or from a `Solution`; the start energy included."""
+    argv = ["simulate", gait_file, "--strides", "2", "--json", "--no-progress"]
+    grid = ["energy=-1e-3:1e-3:2", "rate=2:0:0.002:2"]  # the batch of 4 compiled above
+    rc, out, _ = _run([*argv, "--grid", grid[0], "--grid", grid[1]], capsys)
+    cli_grid = json.loads(out)
+    rc1, out, _ = _run([*argv, "--perturb", "energy=+1e-3"], capsys)
+    cli_one = json.loads(out)
+    assert rc == rc1 == 0
+    for doc in (cli_grid, cli_one):
+        doc.pop("environment", None)
+
+    def as_json(doc):
+        return json.loads(json.dumps(json_ready(doc), allow_nan=False))
+
+    assert as_json(jb.simulate_grid(gait_file, grid, strides=2)) == cli_grid
+    one = jb.simulate(gait_file, "energy=+1e-3", strides=2)
+    assert as_json(one) == cli_one
+    base = jb.simulate(gait_file, strides=1)
+    assert one["energy_start"] - base["energy_start"] == pytest.approx(9.302307748e-3, rel=1e-6)
+    assert base["perturbation"] is None and base["outcome"] == "periodic"
+    sol = jb.solve("two-link", "continuous", TWO_LINK)  # a Solution: its own rates
+    mine = jb.simulate(sol, ["energy=+1e-3"], 2)
+    assert mine["rates"] == pytest.approx(np.asarray(sol.params).tolist(), abs=0)
+    assert mine["outcome"] == one["outcome"] == "decaying"
+    assert mine["energy_lost"] == pytest.approx(one["energy_lost"], rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    "call, error, words",
+    [
+        (lambda f: jb.simulate({"rates": TWO_LINK}), TypeError, "a Solution (from jaxbrach.solve)"),
+        (lambda f: jb.simulate(f, "energy"), ValueError, "perturb='energy': expected"),
+        (lambda f: jb.simulate(f, 1e-3), TypeError, "perturb takes a spec text"),
+        (lambda f: jb.simulate(f, strides=0), ValueError, "strides must be a whole number"),
+        (lambda f: jb.simulate_grid(f, "energy=0:1"), ValueError, "grid='energy=0:1': expected"),
+        (lambda f: jb.simulate_grid(f, []), ValueError, "grid: give at least one axis"),
+        (lambda f: jb.simulate_grid(f, ["rate=2:0:1:2"] * 2), ValueError, "grid: rate 2 given"),
+    ],
+)
+def test_python_simulate_refuses_bad_input_by_its_argument(gait_file, call, error, words):
+    with pytest.raises(error, match=None) as info:
+        call(gait_file)
+    assert words in str(info.value)

@@ -196,11 +196,11 @@ def cmd_simulate_distributed(args) -> int:
 
 
 def _simulate_share(cluster, line, args, gait_args, points, rows) -> list:
-    """This process's grid points simulated (`simulate.simulate_grid_chunks`: whole batches of
-    --batch, the last padded); process 0 shows its progress line and looks at the others
-    after every stride."""
+    """This process's grid points simulated (`stability.simulate.simulate_in_batches`: whole
+    batches of --batch, the last padded); process 0 shows its progress line and looks at
+    the others after every stride."""
+    from ..stability.simulate import simulate_in_batches
     from .progress import grid_bar
-    from .simulate import simulate_grid_chunks
 
     bar = None
     if cluster.is_main:
@@ -215,14 +215,15 @@ def _simulate_share(cluster, line, args, gait_args, points, rows) -> list:
         bar = line.wrap(step, is_open=lambda *a: shown)
     sims: list = []
     mine = [points[k] for k in rows]
-    simulate_grid_chunks(*gait_args, mine, args.strides, args.batch, bar, sims)
+    simulate_in_batches(*gait_args, mine, args.strides, args.batch, bar, sims)
     line.end()
     return sims
 
 
 def _simulate_output(args, head, axes, points, items, processes: int) -> int:
     """Process 0: the grid's JSON (or table) and --out's stability map, as one process."""
-    from .simulate import grid_doc, grid_output
+    from ..stability.simulate import grid_doc
+    from .simulate import grid_output
 
     out = grid_doc(head, axes, [it["entry"] for it in items], [it["ok"] for it in items])
     out["processes"] = processes

@@ -78,13 +78,11 @@ def load_simulated(args):
 
 def perturbations_from_args(args, n):
     """(the combined --perturb, the grid axes) of the arguments."""
-    from ..stride.perturb import Perturbation
-    from .perturb_specs import parse_grid_axis, parse_perturbation
+    from ..stability.simulate import perturbation_of
+    from ..stride.specs import parse_grid_axis
 
     try:
-        base = Perturbation()
-        for spec in args.perturb or []:
-            base = base.combine(parse_perturbation(spec, n))
+        base = perturbation_of(args.perturb, n, "--perturb")
         axes = [parse_grid_axis(spec, n) for spec in args.grid or []]
     except ValueError as e:
         raise BadInput(str(e)) from None
@@ -97,53 +95,10 @@ def perturbations_from_args(args, n):
     return base, axes
 
 
-def simulate_grid_chunks(model, gait, rates, release, points, strides, batch, bar, sims: list):
-    """`simulate_grid`, one compiled batch at a time, each batch's simulations appended to
-    `sims` as it finishes (an interrupt keeps them).  The batches are those of one
-    `simulate_grid` call (the last padded with its last point: the same program, the same
-    numbers)."""
-    from ..stride.simulation import grid_batch_size, simulate_grid
-
-    total = len(points)
-    bs = grid_batch_size(total, batch)
-    for lo in range(0, total, bs):
-        part = points[lo : lo + bs]
-        m = len(part)
-
-        def show(done, _total, k, n, lo=lo, m=m):
-            bar(lo + min(done, m), total, k, n)
-
-        padded = part + [part[-1]] * (bs - m)
-        got = simulate_grid(
-            model,
-            gait,
-            rates,
-            release,
-            padded,
-            strides,
-            chunk=bs,
-            progress=None if bar is None else show,
-        )
-        sims += got[:m]
-
-
 def _grid_doc(head, axes, sims) -> dict:
+    from ..stability.simulate import grid_doc
+
     return grid_doc(head, axes, [s.summary() for s in sims], [s.ok for s in sims])
-
-
-def grid_doc(head, axes, entries: list[dict], oks: list[bool]) -> dict:
-    """`simulate --grid`'s JSON object of the grid points' `map` entries
-    (`Simulation.summary`) and whether each ran (`Simulation.ok`)."""
-    from ..stride.simulation import OUTCOMES
-
-    counts = {k: sum(e["outcome"] == k for e in entries) for k in OUTCOMES}
-    return {
-        **head,
-        "grid": {"axes": [a.to_dict() for a in axes], "shape": [len(a.values) for a in axes]},
-        "map": entries,
-        "outcomes": {k: v for k, v in counts.items() if v},
-        "result": "simulated" if any(oks) else "integration failed",
-    }
 
 
 def grid_output(args, out: dict, points) -> int:
@@ -167,11 +122,13 @@ def grid_points(model, base, axes) -> list:
 
 
 def _run_grid(args, head, model, gait, rates, release, base, axes) -> int:
+    from ..stability.simulate import simulate_in_batches
+
     points = grid_points(model, base, axes)
     bar = grid_bar(not args.no_progress)
     sims: list = []
     try:
-        simulate_grid_chunks(
+        simulate_in_batches(
             model, gait, rates, release, points, args.strides, args.batch, bar, sims
         )
     except KeyboardInterrupt:  # the batches finished: their grid points, no figure
@@ -190,22 +147,6 @@ def _run_grid(args, head, model, gait, rates, release, base, axes) -> int:
     return grid_output(args, _grid_doc(head, axes, sims), points)
 
 
-def _strides_doc(model, head, sim) -> dict:
-    import numpy as np
-
-    from ..stride.simulation import finite_or_none
-
-    return {
-        **head,
-        "start_rates": [float(x) for x in np.asarray(sim.start)[model.n :]],
-        "strides": [{k: finite_or_none(v) for k, v in s.items()} for s in sim.strides],
-        "outcome": sim.outcome,
-        "energy_lost": sim.energy_lost,
-        "strides_survived": sim.strides_survived,
-        "result": sim.result,
-    }
-
-
 def check_args(args) -> None:
     """The checks of `args` that need no JAX (made before a cluster is joined)."""
     from .cluster import check_cluster_args
@@ -222,15 +163,9 @@ def check_args(args) -> None:
 
 def head_doc(args, model, gait, rates, release_deg, base) -> dict:
     """The keys of `simulate`'s JSON object that say what was simulated."""
-    return {
-        "model": model.name,
-        "gait": gait.kind,
-        "release_deg": release_deg,
-        "crossing": gait.crossing if not gait.ricochet else None,
-        "rates": rates,
-        "strides_requested": args.strides,
-        "perturbation": base.to_dict() if base.specs else None,
-    }
+    from ..stability.simulate import head_doc as head
+
+    return head(model, gait, rates, release_deg, args.strides, base)
 
 
 def cmd_simulate(args) -> int:
@@ -249,6 +184,7 @@ def cmd_simulate(args) -> int:
 def _run_strides(args, head, model, gait, rates, release, base) -> int:
     import numpy as np
 
+    from ..stability.simulate import strides_doc
     from ..stride.simulation import (
         Simulation,
         grid_gait_arrays,
@@ -276,14 +212,14 @@ def _run_strides(args, head, model, gait, rates, release, base) -> int:
         ok = all(s["status"] == "successful" for s in done)
         e0 = float(model.energy(start))
         sim = Simulation(done, run_outcome(done, ok, e0), ok, None, start, pert, e0)
-        out = _strides_doc(model, head, sim)
+        out = strides_doc(model, head, sim)
         if not done:
             out.update(outcome="interrupted", result="interrupted")
         line = f"simulate: {len(done)}/{args.strides} strides done; no resume: rerun to finish"
         return emit_interrupted(out, args.json, _summary(out), line, progress_open=bar is not None)
     if bar is not None:
         sys.stderr.write("\n")
-    out = _strides_doc(model, head, sim)
+    out = strides_doc(model, head, sim)
     emit(out, args.json, _summary(out))
     return EXIT_OK if sim.ok else EXIT_FAILED
 

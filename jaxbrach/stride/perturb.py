@@ -1,5 +1,5 @@
 """Perturbations of a gait's mid-swing start (`simulate --perturb` / `--grid`, whose specs
-`cli/perturb_specs.py` reads; docs/json.md).
+`stride/specs.py` reads; docs/json.md).
 
 `energy=REL` scales the rates so that the kinetic energy changes by the relative amount REL:
 the start has all angles 0, so the potential energy is fixed and the kinetic energy,
@@ -114,17 +114,17 @@ class GridAxis:
 
 
 def grid_perturbations(
-    axes: list[GridAxis], n: int, base: Perturbation | None = None
+    axes: list[GridAxis], n: int, base: Perturbation | None = None, name: str = "--grid"
 ) -> list[Perturbation]:
     """The Cartesian product of the axes (the first axis slowest, C order), each point
-    combined with `base`.
+    combined with `base`; `name`: the flag or argument the axes came from, for messages.
 
     Raises:
         ValueError: an axis given twice."""
     names = [a.name for a in axes]
     dup = next((x for x in names if names.count(x) > 1), None)
     if dup is not None:
-        raise ValueError(f"--grid {dup} given twice (one axis per quantity)")
+        raise ValueError(f"{name}: {dup} given twice (one axis per quantity)")
     base = base if base is not None else Perturbation()
     out = []
     for point in itertools.product(*(a.values for a in axes)):

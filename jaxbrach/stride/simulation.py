@@ -238,7 +238,7 @@ def grid_batch_size(n: int, chunk: int) -> int:
     return min(chunk, 1 << max(n - 1, 0).bit_length())
 
 
-def simulate_grid(
+def simulate_many(
     model: Chain,
     gait: Gait,
     rates,
@@ -250,10 +250,11 @@ def simulate_grid(
     chunk: int = GRID_CHUNK,
     progress=None,
 ) -> list[Simulation]:
-    """`simulate_gait` for many perturbed starts at once: one compiled program
-    (`stride_map_batch`, a vmap of the stride) steps a chunk of starts stride by stride;
-    each member stops at its own fall or failure (a code, never the batch's end).  Chunks
-    hold `chunk` starts (fewer: the next power of two, padded by repeating the last start).
+    """`simulate_gait` for many perturbed starts at once (the engine of `jb.simulate_grid`):
+    one compiled program (`stride_map_batch`, a vmap of the stride) steps a chunk of starts
+    stride by stride; each member stops at its own fall or failure (a code, never the
+    batch's end).  Chunks hold `chunk` starts (fewer: the next power of two, padded by
+    repeating the last start).
 
     `progress(points, points_total, stride, strides)`, if given, is called after every
     stride of every chunk (`points`: the starts in the chunks begun so far).  Returns one

@@ -1,6 +1,8 @@
-"""The `--perturb` and `--grid` specs of `jaxbrach simulate`, read into the perturbations of
-`stride.perturb`: `energy=REL` or `rate=I:DELTA`, and grid axes `energy=LO:HI:N` or
-`rate=I:LO:HI:N` (docs/json.md, "simulate")."""
+"""Perturbation specs read into the perturbations of `stride.perturb`: `energy=REL` or
+`rate=I:DELTA`, and grid axes `energy=LO:HI:N` or `rate=I:LO:HI:N` (docs/json.md,
+"simulate").  The command line's `--perturb` and `--grid` and Python's `jb.simulate(...,
+perturb=...)` and `jb.simulate_grid(..., grid=...)` read the same texts; a message names
+the flag (`--perturb 'x'`) or the argument (`perturb='x'`) it came from."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ import math
 
 import numpy as np
 
-from ..stride.perturb import (
+from .perturb import (
     GridAxis,
     Perturbation,
     check_energy,
@@ -40,13 +42,19 @@ def _index(text: str, n: int, what: str) -> int:
     return i
 
 
-def parse_perturbation(text: str, n: int) -> Perturbation:
-    """One `--perturb` spec for a model with `n` rates.
+def _what(name: str, text: str) -> str:
+    """How a message names the spec: `--perturb 'x'` (a flag) or `perturb='x'` (Python)."""
+    return f"{name} {text!r}" if name.startswith("--") else f"{name}={text!r}"
+
+
+def parse_perturbation(text: str, n: int, name: str = "--perturb") -> Perturbation:
+    """One perturbation spec for a model with `n` rates; `name`: the flag or argument it
+    came from, for messages.
 
     Raises:
         ValueError: a malformed spec (one line saying what is expected)."""
     kind, eq, value = text.partition("=")
-    what = f"--perturb {text!r}"
+    what = _what(name, text)
     if kind == "energy" and eq:
         return energy_perturbation(check_energy(_number(value, what), what))
     if kind == "rate" and eq:
@@ -57,13 +65,14 @@ def parse_perturbation(text: str, n: int) -> Perturbation:
     raise ValueError(f"{what}: expected {PERTURB_FORMS}")
 
 
-def parse_grid_axis(text: str, n: int) -> GridAxis:
-    """One `--grid` spec: energy=LO:HI:N or rate=I:LO:HI:N.
+def parse_grid_axis(text: str, n: int, name: str = "--grid") -> GridAxis:
+    """One grid-axis spec: energy=LO:HI:N or rate=I:LO:HI:N; `name` as in
+    `parse_perturbation`.
 
     Raises:
         ValueError: a malformed spec."""
     kind, eq, value = text.partition("=")
-    what = f"--grid {text!r}"
+    what = _what(name, text)
     parts = value.split(":")
     if not eq or kind not in ("energy", "rate") or len(parts) != (3 if kind == "energy" else 4):
         raise ValueError(f"{what}: expected {GRID_FORMS}")
