@@ -3,6 +3,8 @@ traceback, nothing on stdout and no file written (issue 14's corpus)."""
 
 import json
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -33,6 +35,8 @@ FILES = {
     "notbranch": json.dumps({"a": 1}),
     "future": json.dumps({**GOOD, "format": "jaxbrach-solution/9"}),
     "afile": "x",
+    "latin": b"\xff\xfe{}",  # not UTF-8
+    "deep": "[" * 200_000 + "]" * 200_000,  # nested past Python's recursion limit
 }
 
 SOLVE2 = ["solve", "two-link", "--gait", "continuous", "--guess"]
@@ -101,6 +105,13 @@ CASES = [
     (["animate", "{good}", "--out", "{dir}/x.png"], ".gif"),
     (["reproduce", "--out", "{afile}/sub"], "is a file, not a folder"),
     (["devices", "--bogus"], "unrecognized"),
+    (["simulate", "{dir}"], "is a folder, not a solution file"),
+    (["plot", "{dir}", "--out", "{dir}/x.png"], "is a folder, not a solution file"),
+    (["stability", "--along", "{dir}"], "is a folder, not a branch file"),
+    (["stability", "{afile}/x.json"], "a file stands where a folder is"),
+    (["simulate", "{latin}"], "not UTF-8 text"),
+    (["stability", "{deep}"], "nested too deeply"),
+    (["continue", "{latin}", "--param", "g", "--to", "5"], "not UTF-8 text"),
 ]
 
 
@@ -109,8 +120,9 @@ def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("inputs")
     out = {"dir": str(d), "missing": str(d / "missing.json")}
     for name, text in FILES.items():
-        (d / f"{name}.json" if name != "afile" else d / name).write_text(text)
-        out[name] = str(d / (f"{name}.json" if name != "afile" else name))
+        path = d / (f"{name}.json" if name != "afile" else name)
+        path.write_bytes(text if isinstance(text, bytes) else text.encode())
+        out[name] = str(path)
     return out
 
 
@@ -124,3 +136,16 @@ def test_bad_input_exits_2_with_one_line(argv, words, files, capsys):
     assert words in err, err
     assert out == ""
     assert sorted(os.listdir(files["dir"])) == before  # nothing written
+
+
+def test_a_missing_input_file_is_refused_before_jax_starts(tmp_path):
+    """A missing or folder FILE is refused by the command line before it imports JAX (0.2 s
+    instead of 2.4 s: the check needs no JAX)."""
+    code = (
+        "import sys; from jaxbrach.cli.main import main; "
+        f"rc = [main(['stability', {str(tmp_path / 'missing.json')!r}]), "
+        f"main(['simulate', {str(tmp_path)!r}])]; print(rc, 'jax' in sys.modules)"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.stdout.split() == ["[2,", "2]", "False"], p.stdout + p.stderr
+    assert "no such solution file" in p.stderr and "is a folder, not a solution file" in p.stderr

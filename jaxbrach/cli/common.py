@@ -232,6 +232,23 @@ def check_output_paths(args) -> None:
             _check_writable(value, f"--{flag}", folder=False)
 
 
+def check_input_paths(args) -> None:
+    """The input files of the parsed command (FILE, --along, continue's FILE...) exist and
+    can be read, checked before JAX starts (`files.reading.check_readable`: one line)."""
+    from ..files.reading import check_readable
+
+    try:
+        for attr, what in (("file", "solution"), ("along", "branch")):
+            value = getattr(args, attr, None)
+            if isinstance(value, str):
+                check_readable(value, what)
+        for value in getattr(args, "files", None) or []:  # continue: files or folders
+            if not os.path.isdir(value):
+                check_readable(value, "solution")
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+
+
 def load_gait_file(path):
     """(model, gait, rates, release_deg or None, document) of a solution file, its fields
     checked on load (`files.solution.check_fields`); a bad file is `BadInput`."""

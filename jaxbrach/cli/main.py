@@ -18,7 +18,14 @@ from . import (
     solve,
     stability,
 )
-from .common import EXIT_BAD_INPUT, EXIT_OK, BadInput, Parser, check_output_paths
+from .common import (
+    EXIT_BAD_INPUT,
+    EXIT_OK,
+    BadInput,
+    Parser,
+    check_input_paths,
+    check_output_paths,
+)
 from .names import GAIT_NAMES, MODEL_NAMES
 
 
@@ -85,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help()
             return EXIT_BAD_INPUT
         check_output_paths(args)
+        check_input_paths(args)
         if getattr(args, "uses_jax", True):  # `params` is a lookup: no jax imported
             from ..infra.cache import enable_compilation_cache
 

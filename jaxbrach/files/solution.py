@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -14,6 +12,7 @@ from ..model.chain import Chain
 from ..model.parameters import Structure
 from ..model.segments import Link
 from .atomic import write_json_atomic
+from .reading import read_json_file
 
 FORMAT = "jaxbrach-solution/2"  # /2: named parameters and the structure; /1 files load too
 
@@ -102,19 +101,6 @@ def solution_document(chain: Chain, gait: Gait, report: dict) -> dict:
         **{k: v for k, v in report.items() if k not in ("model", "gait", "crossing")},
     }
     return json_ready(doc)
-
-
-def read_json_file(path, what: str = "solution"):
-    """The JSON document in `path`.
-
-    Raises:
-        ValueError: "no such {what} file" or "is not JSON (...)"."""
-    try:
-        return json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ValueError(f"no such {what} file: {path}") from None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path} is not JSON ({e})") from None
 
 
 def load_solution(path) -> tuple[Chain, Gait, dict]:
