@@ -84,6 +84,7 @@ _EXPORTS = {
     "solve": "solver.solve",
     "StrideRecord": "stride.reconstruct",
     "simulate_strides": "stride.reconstruct",
+    "NotAGait": "stride.simulation",
     "simulate": "stability.simulate",
     "simulate_grid": "stability.simulate",
     "verify_gait": "judge.verify",
@@ -221,6 +222,7 @@ if TYPE_CHECKING:
     from .stride.catch_speed import catch_speed_fit as catch_speed_fit
     from .stride.reconstruct import StrideRecord as StrideRecord
     from .stride.reconstruct import simulate_strides as simulate_strides
+    from .stride.simulation import NotAGait as NotAGait
     from .viz import plot as plot
     from .viz.animation import animate as animate
     from .viz.animation import frame_times as frame_times
@@ -248,6 +250,7 @@ __all__ = [
     "MODELS",
     "Newton",
     "NewtonResult",
+    "NotAGait",
     "ParameterStudy",
     "RESULTS",
     "RESULT_NAMES",

@@ -35,6 +35,8 @@ FILES = {
     "notbranch": json.dumps({"a": 1}),
     "future": json.dumps({**GOOD, "format": "jaxbrach-solution/9"}),
     "afile": "x",
+    "nongait": json.dumps({**GOOD, "rates": [1.6, 11.7]}),  # hand-edited: no gait
+    "unconverged": json.dumps({**GOOD, "converged": False, "residual": 0.3}),
     "latin": b"\xff\xfe{}",  # not UTF-8
     "deep": "[" * 200_000 + "]" * 200_000,  # nested past Python's recursion limit
 }
@@ -106,6 +108,10 @@ CASES = [
     (["reproduce", "--out", "{afile}/sub"], "is a file, not a folder"),
     (["devices", "--bogus"], "unrecognized"),
     (["simulate", "{dir}"], "is a folder, not a solution file"),
+    (["simulate", "{nongait}"], "not a gait of the two-link model (continuous)"),
+    (["simulate", "{nongait}", "--grid", "energy=0:1e-3:2"], "or give --start-anyway"),
+    (["simulate", "{unconverged}"], "its solve did not converge (residual 0.3)"),
+    (["stability", "{nongait}"], "not a gait of the two-link model"),
     (["plot", "{dir}", "--out", "{dir}/x.png"], "is a folder, not a solution file"),
     (["stability", "--along", "{dir}"], "is a folder, not a branch file"),
     (["stability", "{afile}/x.json"], "a file stands where a folder is"),

@@ -429,3 +429,30 @@ def test_python_simulate_refuses_bad_input_by_its_argument(gait_file, call, erro
     with pytest.raises(error, match=None) as info:
         call(gait_file)
     assert words in str(info.value)
+
+
+def test_a_start_that_is_not_a_gait_is_refused_unless_asked_for(gait_file, tmp_path, capsys):
+    """One stride from a hand-edited start (1.6, 11.7) does not come back: `jb.simulate`
+    refuses it (NotAGait, a ValueError, saying what to do), `check=False` simulates it and
+    says it is no gait, as `--start-anyway` does; the published gait is one."""
+    from jaxbrach.judge.verify import TOLERANCES
+    from jaxbrach.stride.simulation import GAIT_TOL, NotAGait
+
+    assert GAIT_TOL == TOLERANCES["periodicity_error"]
+    bad = tmp_path / "edited.json"
+    bad.write_text(json.dumps({"model": "two-link", "gait": "continuous", "rates": [1.6, 11.7]}))
+    with pytest.raises(ValueError, match="not a gait of the two-link model") as info:
+        jb.simulate(bad, strides=1)
+    assert isinstance(info.value, NotAGait) and "check=False" in str(info.value)
+    with pytest.raises(NotAGait):
+        jb.simulate_grid(bad, "energy=0:1e-3:2", strides=1)
+    anyway = jb.simulate(bad, strides=1, check=False)
+    assert anyway["start_is_gait"] is False
+    rc, out, _ = _run(["simulate", str(bad), "--strides", "1", "--start-anyway", "--json"], capsys)
+    cli = json.loads(out)
+    cli.pop("environment", None)
+    assert rc == 0 and cli == json.loads(json.dumps(json_ready(anyway)))
+    good = jb.simulate(gait_file, strides=1)
+    assert good["start_is_gait"] is True and good["start_gait_error"] <= 1e-9
+    with pytest.raises(NotAGait, match="not a gait"):  # and a RuntimeError, as before
+        jb.floquet(jb.two_link(), "continuous", [1.6, 11.7])

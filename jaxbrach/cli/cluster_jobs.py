@@ -28,7 +28,7 @@ from .common import EXIT_FAILED, EXIT_OK, BadInput, emit, status_line
 # output paths only as given or not (they may differ from host to host)
 CONTINUE_ARGS = ("param", "to", "fix_rate", "method", "ds", "ds_min", "max_points", "strides")
 CONTINUE_ARGS += ("batched",)
-SIMULATE_ARGS = ("perturb", "grid", "strides")
+SIMULATE_ARGS = ("perturb", "grid", "strides", "start_anyway")
 
 
 def _what(args, names, given=()) -> dict:
@@ -178,7 +178,7 @@ def cmd_simulate_distributed(args) -> int:
         from ..distributed.gather import gather_items, job_digest
         from .simulate import grid_points, head_doc, load_simulated, perturbations_from_args
 
-        model, gait, rates, release, release_deg = load_simulated(args)
+        model, gait, rates, release, release_deg, start = load_simulated(args)
         base, axes = perturbations_from_args(args, model.n)
         points = grid_points(model, base, axes)
         cluster.agree(job_digest("simulate", _what(args, SIMULATE_ARGS), [args.file]))
@@ -189,7 +189,7 @@ def cmd_simulate_distributed(args) -> int:
         if not cluster.is_main:
             done = f"simulated {len(rows)} of {len(points)} grid points"
             return lambda: other_process_line(cluster, done, time.perf_counter() - t0)
-        head = head_doc(args, model, gait, rates, release_deg, base)
+        head = head_doc(args, model, gait, rates, release_deg, base, start)
         return lambda: _simulate_output(args, head, axes, points, items, cluster.num_processes)
 
     return run_on_cluster(args, "grid simulation", work)

@@ -70,10 +70,26 @@ def _grid_summary(doc: dict, labels: list[str]) -> str:
 
 
 def load_simulated(args):
-    """(model, gait, rates, release rad or None, release_deg) of FILE."""
-    model, gait, rates, release_deg, _ = load_gait_file(args.file)
+    """(model, gait, rates, release rad or None, release_deg, start) of FILE, where `start`
+    says whether FILE's start is a gait (`stability.simulate.start_check`): one that is not
+    is bad input unless --start-anyway."""
+    from ..stability.simulate import start_check
+    from ..stride.simulation import NotAGait
+
+    model, gait, rates, release_deg, doc = load_gait_file(args.file)
     release = math.radians(release_deg) if release_deg is not None else None
-    return model, gait, rates, release, release_deg
+    record = {"converged": doc.get("converged"), "residual": doc.get("residual")}
+    try:
+        start = start_check(model, gait, rates, release_deg, record, not args.start_anyway)
+    except NotAGait as e:
+        rel = f" --release {release_deg:g}" if release_deg is not None else ""
+        guess = ",".join(f"{r:.6g}" for r in rates)
+        raise BadInput(
+            f"{args.file}: {e.what}; solve it first (jaxbrach solve {model.name} --gait "
+            f"{gait.kind} --guess {guess}{rel} --save FILE), or give --start-anyway to "
+            "simulate this start"
+        ) from None
+    return model, gait, rates, release, release_deg, start
 
 
 def perturbations_from_args(args, n):
@@ -161,20 +177,21 @@ def check_args(args) -> None:
         )
 
 
-def head_doc(args, model, gait, rates, release_deg, base) -> dict:
-    """The keys of `simulate`'s JSON object that say what was simulated."""
+def head_doc(args, model, gait, rates, release_deg, base, start: dict) -> dict:
+    """The keys of `simulate`'s JSON object that say what was simulated (`start`: whether
+    it is a gait, `load_simulated`)."""
     from ..stability.simulate import head_doc as head
 
-    return head(model, gait, rates, release_deg, args.strides, base)
+    return {**head(model, gait, rates, release_deg, args.strides, base), **start}
 
 
 def cmd_simulate(args) -> int:
     from ..infra.interrupt import interrupts_raised
 
     check_args(args)
-    model, gait, rates, release, release_deg = load_simulated(args)
+    model, gait, rates, release, release_deg, start = load_simulated(args)
     base, axes = perturbations_from_args(args, model.n)
-    head = head_doc(args, model, gait, rates, release_deg, base)
+    head = head_doc(args, model, gait, rates, release_deg, base, start)
     with interrupts_raised():
         if axes:
             return _run_grid(args, head, model, gait, rates, release, base, axes)
@@ -271,6 +288,13 @@ def add_parser(sub) -> None:
         default=GRID_CHUNK,
         metavar="B",
         help=f"grid points per compiled batch (default {GRID_CHUNK})",
+    )
+    sp.add_argument(
+        "--start-anyway",
+        action="store_true",
+        help="simulate FILE's start even if it is not a gait (one stride from it does not "
+        "come back within 1e-6, or its solve did not converge; refused otherwise); the "
+        "output's start_is_gait says which",
     )
     sp.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     sp.add_argument("--json", action="store_true", help="print one JSON object")

@@ -83,10 +83,18 @@ class _NoGait(Exception):
 
 def _gait_doc(args) -> dict:
     from ..stability.floquet import floquet
+    from ..stride.simulation import NotAGait
 
     model, gait, rates, rel = _load_gait(args.file)
     try:
         f = floquet(model, gait, rates, rel, fd=not args.no_fd)
+    except NotAGait as e:
+        guess = ",".join(f"{r:.6g}" for r in rates)
+        deg = f" --release {math.degrees(rel):g}" if rel is not None else ""
+        raise BadInput(
+            f"{args.file}: {e.what}; solve it first (jaxbrach solve {model.name} --gait "
+            f"{gait.kind} --guess {guess}{deg} --save FILE)"
+        ) from None
     except ValueError as e:
         raise BadInput(f"{args.file}: {e}") from None
     except RuntimeError as e:  # no gait of the stride map: a result, not bad input

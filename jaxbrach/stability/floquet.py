@@ -75,7 +75,7 @@ from ..infra.jit import jit
 from ..model.chain import Chain
 from ..stride.catch_speed import catch_speed_fit
 from ..stride.map import STATUS_NAMES, STATUS_OK, StrideSettings, stride, stride_map
-from ..stride.simulation import PERIODIC_TOL
+from ..stride.simulation import PERIODIC_TOL, NotAGait, check_gait
 from .multipliers import (
     krein_signs,
     multiplier_kind,
@@ -396,14 +396,16 @@ def floquet(
 
     Raises:
         ValueError: bad rates or release.
-        RuntimeError: a start that the stride map does not bring back (periodicity error
-            > 1e-7: not a gait of the map, e.g. a later section crossing), or a stride that
-            does not complete.
+        NotAGait: a start that is not a gait (a ValueError and a RuntimeError): the stride
+            map does not bring it back (massless arms: periodicity error > 1e-7, e.g. a
+            later section crossing; massive hands: > 1e-6).
+        RuntimeError: a stride that does not complete.
     """
     model, gait = as_model(model), as_gait(gait)
     gm = GaitMap.of(model, gait, rates, release)
     base = {"model": model.name, "gait": gait.kind, "energy": gm.energy}
-    if model.has_swing_arm:
+    if model.has_swing_arm:  # the catch-speed fit perturbs the gait: first, is it one?
+        check_gait(model, gait, rates, release)
         fit = catch_speed_fit(model, gait, rates, release, integ=integ)
         return Floquet(**base, smooth=False, reason=NOT_SMOOTH, catch_speed_fit=fit)
     if model.n == 1:
@@ -429,10 +431,11 @@ def floquet(
     J, J_full, r = gm.linearize(settings, integ)
     _check_stride(r)
     if not float(r.periodicity_error) <= PERIODIC_TOL:
-        raise RuntimeError(
+        raise NotAGait(
             f"the stride map does not bring this start back (periodicity error "
             f"{float(r.periodicity_error):.2e} > {PERIODIC_TOL:g}): not a gait of the map "
-            "(its catch is the first rest of the arm, its section the next theta_1 = 0)"
+            "(its catch is the first rest of the arm, its section the next theta_1 = 0)",
+            float(r.periodicity_error),
         )
     fd_error = None
     if fd:

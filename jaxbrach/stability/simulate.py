@@ -23,9 +23,12 @@ from ..model.chain import Chain
 from ..solver.solution import Solution
 from ..stride.perturb import GridAxis, Perturbation, grid_perturbations
 from ..stride.simulation import (
+    GAIT_TOL,
     GRID_CHUNK,
     OUTCOMES,
+    NotAGait,
     Simulation,
+    check_gait,
     finite_or_none,
     grid_batch_size,
     simulate_gait,
@@ -34,9 +37,10 @@ from ..stride.simulation import (
 from ..stride.specs import parse_grid_axis, parse_perturbation
 
 
-def gait_of(solution) -> tuple[Chain, Gait, list[float], float | None]:
-    """(model, gait, mid-swing rates, release in degrees or None) of a `Solution` from
-    `jb.solve` or of a solution file's path.
+def gait_of(solution) -> tuple[Chain, Gait, list[float], float | None, dict]:
+    """(model, gait, mid-swing rates, release in degrees or None, record) of a `Solution`
+    from `jb.solve` or of a solution file's path; `record`: what it says of its solve,
+    {"converged": bool or None (not said), "residual": float or None}.
 
     Raises:
         TypeError: anything else (saying what to pass).
@@ -45,7 +49,8 @@ def gait_of(solution) -> tuple[Chain, Gait, list[float], float | None]:
     if isinstance(solution, (str, os.PathLike)):
         model, gait, doc = load_solution(solution)
         release = float(doc["release_deg"]) if gait.ricochet else None
-        return model, gait, [float(r) for r in doc["rates"]], release
+        record = {"converged": doc.get("converged"), "residual": doc.get("residual")}
+        return model, gait, [float(r) for r in doc["rates"]], release, record
     if not isinstance(solution, Solution):
         raise TypeError(
             f"expected a Solution (from jaxbrach.solve) or a solution file's path, got "
@@ -61,7 +66,8 @@ def gait_of(solution) -> tuple[Chain, Gait, list[float], float | None]:
         raise ValueError("simulate one solution at a time, not a batch: pass sol[i]")
     model, gait = solution.model, solution.gait
     release = math.degrees(params[model.n]) if gait.ricochet else None
-    return model, gait, [float(r) for r in params[: model.n]], release
+    record = {"converged": bool(solution.converged), "residual": float(solution.residual_max)}
+    return model, gait, [float(r) for r in params[: model.n]], release, record
 
 
 def _specs(value, what: str) -> list:
@@ -113,6 +119,39 @@ def check_strides(strides, name: str = "strides") -> int:
     if isinstance(strides, bool) or not isinstance(strides, (int, np.integer)) or strides < 1:
         raise ValueError(f"{name} must be a whole number >= 1, got {strides!r}")
     return int(strides)
+
+
+def start_check(model: Chain, gait: Gait, rates, release_deg, record: dict, check: bool) -> dict:
+    """Whether the start is a gait of its model: its record (`gait_of`) does not say it
+    failed to converge, and one stride of the stride map from it comes back within
+    GAIT_TOL (`stride.simulation.check_gait`).  Returns the keys the output carries,
+    {"start_is_gait", "start_gait_error"}; with `check`, a start that is no gait raises
+    `NotAGait` (its `what` says why, the caller says what to do)."""
+    if record.get("converged") is False:
+        res = record.get("residual")
+        words = f" (residual {res:.2g})" if isinstance(res, (int, float)) else ""
+        if check:
+            raise NotAGait(f"not a gait: its solve did not converge{words}", residual=res)
+        return {"start_is_gait": False, "start_gait_error": None}
+    release = math.radians(release_deg) if release_deg is not None else None
+    try:
+        err = check_gait(model, gait, rates, release)
+    except NotAGait as e:
+        if check:
+            raise
+        err = e.error
+    ok = bool(err <= GAIT_TOL)
+    return {"start_is_gait": ok, "start_gait_error": err if math.isfinite(err) else None}
+
+
+def _refused(e: NotAGait) -> NotAGait:
+    """`e` with what to do at the Python edge."""
+    return NotAGait(
+        f"{e.what}; solve it first (jaxbrach.solve), or pass check=False to simulate this "
+        "start anyway",
+        e.error,
+        e.residual,
+    )
 
 
 # ------------------------------------------------------------------ the JSON objects
@@ -184,6 +223,7 @@ def simulate(
     perturb=None,
     strides: int = 3,
     *,
+    check: bool = True,
     on_stride: Callable[[int, dict], None] | None = None,
 ) -> dict:
     """Simulate a gait stride after stride on the stride map, with plastic catches, from
@@ -196,27 +236,36 @@ def simulate(
             higher; `"rate=2:0.01"`: 0.01 1/s added to rate 2), a `Perturbation`, or a list
             of them (combined into one start).
         strides: how many strides (>= 1).
+        check: refuse a start that is not a gait of its model (one stride from it does
+            not come back within 1e-6, or its solve did not converge); False simulates it
+            anyway, and the output says whether it is one (`start_is_gait`).
         on_stride: called as `on_stride(k, stride)` when stride k (0-based) is done.
 
     Returns:
-        A dict: `model`, `gait`, `release_deg`, `rates`, `perturbation`, `start_rates`,
-        `energy_start` (J), `strides` (one dict per stride), `outcome`, `energy_lost`,
-        `strides_survived`, `result` (docs/json.md, "simulate").
+        A dict: `model`, `gait`, `release_deg`, `rates`, `perturbation`,
+        `start_is_gait`, `start_gait_error`, `start_rates`, `energy_start` (J), `strides`
+        (one dict per stride), `outcome`, `energy_lost`, `strides_survived`, `result`
+        (docs/json.md, "simulate").
 
     Raises:
         TypeError: `solution` is neither a Solution nor a path.
-        ValueError: a malformed perturbation, strides < 1, or a file that is not a solution
-            file.
+        ValueError: a malformed perturbation, strides < 1, a file that is not a solution
+            file, or (`NotAGait`, with `check`) a start that is not a gait.
     """
-    model, gait, rates, release_deg = gait_of(solution)
+    model, gait, rates, release_deg, record = gait_of(solution)
     strides = check_strides(strides)
     base = perturbation_of(perturb, model.n)
+    try:
+        start = start_check(model, gait, rates, release_deg, record, check)
+    except NotAGait as e:
+        raise _refused(e) from None
     release = math.radians(release_deg) if release_deg is not None else None
     pert = base if base.specs else None
     sim = simulate_gait(
         model, gait, rates, release, strides, perturbation=pert, on_stride=on_stride
     )
-    return strides_doc(model, head_doc(model, gait, rates, release_deg, strides, base), sim)
+    head = {**head_doc(model, gait, rates, release_deg, strides, base), **start}
+    return strides_doc(model, head, sim)
 
 
 def simulate_grid(
@@ -225,6 +274,7 @@ def simulate_grid(
     perturb=None,
     strides: int = 3,
     *,
+    check: bool = True,
     batch: int = GRID_CHUNK,
     progress: Callable[[int, int, int, int], None] | None = None,
 ) -> dict:
@@ -239,6 +289,7 @@ def simulate_grid(
             slowest).
         perturb: a perturbation added to every grid point (as in `simulate`).
         strides: strides per start (>= 1).
+        check: refuse a gait start that is not a gait (as in `simulate`).
         batch: grid points per compiled batch.
         progress: called as `progress(points, points_total, stride, strides)` after every
             stride of every batch.
@@ -250,16 +301,21 @@ def simulate_grid(
         ({outcome: count}) and `result`.
 
     Raises:
-        TypeError, ValueError: as `simulate`; an axis given twice; batch < 1.
+        TypeError, ValueError: as `simulate` (`NotAGait` included); an axis given twice;
+            batch < 1.
     """
-    model, gait, rates, release_deg = gait_of(solution)
+    model, gait, rates, release_deg, record = gait_of(solution)
     strides = check_strides(strides)
     batch = check_strides(batch, "batch")
     base = perturbation_of(perturb, model.n)
     axes = grid_axes_of(grid, model.n)
     points = grid_perturbations(axes, model.n, base, "grid")
+    try:
+        start = start_check(model, gait, rates, release_deg, record, check)
+    except NotAGait as e:
+        raise _refused(e) from None
     release = math.radians(release_deg) if release_deg is not None else None
     sims: list[Simulation] = []
     simulate_in_batches(model, gait, rates, release, points, strides, batch, progress, sims)
-    head = head_doc(model, gait, rates, release_deg, strides, base)
+    head = {**head_doc(model, gait, rates, release_deg, strides, base), **start}
     return grid_doc(head, axes, [s.summary() for s in sims], [s.ok for s in sims])

@@ -41,6 +41,8 @@ from .map import STATUS_NAMES, STATUS_OK, StrideSettings, stride_map, stride_map
 from .perturb import Perturbation
 
 PERIODIC_TOL = 1e-7  # a stride repeats the gait when its state is this close (max-abs)
+GAIT_TOL = 1e-6  # one stride from a gait's start ends this close to it: the verification's
+# periodicity bar (judge.verify.TOLERANCES; tests/test_plastic.py keeps the two equal)
 SETTLED_TOL = 1e-6  # ... and its own previous stride's end state (outcome "settled")
 LOST_TOL = 1e-12  # energy lost below this (relative to max(|E_start|, 1 J)) counts as none
 OUTCOMES = ("periodic", "bounded", "settled", "decaying", "fell", "failed")
@@ -232,6 +234,50 @@ def simulate_gait(
     if e0 is None:  # no stride asked for
         e0 = float(model.energy(np.asarray(start)))
     return Simulation(out, run_outcome(out, ok, e0), ok, ref, start, perturbation, e0)
+
+
+class NotAGait(ValueError, RuntimeError):
+    """A start that is not a gait of its model: one stride of the stride map from it does
+    not come back within GAIT_TOL (`error`: how far it ends, inf where the stride fails,
+    falls or misses its catch), or its record says it did not converge (`residual`).
+    A ValueError (bad input at the API's edge) and, for the callers of `jb.floquet` that
+    caught its RuntimeError before, a RuntimeError."""
+
+    def __init__(self, what: str, error: float = math.nan, residual: float | None = None):
+        super().__init__(what)
+        self.what, self.error, self.residual = what, error, residual
+
+
+def gait_error(model: Chain, gait: Gait, rates, release: float | None = None) -> float:
+    """How far one stride of the stride map from the gait's mid-swing start (all angles 0,
+    `rates`; `release` in rad for ricochet) ends from that start (max-abs, angles mod
+    2 pi), as `simulate_gait` simulates it: <= GAIT_TOL for a gait; inf where the stride
+    fails, falls or misses its catch."""
+    sim = simulate_gait(model, gait, rates, release, strides=1)
+    s = sim.strides[0]
+    if s["status"] != "successful" or s["fell"] or not s["caught"]:
+        return math.inf
+    return s["periodicity_error"]
+
+
+def _gait_words(gait: Gait) -> str:
+    return gait.kind + (f", crossing {gait.crossing}" if gait.crossing != 1 else "")
+
+
+def check_gait(model: Chain, gait: Gait, rates, release: float | None = None) -> float:
+    """`gait_error` where it is within GAIT_TOL; else `NotAGait` (what it says names the
+    model, the gait and the error, not yet what to do: each caller says that)."""
+    err = gait_error(model, gait, rates, release)
+    if not err <= GAIT_TOL:
+        ends = "fails to come back (no catch, a fall or a failed integration)"
+        if math.isfinite(err):
+            ends = f"ends {err:.2g} from it (a gait: <= {GAIT_TOL:g})"
+        raise NotAGait(
+            f"not a gait of the {model.name} model ({_gait_words(gait)}): one stride of the "
+            f"stride map from its mid-swing start {ends}",
+            err,
+        )
+    return err
 
 
 def grid_batch_size(n: int, chunk: int) -> int:
