@@ -112,6 +112,8 @@ CASES = [
     (["simulate", "{nongait}", "--grid", "energy=0:1e-3:2"], "or give --start-anyway"),
     (["simulate", "{unconverged}"], "its solve did not converge (residual 0.3)"),
     (["stability", "{nongait}"], "not a gait of the two-link model"),
+    (["plot", "{nongait}", "--out", "{dir}/x.png"], "its symmetry residual is"),
+    (["animate", "{nongait}", "--out", "{dir}/x.gif"], "solve it first (jaxbrach solve"),
     (["plot", "{dir}", "--out", "{dir}/x.png"], "is a folder, not a solution file"),
     (["stability", "--along", "{dir}"], "is a folder, not a branch file"),
     (["stability", "{afile}/x.json"], "a file stands where a folder is"),

@@ -14,10 +14,18 @@ from .common import (
 def _record_from_file(path, strides, samples=65):
     from ..files.solution import load_solution
     from ..judge.report import record_from_solution
+    from ..stride.simulation import NotAGait
 
     try:
         model, gait, doc = load_solution(path)
         return model, gait, doc, record_from_solution(model, gait, doc, strides, samples)
+    except NotAGait as e:
+        rel = f" --release {doc['release_deg']:g}" if gait.ricochet else ""
+        guess = ",".join(f"{float(r):.6g}" for r in doc["rates"])
+        raise BadInput(
+            f"{path}: {e.what}; solve it first (jaxbrach solve {model.name} --gait "
+            f"{gait.kind} --guess {guess}{rel} --save FILE)"
+        ) from None
     except ValueError as e:
         raise BadInput(str(e)) from None
 

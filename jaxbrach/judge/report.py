@@ -13,6 +13,8 @@ from ..solver.solve import RESULTS, Solution, result_name
 from ..stride.reconstruct import StrideRecord, simulate_strides
 from .verify import verification, violations
 
+GAIT_RESIDUAL = 1e-6  # a saved gait's symmetry residual (max-abs, SI) drawn without a solve
+
 
 def sampled_stride(model: Chain, gait: Gait, sol: Solution) -> StrideRecord:
     """One sampled stride of a solved gait (the descriptors' and pictures' samples; the
@@ -174,20 +176,35 @@ def _verify_and_warn(out: dict) -> None:
 def record_from_solution(
     model: Chain, gait: Gait, doc: dict, strides: int = 3, samples: int = 65
 ) -> StrideRecord:
-    """Simulate the strides of a saved solution (rates and release as saved; no Newton)."""
+    """Simulate the strides of a saved solution (rates and release as saved; no Newton).
+
+    Raises:
+        NotAGait: the saved rates are not a gait (a ValueError): its half stride does not
+            reach its section, or its symmetry residual is above GAIT_RESIDUAL."""
     import jax.numpy as jnp
 
     from ..gait.shooting import shooting_residual
     from ..hybrid.phases import Integrator
+    from ..stride.simulation import NotAGait
 
     rates = [float(r) for r in doc["rates"]]
     if len(rates) != model.n:
         raise ValueError(f"solution file has {len(rates)} rates, {model.name} needs {model.n}")
     params = rates + ([math.radians(float(doc["release_deg"]))] if gait.ricochet else [])
     anon = model.anonymous().with_known_compliance()
-    _, hs = shooting_residual(anon, gait, jnp.asarray(params), Integrator())
+    res, hs = shooting_residual(anon, gait, jnp.asarray(params), Integrator())
     if hs.status != RESULTS.successful:
-        raise ValueError("the saved gait does not reach its section: is the file a solution?")
+        raise NotAGait(
+            f"not a gait of the {model.name} model ({gait.kind}): its half stride does not "
+            "reach its section"
+        )
+    worst = float(np.max(np.abs(np.asarray(res))))
+    if not worst <= GAIT_RESIDUAL:
+        raise NotAGait(
+            f"not a gait of the {model.name} model ({gait.kind}): its symmetry residual is "
+            f"{worst:.2g} (a gait: <= {GAIT_RESIDUAL:g})",
+            residual=worst,
+        )
     return simulate_strides(
         model, gait, params, float(hs.t_release), float(hs.t_section), strides, samples=samples
     )
