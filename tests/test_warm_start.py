@@ -348,9 +348,11 @@ def test_lapack_workaround_is_needed_and_scoped(tmp_path):
 _SECOND_PROCESS = """
 import json, sys
 from jaxbrach.cli.main import main
-rc = main(json.loads(sys.argv[1]))
 from jaxbrach.infra import stored
-mine = {"rc": rc, "programs": len(stored._COMPILED)}
+built, build = [], stored._build  # the programs this process traces and compiles itself
+stored._build = lambda fn, args, key: built.append(key) or build(fn, args, key)
+rc = main(json.loads(sys.argv[1]))
+mine = {"rc": rc, "programs": len(stored._COMPILED), "built": built}
 print(json.dumps({**mine, "diffrax": "diffrax" in sys.modules}))
 """
 
@@ -358,7 +360,9 @@ print(json.dumps({**mine, "diffrax": "diffrax" in sys.modules}))
 def _command_twice(tmp_path, first: list[str], second: list[str]):
     """`jaxbrach FIRST --json` then `jaxbrach SECOND --json`, each in a new process, with the
     compilation cache of CI where set, else a fresh one: both reports, what the second
-    process had compiled and loaded, and the stored files each one left."""
+    process loaded and built (`built`: the keys it traced and compiled itself; not the
+    folder's files, which another test worker sharing CI's cache may add to meanwhile),
+    and the stored files each one left."""
     import json
 
     cache = os.environ.get("JAXBRACH_CACHE_DIR") or str(tmp_path / "cache")
@@ -391,7 +395,7 @@ def test_a_second_solve_process_loads_every_program_and_traces_none(tmp_path):
         tmp_path, [*solve, "1.55,11.7"], [*solve, "1.5,11.6"]
     )
     assert mine["rc"] == 0 and mine["programs"] >= 5  # solve, family, stride map, ...
-    assert after == before  # every one loaded, none built and stored again
+    assert mine["built"] == [] and set(after) >= set(before)  # every one loaded, none built
     assert not mine["diffrax"]
     np.testing.assert_allclose(second["rates"], first["rates"], rtol=1e-10)
 
@@ -407,7 +411,7 @@ def test_a_second_continue_process_loads_its_step_program(tmp_path):
     argv += ["--strides", "1", "--no-figures", "--no-progress", "--out", str(tmp_path / "out")]
     first, second, mine, before, after = _command_twice(tmp_path, argv, argv)
     assert any(name.startswith("continuation-step-") for name, _ in before)
-    assert mine["rc"] == 0 and after == before
+    assert mine["rc"] == 0 and mine["built"] == [] and set(after) >= set(before)
     assert len(first["branch"]) >= 2 and first["branch"][-1]["iterations"] > 0  # corrected
     first.pop("elapsed_s"), second.pop("elapsed_s")
     assert second == first
@@ -423,7 +427,7 @@ def test_a_second_stability_process_loads_its_floquet_program(tmp_path):
     argv = ["stability", str(gait), "--no-fd"]
     first, second, mine, before, after = _command_twice(tmp_path, argv, argv)
     assert any(name.startswith("floquet-jacobian-") for name, _ in before)
-    assert mine["rc"] == 0 and after == before
+    assert mine["rc"] == 0 and mine["built"] == [] and set(after) >= set(before)
     assert first["kind"] == "elliptic" and len(first["multipliers"]) == 2
     first.pop("elapsed_s", None), second.pop("elapsed_s", None)
     assert second == first

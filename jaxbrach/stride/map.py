@@ -7,7 +7,6 @@ result are described in `stride.machine`."""
 from __future__ import annotations
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from ..hybrid.phases import Integrator
@@ -72,7 +71,7 @@ def _stride_args(model, y, hold, ricochet, release, settings, integ) -> tuple:
     )
 
 
-@jit
+@jit(store="stride-map-batch")  # a warm `simulate --grid` process loads it
 def _stride_batch_jit(model, ys, holds, ricochet, release, settings, integ):
     def one(y, hold):
         return stride(model, y, hold, ricochet, release, settings, integ)
@@ -95,13 +94,12 @@ def stride_map_batch(
     program per model structure and batch size (`jax.vmap` of `stride`: the batch runs to
     its slowest member; a member that fails or falls is flagged by its own codes and
     never spoils the others)."""
-    f64 = jnp.float64
     return _stride_batch_jit(
         model.anonymous().with_known_compliance(),
-        jnp.asarray(ys, f64),
-        jnp.asarray(holds, f64),
-        jnp.asarray(ricochet, bool),
-        jnp.asarray(release, f64),
+        host_array(ys),
+        host_array(holds),
+        host_array(ricochet, bool),
+        host_array(release),
         settings if settings is not None else StrideSettings(),
         integ if integ is not None else Integrator(),
     )
