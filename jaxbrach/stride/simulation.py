@@ -238,10 +238,16 @@ def simulate_gait(
 
 class NotAGait(ValueError, RuntimeError):
     """A start that is not a gait of its model: one stride of the stride map from it does
-    not come back within GAIT_TOL (`error`: how far it ends, inf where the stride fails,
-    falls or misses its catch), or its record says it did not converge (`residual`).
-    A ValueError (bad input at the API's edge) and, for the callers of `jb.floquet` that
-    caught its RuntimeError before, a RuntimeError."""
+    not come back within GAIT_TOL, its symmetry residual is too large, or its record says
+    its solve did not converge.  A ValueError (bad input at the API's edge) and, for the
+    callers of `jb.floquet` that caught its RuntimeError before, a RuntimeError.
+
+    Attributes:
+        what: why it is not a gait (one sentence, without what to do about it).
+        error: how far one stride from the start ends from it (max-abs, angles mod 2 pi;
+            inf where the stride fails, falls or misses its catch; NaN: not measured).
+        residual: the symmetry residual or the one its record gives (None: not known).
+    """
 
     def __init__(self, what: str, error: float = math.nan, residual: float | None = None):
         super().__init__(what)
