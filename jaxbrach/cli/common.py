@@ -249,6 +249,17 @@ def check_input_paths(args) -> None:
         raise BadInput(str(e)) from None
 
 
+def solve_hint(model, gait, rates, release_deg) -> str:
+    """The `jaxbrach solve` command that makes a start that is not a gait one (for the
+    refusals of `simulate`, `stability`, `plot` and `animate`)."""
+    rel = f" --release {release_deg:g}" if release_deg is not None else ""
+    guess = ",".join(f"{float(r):.6g}" for r in rates)
+    return (
+        f"solve it first (jaxbrach solve {model.name} --gait {gait.kind} --guess {guess}{rel} "
+        "--save FILE)"
+    )
+
+
 def load_gait_file(path):
     """(model, gait, rates, release_deg or None, document) of a solution file, its fields
     checked on load (`files.solution.check_fields`); a bad file is `BadInput`."""

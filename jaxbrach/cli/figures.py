@@ -7,6 +7,7 @@ import os
 from .common import (
     EXIT_OK,
     BadInput,
+    solve_hint,
     status_line,
 )
 
@@ -20,12 +21,9 @@ def _record_from_file(path, strides, samples=65):
         model, gait, doc = load_solution(path)
         return model, gait, doc, record_from_solution(model, gait, doc, strides, samples)
     except NotAGait as e:
-        rel = f" --release {doc['release_deg']:g}" if gait.ricochet else ""
-        guess = ",".join(f"{float(r):.6g}" for r in doc["rates"])
-        raise BadInput(
-            f"{path}: {e.what}; solve it first (jaxbrach solve {model.name} --gait "
-            f"{gait.kind} --guess {guess}{rel} --save FILE)"
-        ) from None
+        release_deg = float(doc["release_deg"]) if gait.ricochet else None
+        hint = solve_hint(model, gait, doc["rates"], release_deg)
+        raise BadInput(f"{path}: {e.what}; {hint}") from None
     except ValueError as e:
         raise BadInput(str(e)) from None
 

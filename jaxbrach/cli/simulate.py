@@ -15,6 +15,7 @@ from .common import (
     emit,
     emit_interrupted,
     load_gait_file,
+    solve_hint,
 )
 from .progress import grid_bar, stride_bar
 
@@ -73,21 +74,17 @@ def load_simulated(args):
     """(model, gait, rates, release rad or None, release_deg, start) of FILE, where `start`
     says whether FILE's start is a gait (`stability.simulate.start_check`): one that is not
     is bad input unless --start-anyway."""
-    from ..stability.simulate import start_check
+    from ..stability.simulate import record_of, start_check
     from ..stride.simulation import NotAGait
 
     model, gait, rates, release_deg, doc = load_gait_file(args.file)
     release = math.radians(release_deg) if release_deg is not None else None
-    record = {"converged": doc.get("converged"), "residual": doc.get("residual")}
     try:
-        start = start_check(model, gait, rates, release_deg, record, not args.start_anyway)
+        start = start_check(model, gait, rates, release_deg, record_of(doc), not args.start_anyway)
     except NotAGait as e:
-        rel = f" --release {release_deg:g}" if release_deg is not None else ""
-        guess = ",".join(f"{r:.6g}" for r in rates)
+        hint = solve_hint(model, gait, rates, release_deg)
         raise BadInput(
-            f"{args.file}: {e.what}; solve it first (jaxbrach solve {model.name} --gait "
-            f"{gait.kind} --guess {guess}{rel} --save FILE), or give --start-anyway to "
-            "simulate this start"
+            f"{args.file}: {e.what}; {hint}, or give --start-anyway to simulate this start"
         ) from None
     return model, gait, rates, release, release_deg, start
 

@@ -6,7 +6,15 @@ import math
 import sys
 from pathlib import Path
 
-from .common import EXIT_FAILED, EXIT_OK, BadInput, emit, load_gait_file, status_line
+from .common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    BadInput,
+    emit,
+    load_gait_file,
+    solve_hint,
+    status_line,
+)
 
 
 def _load_gait(path):
@@ -89,12 +97,8 @@ def _gait_doc(args) -> dict:
     try:
         f = floquet(model, gait, rates, rel, fd=not args.no_fd)
     except NotAGait as e:
-        guess = ",".join(f"{r:.6g}" for r in rates)
-        deg = f" --release {math.degrees(rel):g}" if rel is not None else ""
-        raise BadInput(
-            f"{args.file}: {e.what}; solve it first (jaxbrach solve {model.name} --gait "
-            f"{gait.kind} --guess {guess}{deg} --save FILE)"
-        ) from None
+        hint = solve_hint(model, gait, rates, math.degrees(rel) if rel is not None else None)
+        raise BadInput(f"{args.file}: {e.what}; {hint}") from None
     except ValueError as e:
         raise BadInput(f"{args.file}: {e}") from None
     except RuntimeError as e:  # no gait of the stride map: a result, not bad input

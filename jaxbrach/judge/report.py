@@ -194,17 +194,11 @@ def record_from_solution(
     anon = model.anonymous().with_known_compliance()
     res, hs = shooting_residual(anon, gait, jnp.asarray(params), Integrator())
     if hs.status != RESULTS.successful:
-        raise NotAGait(
-            f"not a gait of the {model.name} model ({gait.kind}): its half stride does not "
-            "reach its section"
-        )
+        raise NotAGait.of(model, gait, "its half stride does not reach its section")
     worst = float(np.max(np.abs(np.asarray(res))))
     if not worst <= GAIT_RESIDUAL:
-        raise NotAGait(
-            f"not a gait of the {model.name} model ({gait.kind}): its symmetry residual is "
-            f"{worst:.2g} (a gait: <= {GAIT_RESIDUAL:g})",
-            residual=worst,
-        )
+        why = f"its symmetry residual is {worst:.2g} (a gait: <= {GAIT_RESIDUAL:g})"
+        raise NotAGait.of(model, gait, why, residual=worst)
     return simulate_strides(
         model, gait, params, float(hs.t_release), float(hs.t_section), strides, samples=samples
     )

@@ -30,6 +30,7 @@ from ..stride.simulation import (
     Simulation,
     check_gait,
     finite_or_none,
+    gait_error,
     grid_batch_size,
     simulate_gait,
     simulate_many,
@@ -49,8 +50,7 @@ def gait_of(solution) -> tuple[Chain, Gait, list[float], float | None, dict]:
     if isinstance(solution, (str, os.PathLike)):
         model, gait, doc = load_solution(solution)
         release = float(doc["release_deg"]) if gait.ricochet else None
-        record = {"converged": doc.get("converged"), "residual": doc.get("residual")}
-        return model, gait, [float(r) for r in doc["rates"]], release, record
+        return model, gait, [float(r) for r in doc["rates"]], release, record_of(doc)
     if not isinstance(solution, Solution):
         raise TypeError(
             f"expected a Solution (from jaxbrach.solve) or a solution file's path, got "
@@ -68,6 +68,11 @@ def gait_of(solution) -> tuple[Chain, Gait, list[float], float | None, dict]:
     release = math.degrees(params[model.n]) if gait.ricochet else None
     record = {"converged": bool(solution.converged), "residual": float(solution.residual_max)}
     return model, gait, [float(r) for r in params[: model.n]], release, record
+
+
+def record_of(doc: dict) -> dict:
+    """What a solution file says of its solve: {"converged", "residual"} (None: not said)."""
+    return {"converged": doc.get("converged"), "residual": doc.get("residual")}
 
 
 def _specs(value, what: str) -> list:
@@ -131,15 +136,10 @@ def start_check(model: Chain, gait: Gait, rates, release_deg, record: dict, chec
         res = record.get("residual")
         words = f" (residual {res:.2g})" if isinstance(res, (int, float)) else ""
         if check:
-            raise NotAGait(f"not a gait: its solve did not converge{words}", residual=res)
+            raise NotAGait.of(model, gait, f"its solve did not converge{words}", residual=res)
         return {"start_is_gait": False, "start_gait_error": None}
     release = math.radians(release_deg) if release_deg is not None else None
-    try:
-        err = check_gait(model, gait, rates, release)
-    except NotAGait as e:
-        if check:
-            raise
-        err = e.error
+    err = (check_gait if check else gait_error)(model, gait, rates, release)
     ok = bool(err <= GAIT_TOL)
     return {"start_is_gait": ok, "start_gait_error": err if math.isfinite(err) else None}
 

@@ -253,6 +253,12 @@ class NotAGait(ValueError, RuntimeError):
         super().__init__(what)
         self.what, self.error, self.residual = what, error, residual
 
+    @classmethod
+    def of(cls, model: Chain, gait: Gait, why: str, error=math.nan, residual=None) -> NotAGait:
+        """ "not a gait of the MODEL model (GAIT): WHY", the one wording of every check."""
+        words = gait.kind + (f", crossing {gait.crossing}" if gait.crossing != 1 else "")
+        return cls(f"not a gait of the {model.name} model ({words}): {why}", error, residual)
+
 
 def gait_error(model: Chain, gait: Gait, rates, release: float | None = None) -> float:
     """How far one stride of the stride map from the gait's mid-swing start (all angles 0,
@@ -266,10 +272,6 @@ def gait_error(model: Chain, gait: Gait, rates, release: float | None = None) ->
     return s["periodicity_error"]
 
 
-def _gait_words(gait: Gait) -> str:
-    return gait.kind + (f", crossing {gait.crossing}" if gait.crossing != 1 else "")
-
-
 def check_gait(model: Chain, gait: Gait, rates, release: float | None = None) -> float:
     """`gait_error` where it is within GAIT_TOL; else `NotAGait` (what it says names the
     model, the gait and the error, not yet what to do: each caller says that)."""
@@ -278,11 +280,8 @@ def check_gait(model: Chain, gait: Gait, rates, release: float | None = None) ->
         ends = "fails to come back (no catch, a fall or a failed integration)"
         if math.isfinite(err):
             ends = f"ends {err:.2g} from it (a gait: <= {GAIT_TOL:g})"
-        raise NotAGait(
-            f"not a gait of the {model.name} model ({_gait_words(gait)}): one stride of the "
-            f"stride map from its mid-swing start {ends}",
-            err,
-        )
+        why = f"one stride of the stride map from its mid-swing start {ends}"
+        raise NotAGait.of(model, gait, why, err)
     return err
 
 
