@@ -468,3 +468,49 @@ def test_building_a_solve_on_the_host_runs_no_jax_program():
     )
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split() == ["0", "ArrayImpl", "True", "True"]  # pack: a jax array
+
+
+_SLOW_BUILD = """
+import json, sys, time
+import jax.numpy as jnp
+import jaxbrach
+from jaxbrach.infra import stored
+from jaxbrach.infra.jit import jit
+jaxbrach.enable_compilation_cache(sys.argv[1])
+built, build = [], stored._build
+stored._build = lambda fn, args, key: built.append(key) or build(fn, args, key)
+@jit(store="test-slow")
+def slow(x):
+    time.sleep(float(sys.argv[2]))  # while it is traced: the build takes this long at least
+    return 3.0 * x - 1.0
+print("start", flush=True)
+out = slow(jnp.arange(3.0))
+print(json.dumps({"built": len(built), "out": out.tolist()}))
+"""
+
+
+def test_two_processes_wanting_one_program_compile_it_once(tmp_path):
+    """Two processes that need the same stored program at once (the processes of a
+    `--distributed` run, two notebooks): the first compiles it, the second waits for its
+    file (`disk.building`) and loads it instead of compiling it too; the same numbers."""
+    import json
+
+    cache = tmp_path / "cache"
+
+    def start(delay):
+        return subprocess.Popen(
+            [sys.executable, "-c", _SLOW_BUILD, str(cache), str(delay)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+
+    first = start(6.0)  # traced for 6 s inside the lock; the second asks meanwhile
+    assert first.stdout.readline().strip() == "start"
+    second = start(0.0)
+    outs = [p.communicate(timeout=120) for p in (first, second)]
+    assert [p.returncode for p in (first, second)] == [0, 0], [e[-2000:] for _, e in outs]
+    one, two = (json.loads(o.strip().splitlines()[-1]) for o, _ in outs)
+    assert (one["built"], two["built"]) == (1, 0)  # one compile between them
+    assert one["out"] == two["out"] == [-1.0, 2.0, 5.0]
+    assert len(list(cache.glob("programs/test-slow-*.bin"))) == 1

@@ -2,15 +2,18 @@
 
 The folders (`store_root`, `programs_dir`) are under the compilation cache's folder; a
 stored file is read only where this user wrote it (`read_own_bytes`: a pickle runs code as
-it loads), and deserialised with jax alone (`deserialize`).  The bottom of the chain `jit`
+it loads), and deserialised with jax alone (`deserialize`); `building` keeps two processes
+from compiling the same program at once.  The bottom of the chain `jit`
 -> `stored` -> `exported` -> `disk`, `xla_options`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import stat
+from collections.abc import Iterator
 from pathlib import Path
 
 import jax
@@ -39,6 +42,34 @@ def default_device():
     if isinstance(device, str):  # a platform name
         return jax.local_devices(backend=device)[0]
     return device or jax.local_devices()[0]
+
+
+@contextlib.contextmanager
+def building(path: Path) -> Iterator[None]:
+    """Held while this process looks for, or compiles and stores, the program at `path`: a
+    second process that wants the same program waits here and then loads the file the first
+    stored, instead of compiling it too (the processes of a `--distributed` run on one
+    machine, two notebooks, a command beside a notebook; on two cores a second compile took
+    as long again and slowed the first).  An advisory lock (`fcntl.flock`) on
+    `<path>.lock`, which the operating system releases when its holder ends, killed or not.
+    Where there is no `fcntl` (Windows), or the lock file cannot be made (a read-only
+    folder), nothing is held: each process compiles for itself, as before."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no advisory locks; processes compile for themselves
+        yield
+        return
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path.with_suffix(".lock"), os.O_RDWR | os.O_CREAT, 0o600)
+    except OSError:  # a read-only cache folder: nothing to lock, nothing stored either
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
 
 
 def initialize_lapack() -> None:

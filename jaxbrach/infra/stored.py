@@ -98,13 +98,14 @@ def _program(name: str, jitted, args: tuple) -> Callable:
 
 def _placement() -> str:
     """Where a compiled program is valid, as a key suffix: the device kind, the host CPU's
-    instruction set (a cache folder shared between machines), the device, and the process
-    layout (an executable names its device: one built in a single process does not load in
-    process 1 of a `jax.distributed` run, KeyError: 0).  Traced programs (`exported`) are
-    portable and keyed without it."""
+    instruction set (a cache folder shared between machines) and the device (an executable
+    names its device: one built for device 0 does not load on process 1's device of a
+    `jax.distributed` run, KeyError: 0).  The device's id says which process of a cluster
+    it is (CPU: 2048 x the process index), so a single-process program is process 0's too,
+    and the processes of clusters of any size share theirs.  Traced programs (`exported`)
+    are portable and keyed without it."""
     device = default_device()
-    count = jax.process_count()
-    layout = f"{_host_fingerprint(device)}:{device.id}:{jax.process_index()}/{count}"
+    layout = f"{_host_fingerprint(device)}:{device.id}"
     return "-" + hashlib.sha256(layout.encode()).hexdigest()[:12]
 
 
@@ -165,12 +166,17 @@ def _work() -> None:
 
 def _load_or_build(folder: Path, name: str, jitted, args: tuple, key: str) -> Callable:
     path = folder / f"{name}-{key.rsplit(':', 1)[-1]}.bin"
-    if path.exists():
-        loaded = _load(path)
-        if loaded is not None:
-            return loaded
     if key in _UNSTORABLE or _exported.spread_over_devices(args):
         return jitted._options
+    with _disk.building(path):  # another process building it: wait, then load its file
+        if path.exists():
+            loaded = _load(path)
+            if loaded is not None:
+                return loaded
+        return _build_and_store(path, name, jitted, args, key)
+
+
+def _build_and_store(path: Path, name: str, jitted, args: tuple, key: str) -> Callable:
     try:
         compiled, data = _build(jitted.__wrapped__, args, key.rsplit(":", 1)[-1])
     except Exception as err:  # noqa: BLE001  (XLA refuses to serialise some programs)
@@ -179,7 +185,7 @@ def _load_or_build(folder: Path, name: str, jitted, args: tuple, key: str) -> Ca
             f"jaxbrach: cannot store the program {name!r} ({type(err).__name__}: {err}); "
             "it is traced as usual in every process",
             RuntimeWarning,
-            stacklevel=5,
+            stacklevel=6,
         )
         return jitted._options
     _exported.store_file(path, name, data)
