@@ -158,7 +158,7 @@ def test_preload_loads_in_the_background_and_a_call_waits_for_it(tmp_path, monke
 
     from jaxbrach.solver.solve import solve_problem
 
-    folder = tmp_path / "programs"
+    folder = _disk.programs_dir() or tmp_path / "programs"  # the session's: built once
     _fresh_process(monkeypatch, folder)
     problem_args = _solve_args(monkeypatch)  # what `solve` passes to its program (stored)
     want = _fields(_solve())
@@ -234,11 +234,12 @@ def _solve_args(monkeypatch):
 def test_preloads_are_the_programs_the_report_runs(tmp_path, monkeypatch):
     """`preload_report` and `preload_family_dimension` load exactly the programs that
     `solution_report` and `family_dimension` then run (the same keys: nothing loaded twice,
-    nothing preloaded in vain)."""
+    nothing preloaded in vain).  In the test session's own folder (loading what other tests
+    stored is as good a check of the keys as compiling them all again here, ~40 s)."""
     from jaxbrach.judge.report import preload_report, solution_report
     from jaxbrach.stability.family import family_dimension, preload_family_dimension
 
-    _fresh_process(monkeypatch, tmp_path / "programs")
+    _fresh_process(monkeypatch, _disk.programs_dir() or tmp_path / "programs")
     sol = _solve()
     model, gait = sol.model, sol.gait
     solved = set(_stored._COMPILED)
