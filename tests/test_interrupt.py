@@ -42,10 +42,12 @@ def test_interrupts_raised_is_scoped_and_outlives_a_gc_callback():
     a gc callback (where Python would drop the exception, as it did in jax's
     _xla_gc_callback: jax-ml/jax#18246) is raised once the callback has returned."""
     term, intr = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
-    landed = []
+    landed, armed = [], []
 
     def callback(phase, info):  # a signal that arrives while a gc callback runs
-        if phase == "start" and not landed:
+        # armed inside the block only: an automatic collection between appending the
+        # callback and entering the block sent it outside (seen once in CI: DID NOT RAISE)
+        if phase == "start" and armed and not landed:
             landed.append(phase)
             signal.raise_signal(signal.SIGTERM)  # its handler runs here, in this frame
 
@@ -57,6 +59,7 @@ def test_interrupts_raised_is_scoped_and_outlives_a_gc_callback():
     gc.callbacks.append(callback)
     try:
         with pytest.raises(KeyboardInterrupt, match="signal 15"), interrupts_raised():
+            armed.append(True)
             gc.collect()
             assert landed  # returned from the callback, the interrupt not yet raised
             time.sleep(5)  # the signal sent again: raised here

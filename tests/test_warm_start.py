@@ -482,9 +482,9 @@ built, build = [], stored._build
 stored._build = lambda fn, args, key: built.append(key) or build(fn, args, key)
 @jit(store="test-slow")
 def slow(x):
-    time.sleep(float(sys.argv[2]))  # while it is traced: the build takes this long at least
+    print("tracing", flush=True)  # inside the build, so inside its lock
+    time.sleep(float(sys.argv[2]))  # the build takes this long at least
     return 3.0 * x - 1.0
-print("start", flush=True)
 out = slow(jnp.arange(3.0))
 print(json.dumps({"built": len(built), "out": out.tolist()}))
 """
@@ -507,7 +507,7 @@ def test_two_processes_wanting_one_program_compile_it_once(tmp_path):
         )
 
     first = start(6.0)  # traced for 6 s inside the lock; the second asks meanwhile
-    assert first.stdout.readline().strip() == "start"
+    assert first.stdout.readline().strip() == "tracing"  # the first holds the lock
     second = start(0.0)
     outs = [p.communicate(timeout=120) for p in (first, second)]
     assert [p.returncode for p in (first, second)] == [0, 0], [e[-2000:] for _, e in outs]
