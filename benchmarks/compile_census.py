@@ -58,7 +58,7 @@ def _patch(stored):
     load_or_build = stored._load_or_build
 
     def logged(folder, name, jitted, args, key):
-        existed = (folder / f"{name}-{key.rsplit(':', 1)[-1]}.bin").exists()
+        existed = stored.program_path(folder, name, key).exists()
         t0 = time.perf_counter()
         out = load_or_build(folder, name, jitted, args, key)
         _write(kind="load" if existed else "build", name=name, s=time.perf_counter() - t0)

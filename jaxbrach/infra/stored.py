@@ -164,8 +164,13 @@ def _work() -> None:
             _JOBS.task_done()
 
 
+def program_path(folder: Path, name: str, key: str) -> Path:
+    """The file of the stored program `name` with `key` (`_program`'s) in `folder`."""
+    return folder / f"{name}-{key.rsplit(':', 1)[-1]}.bin"
+
+
 def _load_or_build(folder: Path, name: str, jitted, args: tuple, key: str) -> Callable:
-    path = folder / f"{name}-{key.rsplit(':', 1)[-1]}.bin"
+    path = program_path(folder, name, key)
     if key in _UNSTORABLE or _exported.spread_over_devices(args):
         return jitted._options
     with _disk.building(path):  # another process building it: wait, then load its file
