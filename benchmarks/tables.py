@@ -6,8 +6,9 @@
 
 Without FILEs, the scripts' default outputs that exist are read: benchmarks/bench_solve.json,
 bench_search.json, bench_continue.json, bench_distributed.json,
-bench_distributed_simulate.json, bench_compile.json, and asymmetric_search.json in the
-current folder (`benchmarks/study.py` writes only with `--json FILE`: name it).
+bench_distributed_simulate.json, bench_compile.json, bench_simulate.json, and
+asymmetric_search.json in the current folder (`benchmarks/study.py` writes only with
+`--json FILE`: name it).
 
 Each table sits on the page between `<!-- bench:NAME -->` and `<!-- /bench:NAME -->`.  Which
 script wrote a file is read from its keys (`kind`), and each script's file fills its own
@@ -15,8 +16,9 @@ tables (`TABLES`): bench_solve.py `solve` and `process` (the whole-process start
 timings of bench_process.py), bench_search.py `search`, `search-scipy` and
 `search-devices`, bench_continue.py `continue`, bench_distributed.py `distributed` (or,
 with --simulate, `distributed-simulate`), study.py `study`, asymmetric_search.py
-`asymmetric`, bench_compile.py `compile`.  A table whose part of the run is not in the file
-(bench_solve.py --skip-cli, bench_search.py --skip-processes) is left as it is.
+`asymmetric`, bench_compile.py `compile`, bench_simulate.py `simulate`.  A table whose
+part of the run is not in the file (bench_solve.py --skip-cli, bench_search.py
+--skip-processes) is left as it is.
 
 The first line of each table says where and when: the machine from the file's `machine`
 (its `description`, or its cores, accelerators, system and jax version) and the date from
@@ -49,6 +51,7 @@ DEFAULT_FILES = (
     HERE / "bench_distributed_simulate.json",
     Path("asymmetric_search.json"),
     HERE / "bench_compile.json",
+    HERE / "bench_simulate.json",
 )
 
 
@@ -527,6 +530,44 @@ def render_distributed_simulate(doc: dict, date: str) -> str | None:
     return "\n".join([stamp(doc, date, cmd), "", intro, ""] + table(head, rows))
 
 
+# ------------------------------------------------------------------ bench_simulate.py
+
+
+def render_simulate(doc: dict, date: str) -> str | None:
+    rows_in = doc.get("rows")
+    if not rows_in:
+        return None
+    head = ["gait", "points", "strategy", "first call (s)", "warm (s)", "ms a point", "vmap / map"]
+    head += ["same outcomes", "max energy-end difference (J)"]
+    rows = []
+    for r in rows_in:
+        for s in ("map", "vmap"):
+            x = r.get(s) or {}
+            last = s == "vmap"
+            rows.append(
+                [
+                    r.get("gait", DASH) if not last else "",
+                    num(r.get("points"), "d") if not last else "",
+                    s,
+                    num(x.get("first_s"), ".2f"),
+                    num(x.get("warm_s"), ".2f"),
+                    num(x.get("ms_per_point"), ".1f"),
+                    times(r.get("vmap_over_map")) if last else "",
+                    yes(r.get("same_outcomes")) if last else "",
+                    num(r.get("max_energy_end_diff"), ".1e") if last else "",
+                ]
+            )
+    intro = (
+        f"`jb.simulate_grid` over one batch of a K x K grid, {doc.get('strides', DASH)} "
+        "strides, with each strategy in one process: the first call (for vmap, its "
+        "compile into an empty cache; the one-stride program that map runs is built "
+        f"before, as every `simulate` builds it); warm: the median of "
+        f"{doc.get('repeats', DASH)} calls."
+    )
+    cmd = "python benchmarks/bench_simulate.py"
+    return "\n".join([stamp(doc, date, cmd), "", intro, ""] + table(head, rows))
+
+
 # ------------------------------------------------------------------ study.py
 
 
@@ -680,6 +721,7 @@ TABLES = {
     "study": (("study", render_study),),
     "asymmetric": (("asymmetric", render_asymmetric),),
     "compile": (("compile", render_compile),),
+    "simulate": (("simulate", render_simulate),),
 }
 
 
@@ -693,6 +735,8 @@ def kind(doc: dict) -> str:
         return "distributed"
     if doc.get("benchmark") == "bench_distributed --simulate":
         return "distributed-simulate"
+    if doc.get("benchmark") == "bench_simulate":
+        return "simulate"
     if "family" in doc and "scipy_family" in doc:
         return "continue"
     if isinstance(doc.get("search"), list):

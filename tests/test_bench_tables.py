@@ -357,6 +357,21 @@ def test_compile_table():
     assert tables.render(doc | {"rows": []}, DATE) == {}  # no rows: the page's table stays
 
 
+def test_simulate_table():
+    row = {"gait": "two-link continuous", "points": 64, "strides": 3, "same_outcomes": True,
+           "max_energy_end_diff": 3.4e-10, "vmap_over_map": 2.1,
+           "map": {"first_s": 1.5, "warm_s": 1.0, "ms_per_point": 15.63},
+           "vmap": {"first_s": 40.0, "warm_s": 2.1, "ms_per_point": 32.81}}  # fmt: skip
+    doc = {"benchmark": "bench_simulate", "machine": MACHINE, "strides": 3, "repeats": 2}
+    (text,) = tables.render(doc | {"rows": [row]}, DATE).values()
+    assert "3 strides" in text and "median of 2 calls" in text
+    assert "`python benchmarks/bench_simulate.py`" in text
+    assert rows(text) == [
+        "| two-link continuous | 64 | map | 1.50 | 1.00 | 15.6 |  |  |  |",
+        "|  |  | vmap | 40.00 | 2.10 | 32.8 | 2.10× | yes | 3.4e-10 |",
+    ]
+
+
 def test_unknown_json_is_refused():
     with pytest.raises(ValueError, match="not the JSON of a benchmark script"):
         tables.kind({"hello": 1})

@@ -1,9 +1,10 @@
 """Perfectly plastic catches (docs/physics.md, "Plastic catches") and `simulate --perturb/--grid`.
 
 Cheap models only: the impulse on random states (small jitted programs; massless arms: the
-point mass and the rigid body) and the two-link gait from its published rates (no solve; one
-stride program and one batched program).  The zero-speed catches of the published gaits
-(every model) are checked in test_stride_map."""
+point mass and the rigid body) and the two-link gait from its published rates (no solve; its
+one-stride program, which grids use on CPU; the vmapped grid program only for the point
+mass).  The zero-speed catches of the published gaits (every model) are checked in
+test_stride_map."""
 
 import json
 import math
@@ -279,37 +280,53 @@ def test_outcomes():
     assert run_outcome([_stride(status="integrator_failed")], False) == "failed"
 
 
-def test_grid_members_stop_on_their_own(monkeypatch):
-    """One member falls, one fails: both stop, flagged; the others run every stride."""
+@pytest.mark.parametrize("strategy", ["vmap", "map"])
+def test_grid_members_stop_on_their_own(monkeypatch, strategy):
+    """One member falls (at its first stride), one fails (at its second): both stop,
+    flagged; the other runs every stride.  "vmap" steps the padded batch of 4 in one call
+    a stride; "map" steps each member that is still going, alone."""
     model = jb.point_mass_model()
     calls = []
 
-    def fake_batch(model, ys, holds, **kw):
-        k = len(calls)
-        calls.append(ys.shape)
-        b = ys.shape[0]
-        fell = np.zeros(b, bool)
-        status = np.zeros(b, int)
-        fell[0] = k == 0
-        status[1] = 16 if k == 1 else 0
-        ok = ~fell & (status == 0)
-        z = np.zeros(b)
+    def outcome(y, k):  # member j (start rate 5.1, 5.2, 5.3; the padding: 5.3) at stride k
+        j = np.rint((np.asarray(y)[..., 1] - 5.0) * 10).astype(int) - 1
+        fell, status = (j == 0) & (k == 0), np.where((j == 1) & (k == 1), 16, 0)
+        return fell, status, ~fell & (status == 0)
+
+    def result(ys, holds, fell, status, ok):
+        z = np.zeros(np.shape(holds))
         return StrideResult(
             y=ys, hold=holds + np.where(ok, 1.0, 0.0), energy=z, energy_start=z, energy_lost=z,
             energy_jump=z, catch_speed=z, catch_time=z + 1, catch_height=z,
             stride_length=np.where(ok, 1.0, 0.0), stride_time=z + 1, periodicity_error=z,
-            clearance=z, energy_drift=z, caught=ok, missed=np.zeros(b, bool), fell=fell,
-            status=status, phases=np.full(b, 2),
+            clearance=z, energy_drift=z, caught=ok, missed=np.zeros(np.shape(holds), bool),
+            fell=fell, status=status, phases=np.full(np.shape(holds), 2),
         )  # fmt: skip
 
+    def fake_batch(model, ys, holds, **kw):
+        calls.append(ys.shape)
+        return result(ys, holds, *outcome(ys, len(calls) - 1))
+
+    def fake_one(model, y, hold, **kw):
+        calls.append(y.shape)
+        return result(y, hold, *outcome(y, int(hold)))  # hold: the strides caught so far
+
     monkeypatch.setattr(simulation, "stride_map_batch", fake_batch)
+    monkeypatch.setattr(simulation, "stride_map", fake_one)
     points = [parse_perturbation(f"rate=1:{d}", 1) for d in (0.1, 0.2, 0.3)]
-    sims = simulation.simulate_many(model, Gait("continuous"), [5.0], None, points, 3)
-    assert calls == [(4, 2)] * 3  # 3 starts padded to one batch of 4, 3 strides
+    sims = simulation.simulate_many(
+        model, Gait("continuous"), [5.0], None, points, 3, strategy=strategy
+    )
+    if strategy == "vmap":
+        assert calls == [(4, 2)] * 3  # 3 starts padded to one batch of 4, 3 strides
+    else:
+        assert calls == [(2,)] * 6  # 3 members, then 2 (one fell), then 1 (one failed)
     assert [len(s.strides) for s in sims] == [1, 2, 3]
     assert [s.outcome for s in sims] == ["fell", "failed", "bounded"]
     assert [s.strides_survived for s in sims] == [0, 1, 3] and not sims[1].ok
     np.testing.assert_allclose([s.start[1] for s in sims], [5.1, 5.2, 5.3])
+    with pytest.raises(ValueError, match="strategy must be 'auto', 'map' or 'vmap'"):
+        simulation.simulate_many(model, Gait("continuous"), [5.0], None, points, 1, strategy="x")
 
 
 # --- the command line ---------------------------------------------------------------------
@@ -456,3 +473,27 @@ def test_a_start_that_is_not_a_gait_is_refused_unless_asked_for(gait_file, tmp_p
     assert good["start_is_gait"] is True and good["start_gait_error"] <= 1e-9
     with pytest.raises(NotAGait, match="not a gait"):  # and a RuntimeError, as before
         jb.floquet(jb.two_link(), "continuous", [1.6, 11.7])
+
+
+def test_vmap_strategy_gives_the_map_strategys_grid(tmp_path):
+    """The accelerators' default ("vmap": a batch in one vmapped program, every member as
+    long as the slowest) and the CPU default ("map": each point through the one-stride
+    program) give the same grid: the point mass (the smallest program), 3 points padded to
+    a batch of 4 under "vmap", 2 strides."""
+    rates = list(published_rates("point-mass", "continuous"))
+    path = tmp_path / "point-mass.json"
+    path.write_text(json.dumps({"model": "point-mass", "gait": "continuous", "rates": rates}))
+    grid = "energy=-1e-3:1e-3:3"
+    by = {s: jb.simulate_grid(str(path), grid, strides=2, strategy=s) for s in ("vmap", "map")}
+    a, b = by["vmap"]["map"], by["map"]["map"]
+    outcomes = ["bounded", "periodic", "bounded"]  # massless arms: no energy lost
+    assert [e["outcome"] for e in a] == [e["outcome"] for e in b] == outcomes
+    for ea, eb in zip(a, b, strict=True):
+        assert ea["strides_caught"] == eb["strides_caught"] == 2
+        assert ea["energy_start"] == pytest.approx(eb["energy_start"], rel=1e-14)
+        assert ea["energy_lost"] == pytest.approx(eb["energy_lost"], abs=1e-15)
+        # the ends agree to the integrator's energy drift (~3e-10 J over the two strides):
+        # the two programs round differently, each within the integration error
+        assert ea["energy_end"] == pytest.approx(eb["energy_end"], abs=1e-9)
+    with pytest.raises(ValueError, match="strategy must be"):
+        jb.simulate_grid(str(path), grid, strides=1, strategy="pmap")

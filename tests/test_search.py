@@ -15,6 +15,7 @@ from jax.sharding import PartitionSpec as P
 
 import jaxbrach as jb
 from jaxbrach.gait.gaits import Gait
+from jaxbrach.infra.pool import run_pool
 from jaxbrach.reproduce.published import published_rates
 from jaxbrach.searcher import (
     CONVERGED,
@@ -32,7 +33,6 @@ from jaxbrach.searcher import (
     search,
 )
 from jaxbrach.searcher.layout import padded_chunk
-from jaxbrach.searcher.pool import run_pool
 
 from .pictures import assert_picture
 
@@ -243,7 +243,7 @@ def test_device_choices_follow_the_devices_searched_on():
     dev = jax.devices("cpu")[0]
     assert SearchSettings().resolved_strategy("cpu") == "map"
     assert SearchSettings().resolved_strategy("gpu") == "vmap"
-    from jaxbrach.searcher.settings import cpu_cores
+    from jaxbrach.infra.pool import cpu_cores
 
     assert SearchSettings().resolved_workers([dev]) == cpu_cores()  # one device: every core
     with pytest.raises(ValueError, match="distinct JAX devices"):

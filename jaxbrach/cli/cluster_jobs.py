@@ -197,8 +197,8 @@ def cmd_simulate_distributed(args) -> int:
 
 def _simulate_share(cluster, line, args, gait_args, points, rows) -> list:
     """This process's grid points simulated (`stability.simulate.simulate_in_batches`: whole
-    batches of --batch, the last padded); process 0 shows its progress line and looks at
-    the others after every stride."""
+    batches of --batch, the last padded with --strategy vmap); process 0 shows its progress
+    line and looks at the others after every stride."""
     from ..stability.simulate import simulate_in_batches
     from .progress import grid_bar
 
@@ -215,7 +215,7 @@ def _simulate_share(cluster, line, args, gait_args, points, rows) -> list:
         bar = line.wrap(step, is_open=lambda *a: shown)
     sims: list = []
     mine = [points[k] for k in rows]
-    simulate_in_batches(*gait_args, mine, args.strides, args.batch, bar, sims)
+    simulate_in_batches(*gait_args, mine, args.strides, args.batch, bar, sims, args.strategy)
     line.end()
     return sims
 

@@ -13,7 +13,8 @@ def describe() -> dict:
     import jax
 
     from ..infra.exported import exported_dir
-    from ..searcher.settings import SearchSettings, cpu_cores
+    from ..infra.pool import cpu_cores
+    from ..searcher.settings import SearchSettings
 
     devices = jax.devices()
     settings = SearchSettings()

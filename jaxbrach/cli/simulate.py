@@ -142,8 +142,9 @@ def _run_grid(args, head, model, gait, rates, release, base, axes) -> int:
     sims: list = []
     try:
         simulate_in_batches(
-            model, gait, rates, release, points, args.strides, args.batch, bar, sims
-        )
+            model, gait, rates, release, points, args.strides, args.batch, bar, sims,
+            args.strategy,
+        )  # fmt: skip
     except KeyboardInterrupt:  # the batches finished: their grid points, no figure
         out = {**_grid_doc(head, axes, sims), "points_done": len(sims)}
         out["points_total"] = len(points)
@@ -284,7 +285,14 @@ def add_parser(sub) -> None:
         type=int,
         default=GRID_CHUNK,
         metavar="B",
-        help=f"grid points per compiled batch (default {GRID_CHUNK})",
+        help=f"grid points per batch (default {GRID_CHUNK})",
+    )
+    sp.add_argument(
+        "--strategy",
+        choices=("auto", "map", "vmap"),
+        default="auto",
+        help="how --grid steps a batch: map (each point through the one-stride program; "
+        "CPU default), vmap (the batch in one vmapped program; GPU default) or auto",
     )
     sp.add_argument(
         "--start-anyway",

@@ -28,6 +28,7 @@ from ..gait.problem import ShootingProblem, unknowns_from_mask
 from ..hybrid.phases import Integrator
 from ..infra.exported import exported_program
 from ..infra.jit import jit
+from ..infra.pool import run_pool
 from ..model.chain import Chain
 from ..solver.newton import Newton, newton_solve
 from ..solver.results import RESULT_NAMES, code
@@ -39,7 +40,6 @@ from .layout import (
     search_devices,
     search_params,
 )
-from .pool import run_pool
 from .settings import SearchSettings
 
 # Per-guess result codes: integer values of RESULTS (the same vocabulary as `solve`).

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 
 import diffrax
 import equinox as eqx
@@ -14,6 +13,7 @@ import jax
 
 from ..gait.gaits import Gait
 from ..hybrid.phases import Integrator
+from ..infra.pool import cpu_cores
 from ..solver.newton import Newton
 
 POLISH_TOL, POLISH_RESIDUAL_TOL = 1e-12, 1e-10  # the polish of every distinct root
@@ -113,10 +113,3 @@ class SearchSettings(eqx.Module):
         if all(d.platform == "cpu" for d in devices):
             return max(1, cpu_cores() // len(devices))
         return 1
-
-
-def cpu_cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1

@@ -32,6 +32,7 @@ from ..stride.simulation import (
     finite_or_none,
     gait_error,
     grid_batch_size,
+    grid_strategy,
     simulate_gait,
     simulate_many,
 )
@@ -195,13 +196,16 @@ def grid_doc(head: dict, axes: list[GridAxis], entries: list[dict], oks: list[bo
     }
 
 
-def simulate_in_batches(model, gait, rates, release, points, strides, batch, bar, sims: list):
-    """`simulate_many`, one compiled batch at a time, each batch's simulations appended to
-    `sims` as it finishes (an interrupt keeps them); `bar(points, total, stride, strides)`
-    or None.  Every batch has one size (the last padded with its last point: the same
-    program, the same numbers); `release` in rad."""
+def simulate_in_batches(
+    model, gait, rates, release, points, strides, batch, bar, sims: list, strategy: str = "auto"
+):
+    """`simulate_many`, one batch at a time, each batch's simulations appended to `sims` as
+    it finishes (an interrupt keeps them); `bar(points, total, stride, strides)` or None.
+    With the "vmap" strategy (`grid_strategy`) every batch has one size (the last padded
+    with its last point: the same program, the same numbers); `release` in rad."""
     total = len(points)
     bs = grid_batch_size(total, batch)
+    pad = grid_strategy(strategy) == "vmap"
     for lo in range(0, total, bs):
         part = points[lo : lo + bs]
         m = len(part)
@@ -209,10 +213,9 @@ def simulate_in_batches(model, gait, rates, release, points, strides, batch, bar
         def show(done, _total, k, n, lo=lo, m=m):
             bar(lo + min(done, m), total, k, n)
 
-        padded = part + [part[-1]] * (bs - m)
         got = simulate_many(
-            model, gait, rates, release, padded, strides, chunk=bs,
-            progress=None if bar is None else show,
+            model, gait, rates, release, part + [part[-1]] * (bs - m if pad else 0), strides,
+            chunk=bs, progress=None if bar is None else show, strategy=strategy,
         )  # fmt: skip
         sims += got[:m]
 
@@ -277,10 +280,11 @@ def simulate_grid(
     check: bool = True,
     batch: int = GRID_CHUNK,
     progress: Callable[[int, int, int, int], None] | None = None,
+    strategy: str = "auto",
 ) -> dict:
-    """Simulate a whole grid of perturbed starts of a gait at once (one vmapped program per
-    batch): what `jaxbrach simulate FILE --grid ... --strides N --json` prints (without
-    `environment` and `figure`; `jb.plot.stability_map(doc)` draws it).
+    """Simulate a whole grid of perturbed starts of a gait, a batch at a time: what
+    `jaxbrach simulate FILE --grid ... --strides N --json` prints (without `environment`
+    and `figure`; `jb.plot.stability_map(doc)` draws it).
 
     Arguments:
         solution: a `Solution` from `jaxbrach.solve`, or a solution file's path.
@@ -290,7 +294,11 @@ def simulate_grid(
         perturb: a perturbation added to every grid point (as in `simulate`).
         strides: strides per start (>= 1).
         check: refuse a gait start that is not a gait (as in `simulate`).
-        batch: grid points per compiled batch.
+        batch: grid points per batch (with the "vmap" strategy, per compiled program).
+        strategy: "map" (each point through the one-stride program; the CPU default),
+            "vmap" (a batch in one vmapped program; the accelerators' default) or "auto"
+            (`stride.simulation.grid_strategy`).  The same outcomes; on CPU "map" runs
+            3-4x faster and compiles nothing new.
         progress: called as `progress(points, points_total, stride, strides)` after every
             stride of every batch.
 
@@ -302,11 +310,12 @@ def simulate_grid(
 
     Raises:
         TypeError, ValueError: as `simulate` (`NotAGait` included); an axis given twice;
-            batch < 1.
+            batch < 1; an unknown strategy.
     """
     model, gait, rates, release_deg, record = gait_of(solution)
     strides = check_strides(strides)
     batch = check_strides(batch, "batch")
+    grid_strategy(strategy)  # an unknown one refused before anything runs
     base = perturbation_of(perturb, model.n)
     axes = grid_axes_of(grid, model.n)
     points = grid_perturbations(axes, model.n, base, "grid")
@@ -316,6 +325,8 @@ def simulate_grid(
         raise _refused(e) from None
     release = math.radians(release_deg) if release_deg is not None else None
     sims: list[Simulation] = []
-    simulate_in_batches(model, gait, rates, release, points, strides, batch, progress, sims)
+    simulate_in_batches(
+        model, gait, rates, release, points, strides, batch, progress, sims, strategy
+    )
     head = {**head_doc(model, gait, rates, release_deg, strides, base), **start}
     return grid_doc(head, axes, [s.summary() for s in sims], [s.ok for s in sims])

@@ -36,6 +36,7 @@ from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.shooting import initial_state
 from ..hybrid.phases import Integrator
+from ..infra.pool import cpu_cores, run_pool
 from ..model.chain import Chain
 from .map import STATUS_NAMES, STATUS_OK, StrideSettings, stride_map, stride_map_batch
 from .perturb import Perturbation
@@ -289,6 +290,25 @@ def grid_batch_size(n: int, chunk: int) -> int:
     return min(chunk, 1 << max(n - 1, 0).bit_length())
 
 
+GRID_STRATEGIES = ("auto", "map", "vmap")
+
+
+def grid_strategy(strategy: str = "auto", platform: str | None = None) -> str:
+    """How a grid's batch steps a stride: "map" (member by member through `stride_map`,
+    the one-stride program, each active member alone: the CPU default), "vmap" (the whole
+    batch in one vmapped program, `stride_map_batch`, every member running as long as
+    the slowest: the accelerators' default), or "auto" (by `platform`, default JAX's
+    default backend).  Measured on the 2-core CPU (benchmarks/bench_simulate.py): 64
+    two-link points of 3 strides 1.27 s "map" against 3.90 s "vmap", 64 five-link
+    ricochet points 1.13 s against 4.67 s; "map" also compiles nothing that every
+    `simulate`'s start check has not (the vmapped program: 29-36 s for each batch size)."""
+    if strategy == "auto":
+        return "map" if (platform or jax.default_backend()) == "cpu" else "vmap"
+    if strategy not in GRID_STRATEGIES:
+        raise ValueError(f"strategy must be 'auto', 'map' or 'vmap', got {strategy!r}")
+    return strategy
+
+
 def simulate_many(
     model: Chain,
     gait: Gait,
@@ -300,18 +320,21 @@ def simulate_many(
     integ: Integrator | None = None,
     chunk: int = GRID_CHUNK,
     progress=None,
+    strategy: str = "auto",
 ) -> list[Simulation]:
     """`simulate_gait` for many perturbed starts at once (the engine of `jb.simulate_grid`):
-    one compiled program (`stride_map_batch`, a vmap of the stride) steps a chunk of starts
-    stride by stride; each member stops at its own fall or failure (a code, never the
-    batch's end).  Chunks hold `chunk` starts (fewer: the next power of two, padded by
-    repeating the last start).
+    a chunk of starts stepped stride by stride, each member stopping at its own fall or
+    failure (a code, never the chunk's end), `strategy` (`grid_strategy`) saying how: one
+    compiled vmapped program for the chunk (`stride_map_batch`; chunks hold `chunk`
+    starts, fewer: the next power of two, padded by repeating the last start), or each
+    member through the one-stride program (`stride_map`; nothing padded).
 
     `progress(points, points_total, stride, strides)`, if given, is called after every
     stride of every chunk (`points`: the starts in the chunks begun so far).  Returns one
     `Simulation` per perturbation, in order."""
     rates, kw = grid_gait_arrays(model, gait, rates, release)
     ref = np.asarray(initial_state(model, rates))
+    strategy = grid_strategy(strategy)
     if not perturbations:
         return []
     starts = np.stack([p.start(model, rates) for p in perturbations])
@@ -320,42 +343,74 @@ def simulate_many(
     for lo in range(0, total, bs):
         ys = starts[lo : lo + bs]
         m = ys.shape[0]
-        ys = np.concatenate([ys, np.repeat(ys[-1:], bs - m, axis=0)])
+        if strategy == "vmap":
+            ys = np.concatenate([ys, np.repeat(ys[-1:], bs - m, axis=0)])
 
         def report(k, done=lo + m):
             if progress is not None:
                 progress(done, total, k, strides)
 
-        records = _run_chunk(model, ys, strides, settings, integ, kw, ref, m, report)
+        def step(ys, holds, active):
+            return _stride_rows(model, ys, holds, active, strategy, settings, integ, kw)
+
+        records = _run_chunk(model, ys, strides, step, ref, m, report)
         for j, (recs, ok, e0) in enumerate(records):
             p = perturbations[lo + j]
             sims.append(Simulation(recs, run_outcome(recs, ok, e0), ok, ref, ys[j], p, e0))
     return sims
 
 
-def _run_chunk(model, ys, strides, settings, integ, kw, ref, m, report):
-    """Strides of one padded chunk; returns [(records, ok, start energy)] for its first `m`
-    members."""
-    holds = np.zeros(ys.shape[0])
-    records = [[] for _ in range(m)]
-    active, ok = np.ones(m, bool), np.ones(m, bool)
-    for k in range(strides):
+def _stride_rows(model, ys, holds, active, strategy, settings, integ, kw, workers=None) -> list:
+    """One stride of every member of a chunk: a NumPy StrideResult per member (None where
+    "map" skipped an inactive one; "vmap" runs them all).  "map" runs `workers` strides at
+    once (default: the cores this process may use; `infra.pool`), after the first alone
+    (it loads or builds the program)."""
+    if strategy == "vmap":
         r = stride_map_batch(model, ys, holds, settings=settings, integ=integ, **kw)
         r = jax.tree_util.tree_map(np.asarray, r)
-        if k == 0:
-            energy0 = r.energy_start[:m].astype(float)
+        return [jax.tree_util.tree_map(lambda v, j=j: v[j], r) for j in range(ys.shape[0])]
+    todo = np.flatnonzero(active)
+
+    def one(i):
+        j = todo[i]
+        r = stride_map(model, ys[j], holds[j], settings=settings, integ=integ, **kw)
+        return jax.tree_util.tree_map(np.asarray, r)
+
+    rows: list = [None] * ys.shape[0]
+    if len(todo):
+        rows[todo[0]] = one(0)
+        workers = max(1, min(cpu_cores() if workers is None else workers, len(todo) - 1))
+        for i, r in run_pool(lambda i: one(i + 1), len(todo) - 1, workers):
+            rows[todo[i + 1]] = r
+    return rows
+
+
+def _run_chunk(model, ys, strides, step, ref, m, report):
+    """Strides of one chunk (`step(ys, holds, active)`: `_stride_rows`); returns
+    [(records, ok, start energy)] for its first `m` members."""
+    ys, holds = np.array(ys, float), np.zeros(ys.shape[0])
+    records = [[] for _ in range(m)]
+    active, ok = np.ones(m, bool), np.ones(m, bool)
+    energy0 = np.full(m, math.nan)
+    for k in range(strides):
+        rows = step(ys, holds, np.concatenate([active, np.zeros(len(ys) - m, bool)]))
         for j in np.flatnonzero(active):
-            rec = _record(model, r, j, ys[j], ref)
+            r = rows[j]
+            if k == 0:
+                energy0[j] = float(r.energy_start)
+            rec = _record(model, r, None, ys[j], ref)
             records[j].append(rec)
             if rec["status"] != "successful":
                 ok[j] = active[j] = False
             elif rec["fell"]:
                 active[j] = False
-        ys, holds = r.y, r.hold
+        for j, r in enumerate(rows):
+            if r is not None:
+                ys[j], holds[j] = r.y, r.hold
         report(k + 1)
         if not active.any():
             break
-    return list(zip(records, ok, energy0, strict=True))
+    return list(zip(records, ok, energy0.tolist(), strict=True))
 
 
 def finite_or_none(x):

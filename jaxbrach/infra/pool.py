@@ -1,9 +1,19 @@
-"""A small thread pool that runs compiled batch calls several at once (XLA releases the GIL)."""
+"""A small thread pool that runs compiled calls several at once (XLA releases the GIL): the
+search's batch calls, a grid simulation's strides (`stride.simulation`)."""
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
+
+
+def cpu_cores() -> int:
+    """The cores this process may run on (a CPU "device" runs one program on one core)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def run_pool(fn, n_tasks: int, workers: int = 1, prepare=None, on_ready=None):
