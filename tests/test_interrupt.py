@@ -168,7 +168,8 @@ def test_interrupted_simulate_keeps_its_strides(two_file):
     assert 3 <= n < 500 and doc["strides_requested"] == 500
     assert f"{n}/500 strides done" in lines[-1]
     assert all(s["status"] == "successful" for s in doc["strides"])
-    assert doc["outcome"] in ("settled", "decaying", "bounded", "periodic")
+    assert doc["outcome"] in ("settled", "decaying", "missed", "bounded", "periodic")
+    assert doc["reason"]  # a sentence for the strides done
 
 
 def test_terminated_simulate_grid_keeps_its_finished_batches(two_file, tmp_path):

@@ -252,7 +252,11 @@ def test_catch_speed_grows_as_the_square_root_of_the_perturbation():
 
 def test_energy_removing_perturbation_misses():
     sim = _two_link("energy=-1e-3", 2)
-    assert sim.ok and sim.outcome == "bounded" and sim.strides_survived == 0
+    assert sim.ok and sim.outcome == "missed" and sim.strides_survived == 0
+    assert sim.reason == (
+        "the swing hand stopped reaching its hold from the first stride on (2 stride(s) "
+        "without a catch); the support hand still holds"
+    )
     for s in sim.strides:
         assert s["missed"] and not s["caught"] and not s["fell"]
         assert s["stride_length"] == 0.0 and s["hold"] == 0.0 and s["energy_lost"] == 0.0
@@ -260,24 +264,49 @@ def test_energy_removing_perturbation_misses():
         assert s["clearance"] < -1e-4  # the swing hand stays below the ceiling
 
 
+def test_a_run_that_catches_then_misses_is_missed_not_decaying():
+    """rate=1:0.01 on the two-link gait: the first stride catches (losing energy), the
+    next ones miss: "missed" (it was "decaying", which says it keeps losing energy)."""
+    sim = _two_link("rate=1:0.01", 4)
+    caught = [s["caught"] for s in sim.strides]
+    assert sim.ok and caught[0] and not any(caught[1:]), caught
+    assert sim.strides[0]["energy_lost"] > 0 and sim.outcome == "missed"
+    assert "after stride 1's catch (3 stride(s) without a catch)" in sim.reason
+
+
 def _stride(**kw):
     rec = dict(energy=-1.0, energy_lost=0.0, periodicity_error=1e-3, repeat_error=1e-3)
+    rec["catch_speed"] = 0.0
     rec.update(caught=True, missed=False, fell=False, status="successful")
     return {**rec, **kw}
 
 
 def test_outcomes():
-    """The documented criteria (`stride.simulation`): periodic against the gait; bounded
-    without energy lost; settled when the last stride repeats its predecessor to 1e-6;
-    decaying otherwise; a fall or a failed integration first."""
-    assert run_outcome([_stride(periodicity_error=1e-8)] * 3, True) == "periodic"
-    assert run_outcome([_stride(), _stride(missed=True, caught=False)], True) == "bounded"
-    lossy = [_stride(energy_lost=1e-3), _stride(energy_lost=1e-9)]
-    assert run_outcome([*lossy, _stride(repeat_error=5e-7)], True) == "settled"
-    assert run_outcome([*lossy, _stride(repeat_error=5e-6)], True) == "decaying"
-    assert run_outcome([*lossy, _stride(repeat_error=0.0, caught=False)], True) == "decaying"
-    assert run_outcome([*lossy, _stride(fell=True)], True) == "fell"
-    assert run_outcome([_stride(status="integrator_failed")], False) == "failed"
+    """The documented criteria (`stride.simulation`): periodic against the gait; missed
+    when the last stride caught nothing; bounded without energy lost; settled when the
+    last stride repeats its predecessor to 1e-6; decaying otherwise; a fall or a failed
+    integration first.  Each with its reason."""
+    from jaxbrach.stride.simulation import run_reason
+
+    def check(strides, ok, outcome, *words):
+        assert run_outcome(strides, ok) == outcome
+        reason = run_reason(strides, outcome)
+        assert all(w in reason for w in words), reason
+
+    from jaxbrach.stride.simulation import OUTCOMES
+    from jaxbrach.viz.stability_map import OUTCOME_COLOURS
+
+    assert set(OUTCOME_COLOURS) == set(OUTCOMES)  # every outcome has its colour on the map
+    miss = _stride(missed=True, caught=False)
+    check([_stride(periodicity_error=1e-8)] * 3, True, "periodic", "all 3 stride(s)", "1.0e-08")
+    check([_stride(), miss], True, "missed", "after stride 1's catch (1 stride(s) without")
+    check([miss, _stride()], True, "bounded", "collisionless", "within 1.0e-03")
+    lossy = [_stride(energy_lost=1e-3, catch_speed=0.2), _stride(energy_lost=1e-9)]
+    check([*lossy, _stride(repeat_error=5e-7)], True, "settled", "lost 1.00e-03 J", "5.0e-07")
+    check([*lossy, _stride(repeat_error=5e-6)], True, "decaying", "over 3 stride(s)", "2.00e-01")
+    check([*lossy, _stride(repeat_error=0.0, caught=False)], True, "missed", "after stride 2")
+    check([*lossy, _stride(fell=True)], True, "fell", "stride 3 fell")
+    check([_stride(status="integrator_failed")], False, "failed", "(integrator_failed)")
 
 
 @pytest.mark.parametrize("strategy", ["vmap", "map"])
@@ -361,7 +390,7 @@ def test_grid_equals_one_perturbation_at_a_time(gait_file, tmp_path, capsys):
         assert one["strides_survived"] == entry["strides_survived"]
         assert one["energy_lost"] == pytest.approx(entry["energy_lost"], rel=1e-8, abs=1e-15)
     outcomes = {tuple(e["perturbation"]["spec"]): e["outcome"] for e in doc["map"]}
-    assert outcomes[("energy=-0.001", "rate=2:0.0")] == "bounded"  # misses, still holding
+    assert outcomes[("energy=-0.001", "rate=2:0.0")] == "missed"  # misses, still holding
     assert outcomes[("energy=0.001", "rate=2:0.0")] == "decaying"
     # a 3-point strip (the same compiled batch of 4) and the readable table
     rc, out, err = _run(["simulate", gait_file, "--strides", "1", "--grid", "energy=-1e-3:1e-3:3"],

@@ -35,6 +35,7 @@ def _summary(doc: dict) -> str:
     lines = [
         f"{_head(doc)}: {len(doc['strides'])} stride(s), outcome {doc['outcome']}, "
         f"energy lost {_fmt(doc['energy_lost'], '.3e')} J",
+        f"  {doc['reason']}",
         f"  {'#':>2}  {'energy (J)':>14}  {'lost (J)':>9}  {'catch v':>8}  {'catch t':>9}  "
         f"{'stride (m)':>12}  {'period. err':>11}  notes",
     ]
@@ -229,7 +230,7 @@ def _run_strides(args, head, model, gait, rates, release, base) -> int:
         sim = Simulation(done, run_outcome(done, ok, e0), ok, None, start, pert, e0)
         out = strides_doc(model, head, sim)
         if not done:
-            out.update(outcome="interrupted", result="interrupted")
+            out.update(outcome="interrupted", result="interrupted", reason="interrupted")
         line = f"simulate: {len(done)}/{args.strides} strides done; no resume: rerun to finish"
         return emit_interrupted(out, args.json, _summary(out), line, progress_open=bar is not None)
     if bar is not None:
@@ -252,11 +253,13 @@ def add_parser(sub) -> None:
         "plastic when the hand arrives with speed (the energy lost reported), the hands "
         "swapped, each stride ending at the next theta_1 = 0 crossing. --perturb changes the "
         "mid-swing start; --grid simulates a whole grid of perturbations at once (one "
-        "vmapped program). Outcome: periodic (every stride within 1e-7 of the gait), "
-        "bounded (no energy lost, not periodic), settled (energy lost, then the last stride "
-        "repeats the one before to 1e-6), decaying (energy lost, not settled), fell (no "
-        "hold in flight), failed (integration). Exit 0 when the simulation ran (a grid: "
-        "when any point ran), 1 if the integration failed, 2 bad input. " + NO_RESUME,
+        "batch at a time). Outcome: periodic (every stride within 1e-7 of the gait), missed "
+        "(the last stride caught nothing: the swing hand stopped reaching its hold), bounded "
+        "(no energy lost, not periodic), settled (energy lost, then the last stride repeats "
+        "the one before to 1e-6), decaying (keeps catching and losing energy), fell (no hold "
+        "in flight), failed (integration); reason: the sentence that says why. Exit 0 when "
+        "the simulation ran (a grid: when any point ran), 1 if the integration failed, 2 bad "
+        "input. " + NO_RESUME,
     )
     sp.add_argument("file", metavar="FILE", help="a solution file (`jaxbrach solve --save`)")
     sp.add_argument(

@@ -177,6 +177,7 @@ def strides_doc(model: Chain, head: dict, sim: Simulation) -> dict:
         "energy_start": sim.energy0,
         "strides": [{k: finite_or_none(v) for k, v in s.items()} for s in sim.strides],
         "outcome": sim.outcome,
+        "reason": sim.reason,
         "energy_lost": sim.energy_lost,
         "strides_survived": sim.strides_survived,
         "result": sim.result,
@@ -247,7 +248,8 @@ def simulate(
     Returns:
         A dict: `model`, `gait`, `release_deg`, `rates`, `perturbation`,
         `start_is_gait`, `start_gait_error`, `start_rates`, `energy_start` (J), `strides`
-        (one dict per stride), `outcome`, `energy_lost`, `strides_survived`, `result`
+        (one dict per stride), `outcome`, `reason`, `energy_lost`, `strides_survived`,
+        `result`
         (docs/json.md, "simulate").
 
     Raises:

@@ -8,19 +8,22 @@ Outcomes (docs/json.md, "simulate"; `run_outcome`), per run of N strides:
 - "fell": a stride fell (in flight, no hand holds and none can catch);
 - "periodic": every stride's `periodicity_error` (distance from the gait's start state,
   angles mod 2 pi) <= PERIODIC_TOL = 1e-7;
+- "missed": the swing hand stopped reaching its hold: the last stride caught nothing while
+  the support hand held on (a stride that falls is "fell");
 - "bounded": no energy lost (the total `energy_lost` <= LOST_TOL relative to the start
-  energy), yet not periodic: the massless-arm models, whose catches stay collisionless, and
-  massive-hand runs whose swing hand keeps missing (it still holds, swinging on one hold;
-  `strides_survived` tells those apart);
+  energy), every last catch made, yet not periodic: the massless-arm models, whose catches
+  stay collisionless;
 - "settled": energy lost, then near a periodic gait: the last stride caught a new hold and
   its end state repeats the previous stride's end state (`repeat_error`, translated: the
   pinned states compared, angles mod 2 pi) to SETTLED_TOL = 1e-6.  A state that repeats
   loses no more energy, so the motion is then on (or near) a periodic gait, the original or
   another one;
-- "decaying": energy lost and not settled (it keeps going, or hangs on, losing energy).
+- "decaying": energy lost and not settled: it keeps catching and losing energy.
 
-A miss is a per-stride flag (`missed`), not an outcome.  Per run, `strides_survived` counts
-the strides from the start that caught a new hold before the first miss, fall or failure.
+The outcomes are tested in this order: failed, fell, periodic, missed, bounded, settled,
+decaying.  `run_reason` says in a sentence what ended or spoiled the run.  Per run,
+`strides_survived` counts the strides from the start that caught a new hold before the
+first miss, fall or failure.
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ GAIT_TOL = 1e-6  # one stride from a gait's start ends this close to it: the ver
 # periodicity bar (judge.verify.TOLERANCES; tests/test_plastic.py keeps the two equal)
 SETTLED_TOL = 1e-6  # ... and its own previous stride's end state (outcome "settled")
 LOST_TOL = 1e-12  # energy lost below this (relative to max(|E_start|, 1 J)) counts as none
-OUTCOMES = ("periodic", "bounded", "settled", "decaying", "fell", "failed")
+OUTCOMES = ("periodic", "bounded", "settled", "decaying", "missed", "fell", "failed")
 GRID_CHUNK = 64  # largest batch of one compiled grid program (smaller grids: next 2^k)
 
 # Per-stride keys, in the order the CLI prints them (docs/json.md, "simulate").
@@ -94,6 +97,11 @@ class Simulation:
             return "simulated"
         bad = next(s["status"] for s in self.strides if s["status"] != "successful")
         return f"integration failed: {bad}"
+
+    @property
+    def reason(self) -> str:
+        """What ended or spoiled the run, in a sentence (`run_reason`)."""
+        return run_reason(self.strides, self.outcome)
 
     @property
     def energy_lost(self) -> float:
@@ -150,6 +158,8 @@ def run_outcome(strides: list, ok: bool, energy0: float | None = None) -> str:
         return "fell"
     if all(s["periodicity_error"] <= PERIODIC_TOL for s in strides):
         return "periodic"
+    if strides and not strides[-1]["caught"]:
+        return "missed"
     if energy0 is None:
         energy0 = strides[0]["energy"] + strides[0]["energy_lost"] if strides else 0.0
     lost = sum(s["energy_lost"] for s in strides if s["caught"])
@@ -159,6 +169,48 @@ def run_outcome(strides: list, ok: bool, energy0: float | None = None) -> str:
     if last["caught"] and last["repeat_error"] <= SETTLED_TOL:
         return "settled"
     return "decaying"
+
+
+def run_reason(strides: list, outcome: str) -> str:
+    """One sentence: what ended or spoiled a run of `outcome` (`run_outcome`'s label)."""
+    n = len(strides)
+    if not strides:
+        return "no stride was simulated"
+    if outcome == "failed":
+        k, s = next((k, s) for k, s in enumerate(strides, 1) if s["status"] != "successful")
+        return f"stride {k}'s integration failed ({s['status']})"
+    if outcome == "fell":
+        k = next(k for k, s in enumerate(strides, 1) if s["fell"])
+        return f"stride {k} fell: in flight, no hold within reach of either hand"
+    if outcome == "periodic":
+        worst = max(s["periodicity_error"] for s in strides)
+        return f"all {n} stride(s) came back to the gait within {worst:.1e} (<= {PERIODIC_TOL:g})"
+    lost = sum(s["energy_lost"] for s in strides if s["caught"])
+    if outcome == "missed":
+        k = max((j for j, s in enumerate(strides, 1) if s["caught"]), default=0)  # last catch
+        since = f"after stride {k}'s catch" if k else "from the first stride on"
+        return (
+            f"the swing hand stopped reaching its hold {since} ({n - k} stride(s) without a "
+            "catch); the support hand still holds"
+        )
+    worst = max(s["periodicity_error"] for s in strides)
+    if outcome == "bounded":
+        return (
+            f"every catch was collisionless (no energy lost); the state stays within "
+            f"{worst:.1e} of the gait without repeating it"
+        )
+    last = strides[-1]
+    speed = max(s["catch_speed"] for s in strides if s["caught"])
+    if outcome == "settled":
+        return (
+            f"the catches lost {lost:.2e} J (fastest {speed:.2e} m/s), then stride {n} "
+            f"repeated the one before within {last['repeat_error']:.1e} (<= {SETTLED_TOL:g})"
+        )
+    return (
+        f"the catches lost {lost:.2e} J over {n} stride(s) (fastest {speed:.2e} m/s) and "
+        f"stride {n} did not repeat the one before ({last['repeat_error']:.1e} > "
+        f"{SETTLED_TOL:g})"
+    )
 
 
 def _record(model: Chain, r, i, y_in, ref) -> dict:

@@ -13,6 +13,7 @@ OUTCOME_COLOURS = {
     "bounded": "#7570b3",
     "settled": "#66a61e",
     "decaying": "#e6ab02",
+    "missed": "#e7298a",
     "fell": "#d95f02",
     "failed": "#999999",
 }
