@@ -51,6 +51,7 @@ CASES = [
     (["params", "two-link", "--set", "arm.mas=1"], "no parameter 'arm.mas'"),
     (["params", "two-link", "--set", "arm.mass=nan"], "finite"),
     (["params", "two-link", "--set", "arm.mass=-1"], "arm.mass"),
+    (["params", "two-link", "--set", "arm.mass=1", "--set", " arm.mass=2"], "given twice"),
     ([*SOLVE2, "1,2", "--release", "20"], "ricochet only"),
     ([*SOLVE2, "1,2", "--sensitivity", "arm.mas"], "arm.mas"),
     ([*SOLVE2, "1,2", "--save", "{afile}/x.json"], "is a file, not a folder"),
@@ -120,7 +121,25 @@ CASES = [
     (["simulate", "{latin}"], "not UTF-8 text"),
     (["stability", "{deep}"], "nested too deeply"),
     (["continue", "{latin}", "--param", "g", "--to", "5"], "not UTF-8 text"),
+    (["continue", "{good}", "--param", "release", "--to", "200"], "--to must be in (0, 180) deg"),
+    (["homotopy", "{good}", "--to", "three-link", "--release", "200"], "--release must be in"),
+    (["homotopy", "{good}", "--to", "three-link", "--via-release", "0"], "--via-release must"),
 ]
+
+
+def test_radians_for_a_degrees_flag_are_said_in_the_flags_words(files, capsys):
+    """`continue --param release --to 1.05`: the warning names --to (the library's, which
+    names its argument, is silenced), before the continuation starts (here refused for
+    its --max-points)."""
+    argv = ["continue", files["good"], "--param", "release", "--to", "1.05", "--max-points", "1"]
+    rc = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 2, err
+    assert err[0] == (
+        "jaxbrach: warning: --to 1.05 is below 2 degrees: is it in radians? (1.05 rad = 60.16 "
+        "degrees; --to takes degrees)"
+    )
+    assert "--max-points must be >= 2" in err[1]
 
 
 @pytest.fixture(scope="module")

@@ -68,6 +68,31 @@ def test_release_in_radians_by_mistake_warns(three):
     assert not bool(sol.converged)
 
 
+def test_a_release_in_the_wrong_unit_is_said_everywhere_an_angle_enters():
+    """Degrees in a point's radians slot are refused (it says which unit and what to
+    pass), radians in a degrees slot warned about: before anything is compiled."""
+    from jaxbrach.gait.angles import ReleaseUnitWarning
+
+    two, ric = jb.two_link(), jb.Gait("ricochet")
+    degrees = [1.0, 2.0, 20.0]  # the release given as 20 (degrees) in a radians slot
+    says = r"point\[2\] = 20: the release angle here is in radians, in \(0, pi\); 20 looks "
+    says += r"like degrees: math.radians\(20\) = 0.349066 rad"
+    with pytest.warns(ReleaseUnitWarning, match=r"to 1.047 is below 2 degrees"):
+        with pytest.raises(ValueError, match=says):
+            jb.continue_gait(two, ric, degrees, "release", 1.047)
+    with pytest.warns(ReleaseUnitWarning, match=r"release_deg 0.35 is below 2 degrees"):
+        with pytest.raises(ValueError, match=says):
+            jb.homotopy(two, ric, degrees, "three-link", release_deg=0.35)
+    with pytest.raises(ValueError, match=says):
+        jb.family_dimension(two, ric, degrees)
+    with pytest.raises(ValueError, match=r"solution\[2\] = 20: .* looks like degrees"):
+        jb.sensitivity(two, ric, degrees, "g")
+    with pytest.raises(ValueError, match=r"release = 20: .* looks like degrees"):
+        jb.floquet(jb.get_model("rigid-body"), ric, [1.0, 2.0], 20.0)
+    with pytest.raises(ValueError, match=r"point\[2\] = -0.1: .* in \(0, pi\)$"):
+        jb.continue_gait(two, ric, [1.0, 2.0, -0.1], "release", 30.0)
+
+
 def test_crossing_with_an_angle_release_is_refused():
     with pytest.raises(ValueError, match="crossing applies to the continuous"):
         jb.solve("three-link", jb.Gait("ricochet", crossing=2), THREE_LINK, release_deg=20.0)

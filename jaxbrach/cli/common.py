@@ -98,6 +98,8 @@ def parse_sets(items) -> dict[str, float]:
         name, eq, value = item.partition("=")
         if not eq or not name.strip():
             raise BadInput(f"--set takes NAME=VALUE (see `jaxbrach params MODEL`), got {item!r}")
+        if name.strip() in out:  # not the last one silently: which was meant?
+            raise BadInput(f"--set {name.strip()} is given twice; give each parameter once")
         try:
             out[name.strip()] = float(value)
         except ValueError:
@@ -137,18 +139,28 @@ def parse_fix_rates(items, n) -> dict[int, float]:
     return out
 
 
+def check_release_flag(value, flag: str) -> None:
+    """A release angle given in degrees through `flag` (--release, --via-release, --to):
+    refused out of (0, 180) (exit 2), and a value below 2 degrees warned about as
+    radians-like, once, in the flag's words (the library's own warning, which names its
+    argument, silenced on every thread)."""
+    if value is None:
+        return
+    if not (math.isfinite(value) and 0 < value < 180):
+        raise BadInput(f"{flag} must be in (0, 180) degrees, got {value}")
+    from ..gait.angles import ReleaseUnitWarning, radians_in_degrees_slot
+
+    hint = radians_in_degrees_slot(value, flag)
+    if hint is not None:
+        status_line(f"jaxbrach: warning: {hint}")
+        warnings.filterwarnings("ignore", category=ReleaseUnitWarning)
+
+
 def check_gait_args(args):
     if args.gait == "ricochet":
         if args.release is None:
             raise BadInput("the ricochet gait needs --release DEG (release angle, 0 < DEG < 180)")
-        if not (math.isfinite(args.release) and 0 < args.release < 180):
-            raise BadInput(f"--release must be in (0, 180) degrees, got {args.release}")
-        from ..gait.angles import ReleaseUnitWarning, radians_in_degrees_slot
-
-        hint = radians_in_degrees_slot(args.release, "--release")
-        if hint is not None:  # said once, in the flag's words: the library's (which names
-            status_line(f"jaxbrach: warning: {hint}")  # release_deg) not again, on any thread
-            warnings.filterwarnings("ignore", category=ReleaseUnitWarning)
+        check_release_flag(args.release, "--release")
     elif args.release is not None:
         raise BadInput("--release applies to --gait ricochet only")
     if args.crossing is not None and args.crossing < 1:

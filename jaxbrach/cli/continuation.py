@@ -7,7 +7,16 @@ import sys
 import time
 from pathlib import Path
 
-from .common import EXIT_FAILED, EXIT_OK, NO_RESUME, BadInput, emit, emit_interrupted, status_line
+from .common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    NO_RESUME,
+    BadInput,
+    check_release_flag,
+    emit,
+    emit_interrupted,
+    status_line,
+)
 from .progress import branch_bar
 
 
@@ -82,27 +91,25 @@ def continue_one(path, args, label, on_point=None, show_progress=None):
     model, gait, point = load_start(path)
     if not getattr(args, "distributed", False):  # (a cluster's processes load their own)
         preload_report(model, gait)  # the final point's report: loaded while the branch runs
+    settings, fixed = settings_from_args(args), _fixed(args.fix_rate, model.n)  # bad: exit 2
     show = not args.no_progress if show_progress is None else show_progress
+    drawn: list = []  # the progress line, once begun, is ended (and not before)
     bar = branch_bar(show, label)
+    if bar is not None:
+        bar = _both(bar, drawn.append)
     if on_point is not None:
         bar = _both(bar, on_point)
     try:
         return continue_gait(
-            model,
-            gait,
-            point,
-            args.param,
-            args.to,
-            fix_rates=_fixed(args.fix_rate, model.n),
-            settings=settings_from_args(args),
+            model, gait, point, args.param, args.to, fix_rates=fixed, settings=settings,
             on_point=bar,
-        )
+        )  # fmt: skip
     except ValueError as e:
         raise BadInput(f"{path}: {e}") from None
     except RuntimeError as e:  # the start is no solution here: a result, not bad input
         return _Failed(model, gait, args.param, str(e))
     finally:
-        if show:
+        if drawn:
             sys.stderr.write("\n")
 
 
@@ -313,6 +320,8 @@ def cmd_continue(args) -> int:
     from .cluster import check_cluster_args
 
     check_cluster_args(args)
+    if args.param == "release":
+        check_release_flag(args.to, "--to")
     t0 = time.perf_counter()
     files = input_files(args.files)
     fams: list = []

@@ -7,7 +7,16 @@ import sys
 import time
 from pathlib import Path
 
-from .common import EXIT_FAILED, EXIT_OK, NO_RESUME, BadInput, emit, emit_interrupted, status_line
+from .common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    NO_RESUME,
+    BadInput,
+    check_release_flag,
+    emit,
+    emit_interrupted,
+    status_line,
+)
 from .continuation import load_start
 from .progress import homotopy_bar
 
@@ -97,6 +106,8 @@ def cmd_homotopy(args) -> int:
 
     t0 = time.perf_counter()
     model, gait, point = load_start(args.file)
+    check_release_flag(args.release, "--release")
+    check_release_flag(args.via_release, "--via-release")
     with interrupts_raised():
         try:
             check_path(model.name, args.to)

@@ -25,6 +25,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..gait.angles import check_point_release, warn_radians_in_degrees_slot
 from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.problem import RELEASE
@@ -188,16 +189,20 @@ def homotopy(
         A `Homotopy` (`ended` "reached" with `final`, or "stopped" with `message`).
 
     Raises:
-        ValueError: no path, or a release angle out of range.
+        ValueError: no path, or a release angle out of range (a ricochet point's in
+            radians, said so where it looks like degrees).
         RuntimeError: a leg's start does not correct to a solution.
         Interrupted: Ctrl-C; its `partial` is the `Homotopy` of the legs run so far (the
             last one ended "interrupted"), `ended` "interrupted", no `final`.
     """
     model, gait = as_model(model), as_gait(gait, strict=False)
     check_path(model.name, to)
-    for what, v in (("--release", release_deg), ("--via-release", via_release)):
+    for what, v in (("release_deg", release_deg), ("via_release", via_release)):
         if v is not None and not (math.isfinite(v) and 0.0 < v < 180.0):
             raise ValueError(f"{what} must be in (0, 180) degrees, got {v}")
+        if v is not None:
+            warn_radians_in_degrees_slot(v, what)
+    check_point_release(np.asarray(point, float), model.n, gait)
     if via_release is not None and gait.ricochet:
         raise ValueError("--via-release applies to a continuous-contact source")
     path = _Path(settings, on_point)

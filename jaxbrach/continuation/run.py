@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.angles import check_point_release, warn_radians_in_degrees_slot
 from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.problem import RELEASE, ShootingProblem, rate_name
@@ -123,12 +124,19 @@ def continue_gait(
         A `Family`: `family.branch.ended` says why it stopped ("reached" when `to` was).
 
     Raises:
-        ValueError: bad parameter, target, or a family of another dimension.
+        ValueError: bad parameter, target, or a family of another dimension; a ricochet
+            point's release not in (0, pi) radians (said so where it looks like degrees).
         RuntimeError: the start does not correct to a solution.
+
+    Warns:
+        ReleaseUnitWarning: `to` for the release below 2 (degrees): is it in radians?
         Interrupted: Ctrl-C while following; its `partial` is the `Family` of the points
             accepted so far (ended "interrupted").
     """
     model, gait = as_model(model), as_gait(gait, strict=False)
+    if param == RELEASE and to is not None:
+        warn_radians_in_degrees_slot(to, "to")
+    check_point_release(np.asarray(point, float), model.n, gait)
     prep = prepare(model, gait, point, param, to, fix_rates, settings, integrator)
     try:
         br = follow(

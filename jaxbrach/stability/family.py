@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.angles import check_point_release
 from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.shooting import residual
@@ -50,6 +51,7 @@ def family_dimension(
         family, ...; the Jacobian's singular values, largest first.
     """
     model, gait = as_model(model), as_gait(gait)
+    check_point_release(np.asarray(point, float), model.n, gait)
     n_vars = gait.n_params(model)
     anon = model.anonymous().with_known_compliance()  # one elbow form compiled
     J = np.asarray(point_jacobian(anon, gait, jnp.asarray(point, float), integ))

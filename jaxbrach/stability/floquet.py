@@ -67,6 +67,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.angles import release_in_radians
 from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..hybrid.phases import Integrator
@@ -171,8 +172,10 @@ class GaitMap:
             raise ValueError(f"{model.name} needs {model.n} finite rates, got {rates.tolist()}")
         if rates[0] == 0.0:
             raise ValueError("the theta_1 rate at mid-swing is 0: no direction of travel")
-        if gait.ricochet and (release is None or not 0.0 < release < math.pi):
+        if gait.ricochet and release is None:
             raise ValueError("a ricochet gait needs its release angle in (0, pi) rad")
+        if gait.ricochet:
+            release_in_radians(release, "release")  # says so where it looks like degrees
         anon = model.anonymous().with_known_compliance()
         y0 = np.concatenate([np.zeros(model.n), rates])  # `initial_state`
         z0 = np.asarray(_section_coordinates(anon, jnp.asarray(y0)))

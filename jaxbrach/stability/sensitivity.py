@@ -34,6 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..gait.angles import check_point_release, warn_radians_in_degrees_slot
 from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.problem import ShootingProblem, unknowns_from_mask
@@ -187,6 +188,7 @@ def _point(model: Chain, gait: Gait, solution, release_deg) -> np.ndarray:
     if gait.ricochet and p.size == n:
         if release_deg is None:
             raise ValueError("the ricochet gait needs its release angle (release_deg)")
+        warn_radians_in_degrees_slot(release_deg, "release_deg", stacklevel=4)
         p = np.append(p, math.radians(release_deg))
     elif release_deg is not None:
         raise ValueError("release_deg is for ricochet rates without a release angle")
@@ -195,6 +197,7 @@ def _point(model: Chain, gait: Gait, solution, release_deg) -> np.ndarray:
             f"{model.name} {gait.kind}: expected {gait.n_params(model)} finite values "
             f"(rates{', theta_rel in rad' if gait.ricochet else ''}), got {p.tolist()}"
         )
+    check_point_release(p, n, gait, "solution")
     return p
 
 
