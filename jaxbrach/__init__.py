@@ -116,7 +116,7 @@ _EXPORTS = {
     "continue_gait": "continuation.run",
     "Homotopy": "continuation.homotopy",
     "homotopy": "continuation.homotopy",
-    "save_solution": "files.solution",
+    "save_solution": "judge.report",
     "BatchResult": "searcher.batch",
     "SEARCH_CODES": "searcher.batch:CODES",
     "SearchSettings": "searcher.settings",
@@ -151,7 +151,6 @@ if TYPE_CHECKING:
     from .continuation.study import parameter_study as parameter_study
     from .continuation.study_result import ParameterStudy as ParameterStudy
     from .files.solution import load_solution as load_solution
-    from .files.solution import save_solution as save_solution
     from .gait.gaits import Gait as Gait
     from .gait.problem import ShootingProblem as ShootingProblem
     from .gait.shooting import residual as residual
@@ -169,6 +168,7 @@ if TYPE_CHECKING:
     from .judge.gibbon import gibbon_likeness as gibbon_likeness
     from .judge.gibbon import judge_stride as judge_stride
     from .judge.report import report as report
+    from .judge.report import save_solution as save_solution
     from .judge.report import solution_report as solution_report
     from .judge.verify import verify_gait as verify_gait
     from .model.builders import MODELS as MODELS

@@ -122,6 +122,8 @@ CASES = [
     (["stability", "{deep}"], "nested too deeply"),
     (["continue", "{latin}", "--param", "g", "--to", "5"], "not UTF-8 text"),
     (["continue", "{good}", "--param", "release", "--to", "200"], "--to must be in (0, 180) deg"),
+    (["continue", "{unconverged}", "--param", "g", "--to", "5"], "did not converge (residual 0."),
+    (["homotopy", "{unconverged}", "--to", "three-link"], "solve it first (jaxbrach solve"),
     (["homotopy", "{good}", "--to", "three-link", "--release", "200"], "--release must be in"),
     (["homotopy", "{good}", "--to", "three-link", "--via-release", "0"], "--via-release must"),
 ]

@@ -95,6 +95,26 @@ def test_dynamic_similarity_along_a_branch_in_g():
     np.testing.assert_allclose(br.final.point[:2], np.asarray(TWO_CONT) / math.sqrt(2), rtol=1e-9)
 
 
+def test_a_start_that_is_not_a_gait_is_refused_unless_asked_for(two_file, tmp_path, capsys):
+    """A hand-edited two-link start (1.6, 11.7) is corrected by Newton to the gait at
+    (1.5505, 11.733): refused as no gait (it was followed as if it were one) in Python and
+    on the command line (exit 2, with the solve command); check=False follows from the
+    corrected start.  The continuation program is test_dynamic_similarity's (g)."""
+    model, few = jb.two_link(), jb.Continuation(max_points=2)
+    says = r"Newton moved its start by 4\.9e-02 \(> 1e-06\) to a gait at 1\.55052, 11\.733"
+    with pytest.raises(jb.NotAGait, match=says + r".*solve it first \(jaxbrach.solve\)"):
+        continue_gait(model, Gait("continuous"), (1.6, 11.7), "g", 9.81 / 2, settings=few)
+    fam = continue_gait(model, Gait("continuous"), (1.6, 11.7), "g", 9.81 / 2, settings=few,
+                        check=False)  # fmt: skip
+    np.testing.assert_allclose(fam.branch.points[0].point, TWO_CONT, rtol=1e-9)
+    edited = tmp_path / "edited.json"
+    edited.write_text(json.dumps({**json.loads(two_file.read_text()), "rates": [1.6, 11.7]}))
+    capsys.readouterr()
+    _bad_input(["continue", str(edited), "--param", "g", "--to", "5", "--max-points", "2"],
+               "solve it first (jaxbrach solve two-link --gait continuous --guess 1.6,11.7",
+               capsys)  # fmt: skip
+
+
 def test_natural_parameter_continuation_follows_the_same_family():
     """Natural-parameter steps (g held at each step) give the same family in g as
     pseudo-arclength: rates sqrt(g / 9.81) times the published ones at every point."""

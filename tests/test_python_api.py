@@ -1,6 +1,7 @@
 """The Python API as a researcher meets it in a notebook (issue 15): one test per silent
 wrong answer or rough edge found by trying it, each failing on the code before."""
 
+import json
 import warnings
 
 import jax
@@ -120,6 +121,39 @@ def test_repr_is_short_and_readable(two, three):
         assert f"{float(sol.rates[0]):.10g}"[:8] in text
     assert "released at 20 deg" in repr(three)
     assert "period 0.864238 s" in repr(two)  # the published gait's stride period
+
+
+def test_a_solution_is_taken_where_a_gait_is_and_wrong_objects_say_what_to_pass(two, tmp_path):
+    """A Solution of jb.solve stands for its model, gait and point (save_solution,
+    continue_gait, floquet); the wrong object is a TypeError that says what to pass, and
+    another model's solution is refused by name, before anything runs."""
+    a = json.loads(open(jb.save_solution(tmp_path / "a.json", two)).read())
+    b = jb.save_solution(tmp_path / "b.json", jb.two_link(), "continuous", jb.report(two))
+    b = json.loads(open(b).read())
+    assert a["rates"] == b["rates"] and a["residual"] == b["residual"] and a["verified"]
+    few = jb.Continuation(max_points=2)
+    f1 = jb.continue_gait(two, "g", 9.81 / 2, settings=few)
+    f2 = jb.continue_gait(jb.two_link(), "continuous", two, "g", to=9.81 / 2, settings=few)
+    np.testing.assert_array_equal(f1.branch.points[-1].point, f2.branch.points[-1].point)
+    assert jb.floquet(two).smooth is False  # massive hands: the catch-speed fit instead
+    other = "a gait of the two-link model, not of three-link: pass its own model"
+    with pytest.raises(ValueError, match=other):
+        jb.sensitivity(jb.three_link(), "continuous", two, "g")
+    with pytest.raises(ValueError, match=other):
+        jb.floquet(jb.three_link(), "continuous", two)
+    with pytest.raises(ValueError, match=other):
+        jb.continue_gait(jb.three_link(), "continuous", two, "g")
+    with pytest.raises(TypeError, match=r"report takes a Solution .* family.end_gait"):
+        jb.report(f1)
+    with pytest.raises(TypeError, match="got Branch: pass the Family itself"):
+        jb.plot.branch(f1.branch)
+    with pytest.raises(TypeError, match=r"save_solution takes \(path, sol\)"):
+        jb.save_solution(tmp_path / "c.json", jb.two_link(), "continuous")
+    with pytest.raises(TypeError, match=r"floquet takes \(model, gait, rates"):
+        jb.floquet(jb.two_link())
+    with pytest.raises(TypeError, match=r"continue_gait takes \(model, gait, point, param"):
+        jb.continue_gait(jb.two_link(), "continuous", TWO_LINK)
+    assert not (tmp_path / "c.json").exists()
 
 
 # ------------------------------------------------------------ one vocabulary

@@ -15,6 +15,7 @@ from .common import (
     check_release_flag,
     emit,
     emit_interrupted,
+    solve_hint,
     status_line,
 )
 from .progress import branch_bar
@@ -31,6 +32,14 @@ def load_start(path):
     if len(rates) != model.n:
         raise BadInput(f"{path}: {len(rates)} rates, {model.name} needs {model.n}")
     point = rates + ([math.radians(float(doc["release_deg"]))] if gait.ricochet else [])
+    if doc.get("converged") is False:  # the file says so: refused before anything compiles
+        res = doc.get("residual")
+        words = f" (residual {res:.2g})" if isinstance(res, (int, float)) else ""
+        hint = solve_hint(model, gait, rates, doc.get("release_deg"))
+        raise BadInput(
+            f"{path}: not a gait of the {model.name} model ({gait.kind}): its solve did not "
+            f"converge{words}; {hint}"
+        )
     return model, gait, point
 
 
@@ -87,6 +96,7 @@ def continue_one(path, args, label, on_point=None, show_progress=None):
     line unless --no-progress or `show_progress` False)."""
     from ..continuation.run import continue_gait
     from ..judge.report import preload_report
+    from ..stride.simulation import NotAGait
 
     model, gait, point = load_start(path)
     if not getattr(args, "distributed", False):  # (a cluster's processes load their own)
@@ -104,6 +114,10 @@ def continue_one(path, args, label, on_point=None, show_progress=None):
             model, gait, point, args.param, args.to, fix_rates=fixed, settings=settings,
             on_point=bar,
         )  # fmt: skip
+    except NotAGait as e:  # in the flags' words: the command that makes it a gait
+        release = math.degrees(point[model.n]) if gait.ricochet else None
+        hint = solve_hint(model, gait, point[: model.n], release)
+        raise BadInput(f"{path}: {e.what}; {hint}") from None
     except ValueError as e:
         raise BadInput(f"{path}: {e}") from None
     except RuntimeError as e:  # the start is no solution here: a result, not bad input

@@ -140,7 +140,8 @@ class _Path:
                 to,
                 settings=self.settings,
                 on_point=None if self.on_point is None else (lambda br: self.on_point(name, br)),
-            )
+                check=False,  # a leg's start is corrected: the lift into a compliant elbow
+            )  # (C_START > 0) is near a gait of the target, not on one
         except Interrupted as e:  # the leg so far (ended "interrupted"), then up
             self.legs.append(Leg(name, e.partial))
             raise

@@ -19,6 +19,8 @@ from ..gait.problem import RELEASE, ShootingProblem, rate_name
 from ..hybrid.phases import Integrator
 from ..model.chain import Chain
 from ..model.parameters import validate
+from ..solver.solution import Solution, unpack_solution
+from ..stride.simulation import NotAGait
 from .branch import follow, start
 from .corrector import Metric, unit_scales
 from .family import Family
@@ -91,26 +93,55 @@ def check_target(model: Chain, param: str, to: float | None) -> None:
         validate(model.structure, {**model.parameters(), param: to})
 
 
+def _gait_args(model, gait, point, param, to):
+    """(model, gait, point, param, to) of `continue_gait`'s two forms (its docstring)."""
+    if isinstance(model, Solution):
+        if param is None:  # continue_gait(sol, param, to): shifted
+            param, to, gait, point = gait, point if to is None else to, None, None
+        if gait is not None or point is not None:
+            raise TypeError("continue_gait(sol, param, to): a Solution brings its gait and point")
+        model, gait, p = unpack_solution(model)
+        return model, gait, p, param, to
+    if isinstance(point, Solution):
+        model, gait, point = unpack_solution(point, as_model(model), as_gait(gait, strict=False))
+    if gait is None or point is None or param is None:
+        raise TypeError(
+            "continue_gait takes (model, gait, point, param[, to]) or (sol, param[, to]) of a "
+            "Solution from jaxbrach.solve"
+        )
+    if not isinstance(param, str):
+        raise TypeError(f"param must be a parameter's name (e.g. 'release', 'g'), got {param!r}")
+    return as_model(model), as_gait(gait, strict=False), point, param, to
+
+
 def continue_gait(
-    model: Chain,
-    gait: Gait,
-    point: Sequence[float],
-    param: str,
+    model,
+    gait: Gait | str | None = None,
+    point=None,
+    param: str | None = None,
     to: float | None = None,
     *,
     fix_rates: Sequence[int] = (),
     settings: Continuation = Continuation(),
     integrator: Integrator = Integrator(),
     on_point: Callable[[Branch], None] | None = None,
+    check: bool = True,
 ) -> Family:
     """Follow the family of the gait at `point` (rates..., release in rad for ricochet) in
     `param` towards `to` (user units: release in degrees).  A continuous-contact gait with
     `param="release"` follows the ricochet family it is the zero-flight end of.
+    `continue_gait(sol, param, to)` follows the gait of a `Solution` from
+    `jaxbrach.solve` (its model, gait and point).
+
+    The start is corrected by Newton at its own parameter value first; with `check`, a
+    start that this moves by more than START_TOL (max-abs over the point) is not a gait
+    and is refused (`NotAGait`): solve it first (`jaxbrach.solve`).
 
     Arguments:
-        model: the model of the gait.
-        gait: its `Gait`.
-        point: the gait's point: rates (1/s), then for ricochet the release angle (rad).
+        model: the model of the gait (or a `Solution`: then `param` and `to` follow it).
+        gait: its `Gait` (or its kind).
+        point: the gait's point: rates (1/s), then for ricochet the release angle (rad); or
+            a `Solution` of this model and gait.
         param: "release" (degrees), "rate:I" (1-based, a held rate) or a named parameter
             of the model ("g", "torso.com", "elbow.compliance", ...).
         to: the target value (user units); None: follow until the branch ends.
@@ -119,25 +150,31 @@ def continue_gait(
         settings: step sizes, guards and method (`Continuation`).
         integrator: the integration settings of the corrector.
         on_point: called with the `Branch` so far after every accepted point (progress).
+        check: refuse a start that is not a gait (above); False follows the family from
+            wherever Newton corrects the start to.
 
     Returns:
         A `Family`: `family.branch.ended` says why it stopped ("reached" when `to` was).
 
     Raises:
+        TypeError: a gait or parameter not given.
         ValueError: bad parameter, target, or a family of another dimension; a ricochet
             point's release not in (0, pi) radians (said so where it looks like degrees).
+        NotAGait: (a ValueError) with `check`, a start that is not a gait.
         RuntimeError: the start does not correct to a solution.
+        Interrupted: Ctrl-C while following; its `partial` is the `Family` of the points
+            accepted so far (ended "interrupted").
 
     Warns:
         ReleaseUnitWarning: `to` for the release below 2 (degrees): is it in radians?
-        Interrupted: Ctrl-C while following; its `partial` is the `Family` of the points
-            accepted so far (ended "interrupted").
     """
-    model, gait = as_model(model), as_gait(gait, strict=False)
+    model, gait, point, param, to = _gait_args(model, gait, point, param, to)
     if param == RELEASE and to is not None:
         warn_radians_in_degrees_slot(to, "to")
     check_point_release(np.asarray(point, float), model.n, gait)
     prep = prepare(model, gait, point, param, to, fix_rates, settings, integrator)
+    if check and prep.start_gait is None:  # (a continuous gait's ricochet family: its own start)
+        check_start(model, gait, point, prep.first.point)
     try:
         br = follow(
             prep.follower,
@@ -153,6 +190,24 @@ def continue_gait(
             Family(prep.model, prep.gait, param, e.partial, start_gait=prep.start_gait)
         ) from None
     return finish(prep, br)
+
+
+START_TOL = 1e-6  # a gait's start corrects by at most this (max-abs over its point)
+
+
+def check_start(model: Chain, gait: Gait, given, corrected) -> None:
+    """`NotAGait` where Newton moved the start `given` by more than START_TOL to
+    `corrected` (the nearest gait of the family at the start's parameter value)."""
+    given, corrected = np.asarray(given, float), np.asarray(corrected, float)
+    if given.shape != corrected.shape:
+        return
+    moved = float(np.max(np.abs(corrected - given))) if given.size else 0.0
+    if not moved <= START_TOL:
+        near = ", ".join(f"{v:.6g}" for v in corrected)
+        why = f"Newton moved its start by {moved:.1e} (> {START_TOL:g}) to a gait at {near}"
+        e = NotAGait.of(model, gait, why, error=moved)  # `what` without what to do, and:
+        e.args = (f"{e.what}; solve it first (jaxbrach.solve), or pass check=False",)
+        raise e
 
 
 @dataclasses.dataclass

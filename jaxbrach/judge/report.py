@@ -53,12 +53,69 @@ def report(sol: Solution, strides: int = 3) -> dict:
         ValueError: a Solution that does not know its model (from `solve_problem`), or a
             batch.
     """
+    if not isinstance(sol, Solution):
+        what = type(sol).__name__
+        hint = (
+            ": a family's gaits are its branch's points; its zero-flight end gait is "
+            "family.end_gait (a Solution)"
+            if what == "Family"
+            else ""
+        )
+        raise TypeError(f"report takes a Solution of jaxbrach.solve, got {what}{hint}")
     if sol.model is None or sol.gait is None:
         raise ValueError(
             "this Solution does not know its model and gait (it came from solve_problem); "
             "use jaxbrach.solution_report(model, gait, sol)"
         )
     return solution_report(sol.model, sol.gait, sol, strides)
+
+
+def save_solution(path, solution, gait=None, report=None, strides: int = 3) -> str:
+    """Write a solution file (`jaxbrach solve --save`'s): `save_solution(path, sol)` of a
+    `Solution` from `jaxbrach.solve` (its report computed: `solution_report`), or
+    `save_solution(path, model, gait, report)` with the report dict (or the Solution) given.
+
+    Arguments:
+        path: the file to write (atomically: a reader never sees half a file).
+        solution: a `Solution`, or the model (then `gait` and `report` follow).
+        gait: the gait (or its kind), with a model.
+        report: the gait's `solution_report` dict, or its `Solution`.
+        strides: strides that verify a Solution whose report is computed here.
+
+    Returns:
+        The path written.
+
+    Raises:
+        TypeError: a model without its gait and report, or a Solution with them.
+        ValueError: a Solution of another model or gait.
+    """
+    from ..files.solution import save_solution as save_report
+    from ..gait.inputs import as_gait, as_model
+
+    if isinstance(solution, Solution):
+        if gait is not None or report is not None:
+            raise TypeError("save_solution(path, sol): a Solution brings its model and gait")
+        model, gait = solution.model, solution.gait
+        if model is None or gait is None:
+            raise ValueError(
+                "this Solution does not know its model and gait (it came from solve_problem): "
+                "use save_solution(path, model, gait, sol)"
+            )
+        report = solution_report(model, gait, solution, strides)
+    else:
+        if gait is None or report is None:
+            raise TypeError(
+                "save_solution takes (path, sol) of a Solution from jaxbrach.solve, or "
+                "(path, model, gait, report) with report = jaxbrach.solution_report(...)"
+            )
+        model, gait = as_model(solution), as_gait(gait)
+        if isinstance(report, Solution):
+            report = solution_report(model, gait, report, strides)
+        elif not isinstance(report, dict):
+            raise TypeError(
+                f"report must be a solution_report dict or a Solution, got {type(report).__name__}"
+            )
+    return save_report(path, model, gait, report)
 
 
 def _check_match(model: Chain, gait: Gait, sol: Solution) -> None:

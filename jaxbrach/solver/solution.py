@@ -192,3 +192,35 @@ def _batch_repr(sol: Solution) -> str:
     if len(sol) > REPR_BATCH_ROWS:
         lines.append(f"  ... {len(sol) - REPR_BATCH_ROWS} more")
     return "\n".join(lines)
+
+
+def unpack_solution(sol, model: Chain | None = None, gait: Gait | None = None, name="solution"):
+    """(model, gait, point) of a `Solution` from `jaxbrach.solve`, for the functions that
+    take a gait's point: its own model and gait, or, where given, `model` and `gait`
+    checked to be its own (a solution of another model or gait is refused by name).
+
+    Raises:
+        TypeError: `sol` is not a Solution.
+        ValueError: a batch, a Solution that does not know its model (from
+            `solve_problem`) with none given, or another model's or gait's solution.
+    """
+    if not isinstance(sol, Solution):
+        raise TypeError(f"{name} must be a Solution of jaxbrach.solve, got {type(sol).__name__}")
+    if np.ndim(sol.params) != 1:
+        raise ValueError(
+            f"{name} is a batch of solutions: pass one (jax.tree.map(lambda x: x[i], ...))"
+        )
+    m = sol.model if model is None else model
+    g = sol.gait if gait is None else gait
+    if m is None or g is None:
+        raise ValueError(
+            f"{name} does not know its model and gait (it came from solve_problem): pass them"
+        )
+    if sol.model is not None and (sol.model.name, sol.model.n) != (m.name, m.n):
+        raise ValueError(
+            f"{name} is a gait of the {sol.model.name} model, not of {m.name}: pass its own "
+            f"model ({name}.model)"
+        )
+    if sol.gait is not None and sol.gait != g:
+        raise ValueError(f"{name} is a {sol.gait.kind} gait, not {g.kind}: pass {name}.gait")
+    return m, g, np.asarray(sol.params, float)

@@ -74,6 +74,7 @@ from ..hybrid.phases import Integrator
 from ..infra.arrays import host_array
 from ..infra.jit import jit
 from ..model.chain import Chain
+from ..solver.solution import Solution, unpack_solution
 from ..stride.catch_speed import catch_speed_fit
 from ..stride.map import STATUS_NAMES, STATUS_OK, StrideSettings, stride, stride_map
 from ..stride.simulation import PERIODIC_TOL, NotAGait, check_gait
@@ -365,10 +366,26 @@ def _from_jacobian(base: dict, J, J_full, r, fd_error, tol) -> Floquet:
     )
 
 
+def _gait_args(model, gait, rates, release):
+    """(model, gait, rates, release) of `floquet`'s two forms (its docstring)."""
+    if isinstance(model, Solution) or isinstance(rates, Solution):
+        own = isinstance(model, Solution)
+        sol = model if own else rates
+        if own and (gait is not None or rates is not None) or release is not None:
+            raise TypeError("floquet(sol): a Solution brings its gait; pass nothing else of it")
+        m, g, p = unpack_solution(
+            sol, None if own else as_model(model), None if gait is None else as_gait(gait)
+        )
+        return m, g, p[: m.n], float(p[m.n]) if g.ricochet else None
+    if gait is None or rates is None:
+        raise TypeError("floquet takes (model, gait, rates[, release]) or a Solution: floquet(sol)")
+    return as_model(model), as_gait(gait), rates, release
+
+
 def floquet(
-    model: Chain,
-    gait: Gait | str,
-    rates,
+    model,
+    gait: Gait | str | None = None,
+    rates=None,
     release: float | None = None,
     *,
     fd: bool = True,
@@ -377,16 +394,18 @@ def floquet(
     integ: Integrator | None = None,
 ) -> Floquet:
     """Floquet multipliers of the symmetric gait with mid-swing `rates` (1/s) and, for a
-    ricochet gait, release angle `release` (rad), on the whole-stride map.
+    ricochet gait, release angle `release` (rad), on the whole-stride map:
+    `floquet(model, gait, rates, release)`, or `floquet(sol)` of a `Solution` from
+    `jaxbrach.solve` (its model, gait, rates and release).
 
     Massless arms: the reduced map's multipliers (module docstring), `fd` also measuring
     the finite-difference Jacobian (2 (2n - 2) strides).  Massive hands: `smooth` False,
     `reason` and the catch-speed fit (`catch_speed_fit`).
 
     Arguments:
-        model: the model.
+        model: the model (or a `Solution`: then nothing else of the gait is given).
         gait: the gait (or its kind).
-        rates: the gait's mid-swing rates (1/s).
+        rates: the gait's mid-swing rates (1/s), or a `Solution` of this model and gait.
         release: its release angle (rad), for ricochet.
         fd: also measure the Jacobian by central differences (`Floquet.fd_error`).
         tol: the classification tolerance (raised to 100 x the AD/FD disagreement).
@@ -398,13 +417,14 @@ def floquet(
         `smooth` False with the `reason` and `catch_speed_fit`.
 
     Raises:
-        ValueError: bad rates or release.
+        TypeError: a gait neither given nor in a Solution, or a Solution with rates.
+        ValueError: bad rates or release; another model's or gait's Solution.
         NotAGait: a start that is not a gait (a ValueError and a RuntimeError): the stride
             map does not bring it back (massless arms: periodicity error > 1e-7, e.g. a
             later section crossing; massive hands: > 1e-6).
         RuntimeError: a stride that does not complete.
     """
-    model, gait = as_model(model), as_gait(gait)
+    model, gait, rates, release = _gait_args(model, gait, rates, release)
     gm = GaitMap.of(model, gait, rates, release)
     base = {"model": model.name, "gait": gait.kind, "energy": gm.energy}
     if model.has_swing_arm:  # the catch-speed fit perturbs the gait: first, is it one?

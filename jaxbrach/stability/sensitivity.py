@@ -44,6 +44,7 @@ from ..hybrid.results import RESULTS
 from ..infra.jit import jit
 from ..model.chain import Chain
 from ..model.parameters import check_names
+from ..solver.solution import Solution, unpack_solution
 from .family import RANK_RTOL
 
 QUANTITIES = ("period", "stride_length", "energy")
@@ -179,10 +180,10 @@ def gait_quantities(
 def _point(model: Chain, gait: Gait, solution, release_deg) -> np.ndarray:
     """The gait's point from a `Solution` (converged) or rates (+ release_deg), or a full
     point (rates..., theta_rel in rad)."""
-    if hasattr(solution, "params") and hasattr(solution, "converged"):
+    if isinstance(solution, Solution):
         if not bool(solution.converged):
             raise ValueError(f"the solution did not converge ({solution.message}): no sensitivity")
-        return np.asarray(solution.params, float)
+        return unpack_solution(solution, model, gait)[2]  # (another model's: refused by name)
     p = np.asarray(solution, float).ravel()
     n = model.n
     if gait.ricochet and p.size == n:

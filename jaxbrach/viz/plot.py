@@ -186,8 +186,16 @@ def stability_map(doc: dict) -> Figure:
 def _family_doc(family) -> dict:
     if isinstance(family, dict):
         return family
-    from ..continuation.family import family_dict
+    from ..continuation.family import Family, family_dict
 
+    if not isinstance(family, Family):
+        what = type(family).__name__
+        hint = ""
+        if what == "Branch":
+            hint = ": pass the Family itself (it knows its model and parameter)"
+        raise TypeError(
+            f"expected a Family of jaxbrach.continue_gait or its dict, got {what}{hint}"
+        )
     return family_dict(family, None, None)
 
 
