@@ -11,6 +11,16 @@ import pytest
 from jaxbrach.cli import main
 from jaxbrach.reproduce.published import published_rates
 
+TWO_PARAMS = {  # a two-link model's model_params (files.solution.chain_to_dict)
+    "name": "two-link",
+    "structure": {"arm_parts": ["arm"], "arm_labels": ["arm"], "massless": [False],
+                  "torso_part": None, "torso_label": None, "shoulder_param": "shoulder.mass",
+                  "shoulder_in_arms": True, "compliant_joint": None, "compliance_param": None},
+    "joint_names": ["hand"],
+    "parameters": {"arm.length": 0.61, "arm.mass": 0.8325220532012952,
+                   "arm.com": 0.2361698113207547, "arm.inertia": 0.019968774039753907,
+                   "shoulder.mass": 4.501509573512475, "g": 9.81},
+}  # fmt: skip
 GOOD = {
     "format": "jaxbrach-solution/2",
     "model": "two-link",
@@ -39,6 +49,9 @@ FILES = {
     "unconverged": json.dumps({**GOOD, "converged": False, "residual": 0.3}),
     "latin": b"\xff\xfe{}",  # not UTF-8
     "deep": "[" * 200_000 + "]" * 200_000,  # nested past Python's recursion limit
+    "contradicts": json.dumps({**GOOD, "model": "five-link", "model_params": TWO_PARAMS}),
+    "crossing0": json.dumps({**GOOD, "crossing": 0}),  # was read as crossing 1
+    "relcont": json.dumps({**GOOD, "release_deg": 20.0}),  # a continuous gait released?
 }
 
 SOLVE2 = ["solve", "two-link", "--gait", "continuous", "--guess"]
@@ -123,6 +136,9 @@ CASES = [
     (["continue", "{latin}", "--param", "g", "--to", "5"], "not UTF-8 text"),
     (["continue", "{good}", "--param", "release", "--to", "200"], "--to must be in (0, 180) deg"),
     (["continue", "{unconverged}", "--param", "g", "--to", "5"], "did not converge (residual 0."),
+    (["plot", "{contradicts}", "--out", "{dir}/x.png"], "field 'model' is 'five-link', but"),
+    (["simulate", "{crossing0}"], "field 'crossing' must be a whole number >= 1, got 0"),
+    (["stability", "{relcont}"], "field 'release_deg' is 20.0 in a continuous gait"),
     (["homotopy", "{unconverged}", "--to", "three-link"], "solve it first (jaxbrach solve"),
     (["homotopy", "{good}", "--to", "three-link", "--release", "200"], "--release must be in"),
     (["homotopy", "{good}", "--to", "three-link", "--via-release", "0"], "--via-release must"),

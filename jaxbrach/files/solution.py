@@ -129,7 +129,7 @@ def load_solution(path) -> tuple[Chain, Gait, dict]:
             raise ValueError(f"unknown model {doc.get('model')!r} and no model_params")
         if isinstance(doc.get("parameters"), dict):  # the readable copy wins when edited
             chain = chain.replace(doc["parameters"])
-        gait = Gait(doc["gait"], crossing=int(doc.get("crossing") or 1))
+        gait = Gait(doc["gait"], crossing=_crossing(doc.get("crossing"), path))
     except (KeyError, TypeError, ValueError) as e:
         raise ValueError(f"{path}: not a valid jaxbrach solution file ({e})") from None
     check_fields(doc, chain, gait, path)
@@ -137,6 +137,15 @@ def load_solution(path) -> tuple[Chain, Gait, dict]:
 
 
 READS = ("jaxbrach-solution/1", FORMAT)
+
+
+def _crossing(value, path) -> int:
+    """The file's `crossing`: a whole number >= 1; missing or null (older files) is 1."""
+    if value is None:
+        return 1
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"field 'crossing' must be a whole number >= 1, got {value!r}")
+    return value
 
 
 def _finite(x) -> bool:
@@ -166,4 +175,15 @@ def check_fields(doc: dict, chain: Chain, gait: Gait, path) -> None:
         raise ValueError(
             f"{path}: field 'release_deg' must be a number in (0, 180) for a ricochet gait, "
             f"got {rel!r}"
+        )
+    if not gait.ricochet and rel is not None:
+        raise ValueError(
+            f"{path}: field 'release_deg' is {rel!r} in a {gait.kind} gait: a release angle "
+            "belongs to a ricochet gait (null here, or gait 'ricochet')"
+        )
+    named = doc.get("model")
+    if "model_params" in doc and named is not None and named != chain.name:
+        raise ValueError(
+            f"{path}: field 'model' is {named!r}, but its model_params describe the "
+            f"{chain.name} model: the file contradicts itself"
         )
