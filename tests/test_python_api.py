@@ -135,7 +135,12 @@ def test_a_solution_is_taken_where_a_gait_is_and_wrong_objects_say_what_to_pass(
     f1 = jb.continue_gait(two, "g", 9.81 / 2, settings=few)
     f2 = jb.continue_gait(jb.two_link(), "continuous", two, "g", to=9.81 / 2, settings=few)
     np.testing.assert_array_equal(f1.branch.points[-1].point, f2.branch.points[-1].point)
-    assert jb.floquet(two).smooth is False  # massive hands: the catch-speed fit instead
+    fq = jb.floquet(two)
+    assert fq.smooth is False  # massive hands: the catch-speed fit instead
+    assert repr(fq).startswith("Floquet: two-link continuous: not smooth (")
+    for obj, head in ((f1.branch, "Branch in g: 2 points from 9.81 to "), (f1.branch.points[0],
+                      "Point(param 9.81; point 1.550518911, 11.7330439")):  # fmt: skip
+        assert repr(obj).startswith(head) and len(repr(obj)) < 300, repr(obj)
     other = "a gait of the two-link model, not of three-link: pass its own model"
     with pytest.raises(ValueError, match=other):
         jb.sensitivity(jb.three_link(), "continuous", two, "g")
@@ -225,6 +230,9 @@ def test_jacfwd_of_solve_is_the_sensitivity(two):
     d = np.asarray(jax.jacfwd(rates)(jnp.asarray(m0)))
     sens = jb.sensitivity(model, "continuous", two, [name])
     np.testing.assert_allclose(d, np.asarray(sens.rates)[0], rtol=1e-6)
+    text = repr(sens)  # short: the derivatives, not the dataclass's every field
+    assert text.startswith("Sensitivity: two-link continuous") and len(text) < 400, text
+    assert f"d/d arm.mass: rates [{float(sens.rates[0][0]):.4g}" in text
 
 
 def test_grad_of_solve_says_what_to_use_instead():

@@ -86,6 +86,10 @@ def test_rigid_body_continuous_multipliers(cont):
     assert cont.krein == [-1, 1]  # +1 on the multiplier with arg +135.18 deg
     tr = cont.trivial  # the full-state map: 0 (time shift) and a simple 1 (energy)
     assert abs(tr["time_shift_multiplier"]) <= 1e-12 and tr["energy_multiplier_error"] <= 1e-8
+    assert repr(cont) == (  # short: the verdict and the multipliers, not J and every field
+        "Floquet: rigid-body continuous: elliptic, neutral; multipliers "
+        f"[{complex(mu[0]):.6g}, {complex(mu[1]):.6g}]"
+    )
 
 
 def test_continuous_map_symplectic_only_at_the_gait(rigid):

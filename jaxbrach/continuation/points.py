@@ -114,6 +114,13 @@ class Point:
     def param(self) -> float:
         return float(self.x[-1])
 
+    def __repr__(self) -> str:  # (the dataclass's prints every array, J_z included)
+        rates = ", ".join(f"{v:.10g}" for v in self.point)
+        return (
+            f"Point(param {self.param:.10g}; point {rates}; residual {self.residual:.1e}, "
+            f"{self.steps} Newton step(s), ds {self.ds:.3g})"
+        )
+
     @property
     def flight_time(self) -> float:
         return self.t_section - self.t_release
@@ -157,6 +164,17 @@ class Branch:
     ended: str
     message: str
     final: Point | None = None  # the point at `to` when reached, else the last point
+
+    def __repr__(self) -> str:  # (the dataclass's would print the whole problem)
+        name = self.problem.unknowns[-1]
+        vals = [p.param for p in self.points]
+        span = f" from {vals[0]:.6g} to {vals[-1]:.6g}" if vals else ""
+        units = " (rad)" if name == "release" else ""
+        return (
+            f"Branch in {name}{units}: {len(self.points)} points{span}, {len(self.folds)} "
+            f"fold(s), {len(self.branch_points)} branch point(s), ended {self.ended} "
+            f"({self.message})"
+        )
 
 
 def to_point(s: Step, ds: float) -> Point:

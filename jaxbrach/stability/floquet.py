@@ -293,6 +293,13 @@ class Floquet:
     catch_speed_fit: dict | None = None
     note: str | None = None
 
+    def __repr__(self) -> str:  # (the dataclass's prints J and every field)
+        head = f"Floquet: {self.model} {self.gait}"
+        if not self.smooth:
+            return f"{head}: not smooth ({self.reason})"
+        mus = ", ".join(f"{complex(m):.6g}" for m in np.asarray(self.multipliers))
+        return f"{head}: {self.kind}, {self.stability}; multipliers [{mus}]"
+
     @property
     def max_abs(self) -> float | None:
         """Largest |mu| (1 for an empty reduced map: only the trivial multipliers)."""

@@ -93,6 +93,18 @@ class Sensitivity:
     family_dimension: int
     condition: float
 
+    def __repr__(self) -> str:  # (the dataclass's prints every array)
+        rows = []
+        for j, name in enumerate(self.names):
+            rates = ", ".join(f"{v:.4g}" for v in np.asarray(self.rates)[j])
+            rows.append(
+                f"  d/d {name}: rates [{rates}], period {float(self.period[j]):.4g}, stride "
+                f"{float(self.stride_length[j]):.4g}, energy {float(self.energy[j]):.4g}"
+            )
+        return "\n".join(
+            [f"Sensitivity: {self.model} {self.gait}, per unit of each parameter (SI):", *rows]
+        )
+
     def of(self, name: str) -> dict:
         """One parameter's derivatives as plain data (docs/json.md, "solve": release in degrees per
         unit of the parameter, None for continuous contact)."""
