@@ -107,6 +107,7 @@ def test_solution_knows_its_model_gait_and_quantities(three):
     assert float(three.release_rad) == pytest.approx(np.radians(20.0), abs=1e-15)
     np.testing.assert_allclose(np.asarray(three.rates), rep["rates"], rtol=0, atol=0)
     assert float(three.period) == pytest.approx(rep["stride_period"], rel=1e-12)
+    assert float(three.stride_period) == float(three.period)  # the JSON's name too
     assert float(three.stride_length) == pytest.approx(rep["stride_length"], rel=1e-9)
     assert float(three.energy) == pytest.approx(rep["energy"], rel=1e-12)
     assert rep["result_name"] == three.result_name == "successful"

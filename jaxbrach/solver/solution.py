@@ -113,6 +113,11 @@ class Solution(eqx.Module):
         return 2.0 * self.half.t_section
 
     @property
+    def stride_period(self) -> jnp.ndarray:
+        """`period` by the name the JSON gives it (`solve --json`'s `stride_period`)."""
+        return self.period
+
+    @property
     def stride_length(self) -> jnp.ndarray:
         """The stride length (m): the distance between consecutive handholds, twice the
         shoulder's x at the section (the reversing symmetry's mirror line)."""
