@@ -39,6 +39,15 @@ FILES = {
     "nanrates": json.dumps({**GOOD, "rates": [1.5, None]}),
     "threerates": json.dumps({**GOOD, "rates": [1.5, 2, 3]}),
     "unknownmodel": json.dumps({**GOOD, "model": "six-link"}),
+    "ric_ok": json.dumps(
+        {
+            **GOOD,
+            "model": "three-link",
+            "gait": "ricochet",
+            "release_deg": 20.0,
+            "rates": list(published_rates("three-link", "ricochet")),
+        }
+    ),
     "ric_norel": json.dumps(
         {**GOOD, "model": "three-link", "gait": "ricochet", "rates": [9.99, 3.5, -6.92]}
     ),
@@ -153,7 +162,8 @@ CASES = [
     (["solve", "five-link", "--gait", "continuous", "--guess", "1,2"], "needs 5 rates in --guess"),
     (["params", "two-link", "--set", "arm.mass=1e400"], "the value must be finite"),
     (["continue", "{good}", "--param", "rate:0", "--to", "1"], "unknown parameter 'rate:0'"),
-    (["continue", "{good}", "--param", "g", "--to", "nan"], "must be a finite number"),
+    (["continue", "{good}", "--param", "g", "--to", "nan"], "error: --to must be a finite num"),
+    (["homotopy", "{ric_ok}", "--to", "five-link", "--via-release", "20"], "--via-release applies"),
     (["continue", "{good}", "--param", "g", "--to", "5", "--method", "secant"], "invalid choice"),
     (["homotopy", "{good}", "--to", "seven-link"], "no homotopy from two-link to seven-link"),
     (["homotopy", "{good}", "--to", "two-link"], "no homotopy from two-link to two-link"),

@@ -201,6 +201,10 @@ def test_errors_name_the_python_arguments():
         jb.solve("two-link", "continuous", TWO_LINK, release_deg=20.0)
     with pytest.raises(ValueError, match="needs 2 rates"):
         jb.solve("two-link", "continuous", [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="^to must be a finite number, got nan"):
+        jb.continue_gait("two-link", "continuous", TWO_LINK, "g", float("nan"))
+    with pytest.raises(ValueError, match="^via_release applies to a continuous-contact source"):
+        jb.homotopy("three-link", "ricochet", [*THREE_LINK, 0.35], "five-link", via_release=20.0)
 
 
 # ------------------------------------------------------------ derivatives

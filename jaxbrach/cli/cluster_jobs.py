@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from .cluster import check_cluster_args, other_process_line, run_on_cluster
-from .common import EXIT_FAILED, EXIT_OK, BadInput, check_release_flag, emit, status_line
+from .common import EXIT_FAILED, EXIT_OK, BadInput, check_to_flag, emit, status_line
 
 # the arguments of `continue` and `simulate` that decide what the processes compute and
 # send (the digest every process checks against process 0's: the same job everywhere);
@@ -87,8 +87,7 @@ def cmd_continue_distributed(args) -> int:
     from .continuation import input_files
 
     check_cluster_args(args)
-    if args.param == "release":
-        check_release_flag(args.to, "--to")
+    check_to_flag(args)
     t0 = time.perf_counter()
     files = input_files(args.files)
     if len(files) < 2:

@@ -156,6 +156,15 @@ def check_release_flag(value, flag: str) -> None:
         warnings.filterwarnings("ignore", category=ReleaseUnitWarning)
 
 
+def check_to_flag(args) -> None:
+    """`continue`'s --to in the flag's words: finite, and for --param release an angle in
+    degrees (`check_release_flag`)."""
+    if args.to is not None and not math.isfinite(args.to):
+        raise BadInput(f"--to must be a finite number, got {args.to}")
+    if args.param == "release":
+        check_release_flag(args.to, "--to")
+
+
 def check_gait_args(args):
     if args.gait == "ricochet":
         if args.release is None:

@@ -12,7 +12,7 @@ from .common import (
     EXIT_OK,
     NO_RESUME,
     BadInput,
-    check_release_flag,
+    check_to_flag,
     emit,
     emit_interrupted,
     solve_hint,
@@ -334,8 +334,7 @@ def cmd_continue(args) -> int:
     from .cluster import check_cluster_args
 
     check_cluster_args(args)
-    if args.param == "release":
-        check_release_flag(args.to, "--to")
+    check_to_flag(args)
     t0 = time.perf_counter()
     files = input_files(args.files)
     fams: list = []

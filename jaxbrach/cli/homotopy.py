@@ -108,6 +108,8 @@ def cmd_homotopy(args) -> int:
     model, gait, point = load_start(args.file)
     check_release_flag(args.release, "--release")
     check_release_flag(args.via_release, "--via-release")
+    if args.via_release is not None and gait.ricochet:
+        raise BadInput("--via-release applies to a continuous-contact source (FILE is ricochet)")
     with interrupts_raised():
         try:
             check_path(model.name, args.to)

@@ -205,7 +205,7 @@ def homotopy(
             warn_radians_in_degrees_slot(v, what)
     check_point_release(np.asarray(point, float), model.n, gait)
     if via_release is not None and gait.ricochet:
-        raise ValueError("--via-release applies to a continuous-contact source")
+        raise ValueError("via_release applies to a continuous-contact source")
     path = _Path(settings, on_point)
     try:
         return _run(path, model, gait, np.asarray(point, float), to, release_deg, via_release)

@@ -86,9 +86,9 @@ def check_target(model: Chain, param: str, to: float | None) -> None:
     if to is None:
         return
     if not math.isfinite(to):
-        raise ValueError(f"--to must be a finite number, got {to}")
+        raise ValueError(f"to must be a finite number, got {to}")
     if param == RELEASE and not 0.0 < to < 180.0:
-        raise ValueError(f"--to for release must be in (0, 180) degrees, got {to}")
+        raise ValueError(f"to for release must be in (0, 180) degrees, got {to}")
     if param in model.params:
         validate(model.structure, {**model.parameters(), param: to})
 
