@@ -13,7 +13,7 @@ import pytest
 
 import jaxbrach as jb
 from jaxbrach.cli import main
-from jaxbrach.continuation.run import continue_gait
+from jaxbrach.continuation.run import continue_gait, not_reached
 from jaxbrach.gait.gaits import Gait
 from jaxbrach.gait.shooting import shooting_residual
 from jaxbrach.reproduce.published import published_rates
@@ -69,6 +69,11 @@ def test_the_release_family_folds_and_ends_at_another_continuous_gait(release_fa
     assert r <= 1e-10
     # its section angle is where the branch's release ended
     assert abs(float(hs.y_section[0]) - br.points[-1].point[2]) < math.radians(1.0)
+    # 20 degrees is not on it: what `continue --to 20` now adds to the branch's message
+    lo, hi = (math.degrees(f(p.param for p in br.points)) for f in (min, max))
+    assert not_reached(release_family, 20.0) == (
+        f"; release = 20 degrees was not reached: the branch covered {lo:.6g} to {hi:.6g} degrees"
+    )
 
 
 def test_continuing_to_a_release_angle_ends_exactly_there():
@@ -107,6 +112,7 @@ def test_a_start_that_is_not_a_gait_is_refused_unless_asked_for(two_file, tmp_pa
     fam = continue_gait(model, Gait("continuous"), (1.6, 11.7), "g", 9.81 / 2, settings=few,
                         check=False)  # fmt: skip
     np.testing.assert_allclose(fam.branch.points[0].point, TWO_CONT, rtol=1e-9)
+    assert fam.branch.message.endswith("; g = 4.905 was not reached: the branch covered 9.19185 to 9.81")
     edited = tmp_path / "edited.json"
     edited.write_text(json.dumps({**json.loads(two_file.read_text()), "rates": [1.6, 11.7]}))
     capsys.readouterr()

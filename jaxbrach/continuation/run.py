@@ -267,7 +267,22 @@ def finish(prep: Prepared, br: Branch) -> Family:
                 here, prep.gait, rates, br.points[-1], prep.fix_rates
             )
             fam.end_model = here
+    if prep.to is not None and br.ended not in ("reached", "interrupted"):
+        br.message += not_reached(fam, prep.to)
     return fam
+
+
+def not_reached(fam: Family, to: float) -> str:
+    """The words a branch that ended short of `to` adds to its message: the range of the
+    parameter it covered (the family turned away before `to`, or ended)."""
+    vals = [fam.user_value(p.param) for p in fam.branch.points]
+    if not vals:
+        return ""
+    units = " degrees" if fam.param == RELEASE else ""
+    return (
+        f"; {fam.param} = {to:.10g}{units} was not reached: the branch covered "
+        f"{min(vals):.6g} to {max(vals):.6g}{units}"
+    )
 
 
 def switch_branch(
