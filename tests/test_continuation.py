@@ -112,7 +112,8 @@ def test_a_start_that_is_not_a_gait_is_refused_unless_asked_for(two_file, tmp_pa
     fam = continue_gait(model, Gait("continuous"), (1.6, 11.7), "g", 9.81 / 2, settings=few,
                         check=False)  # fmt: skip
     np.testing.assert_allclose(fam.branch.points[0].point, TWO_CONT, rtol=1e-9)
-    assert fam.branch.message.endswith("; g = 4.905 was not reached: the branch covered 9.19185 to 9.81")
+    short = "; g = 4.905 was not reached: the branch covered 9.19185 to 9.81"
+    assert fam.branch.message.endswith(short)
     edited = tmp_path / "edited.json"
     edited.write_text(json.dumps({**json.loads(two_file.read_text()), "rates": [1.6, 11.7]}))
     capsys.readouterr()
