@@ -220,6 +220,9 @@ def test_cli_along(rigid, tmp_path, capsys):
     (t,) = doc["transitions"]  # through mu = -1, between the 2nd and 3rd points
     assert t["from"] == "elliptic" and t["to"] == "hyperbolic" and t["at"] == -1.0
     assert 10.117 < t["param"] < 11.758
+    assert t["method"] == "linear interpolation of |tr J / 2| - 1" and doc["along_smooth"]
+    width = t["between"][1] - t["between"][0]  # the digits it has: a hundredth of the bracket
+    assert t["param"] == round(t["param"], -math.floor(math.log10(width / 100)))
     assert_picture(tmp_path / "floquet.png")
 
     class Followed:  # what `jb.Family` offers floquet_along: its plain-data form
@@ -232,6 +235,26 @@ def test_cli_along(rigid, tmp_path, capsys):
         [a["multipliers"] for a in py["along"]], [a["multipliers"] for a in along], atol=1e-12
     )
     assert py["transitions"][0]["param"] == pytest.approx(t["param"], abs=1e-9)
+
+
+def test_cli_along_a_branch_without_multipliers_says_why_once(tmp_path, capsys):
+    """Massive hands: no point of a branch has multipliers (the map is not smooth at a gait);
+    the text says why in one line (it printed a row of '-' a point), the JSON says it too."""
+    two = jb.get_model("two-link")
+    branch = {"model": "two-link", "gait": "continuous", "param_name": "g",
+              "parameters": two.parameters(),
+              "branch": [{"param": 9.81, "rates": list(TWO_LINK)}] * 2}  # fmt: skip
+    bpath = tmp_path / "branch.json"
+    bpath.write_text(json.dumps(branch))
+    assert main(["stability", "--along", str(bpath), "--no-progress", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["along_smooth"] is False and "tangential" in doc["along_reason"]
+    assert [a["smooth"] for a in doc["along"]] == [False, False] and not doc["transitions"]
+    from jaxbrach.cli.stability import _along_text  # the text of the same run, without a rerun
+
+    al = {"smooth": doc["along_smooth"], "reason": doc["along_reason"], "along": doc["along"],
+          "param_name": doc["along_param"], "transitions": doc["transitions"]}  # fmt: skip
+    assert _along_text(al) == f"along g (2 points): no multipliers: {doc['along_reason']}"
 
 
 @pytest.mark.parametrize(

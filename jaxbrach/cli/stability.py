@@ -73,14 +73,17 @@ def _gait_text(doc: dict) -> str:
 
 
 def _along_text(al: dict) -> str:
-    lines = [f"along {al['param_name']} ({len(al['along'])} points):"]
+    head = f"along {al['param_name']} ({len(al['along'])} points):"
+    if not al.get("smooth", True):  # not a row of '-' a point: why there are none, once
+        return f"{head} no multipliers: {al['reason']}"
+    lines = [head]
     for a in al["along"]:
         mu = ", ".join(f"{complex(*m):.6f}" for m in a["multipliers"] or [])
         lines.append(f"  {a['param']:12.6g}  {a['kind'] or a.get('error', '-'):<10}  {mu}")
     for t in al["transitions"]:
         lines.append(
-            f"  {t['from']} -> {t['to']} at {t['param']:.6g} (between {t['between'][0]:.6g} "
-            f"and {t['between'][1]:.6g})"
+            f"  {t['from']} -> {t['to']} at ~{t['param']:.6g} (between {t['between'][0]:.6g} "
+            f"and {t['between'][1]:.6g}; {t['method']})"
         )
     return "\n".join(lines)
 
@@ -137,6 +140,8 @@ def cmd_stability(args) -> int:
         out |= {
             "along": al["along"],
             "along_param": al["param_name"],
+            "along_smooth": al["smooth"],
+            "along_reason": al["reason"],
             "transitions": al["transitions"],
         }
         if args.file is None:
