@@ -327,6 +327,9 @@ def test_homotopy_two_to_three_link_reaches_the_published_three_link_gait():
     r, _ = _residual(jb.three_link(), gait, point)
     assert r <= 1e-10
     np.testing.assert_allclose(point[:3], THREE[0], rtol=2e-6)
+    sol3 = h.solution()  # the final gait as a Solution of the three-link model
+    assert sol3.converged and sol3.model.name == "three-link" and sol3.gait == gait
+    np.testing.assert_allclose(np.asarray(sol3.params), point, atol=1e-9)
 
 
 def test_homotopy_three_to_five_link_ends_at_an_exact_five_link_gait():

@@ -31,6 +31,7 @@ from ..gait.inputs import as_gait, as_model
 from ..gait.problem import RELEASE
 from ..model.builders import get_model
 from ..model.chain import Chain
+from ..solver.solve import solve
 from .family import Family
 from .points import Branch, Continuation, Interrupted
 from .run import continue_gait, switch_branch
@@ -76,6 +77,21 @@ class Homotopy:
     alternatives: list[tuple[Chain, Gait, np.ndarray]]
     ended: str
     message: str
+
+    def solution(self, integrator=None):
+        """The final gait as a `Solution` (what `jaxbrach.solve` gives from its point: a
+        Newton polish in the target model, which knows its model and gait), or None where
+        the path stopped before it.  Solved on each call.
+
+        Arguments:
+            integrator: the solve's `Integrator` (default: `jaxbrach.solve`'s)."""
+        if self.final is None:
+            return None
+        model, gait, point = self.final
+        n = model.n
+        release = float(np.degrees(point[n])) if gait.ricochet else None
+        kw = {} if integrator is None else {"integrator": integrator}
+        return solve(model, gait, list(np.asarray(point[:n], float)), release_deg=release, **kw)
 
 
 def check_path(source: str, target: str) -> None:
