@@ -293,6 +293,7 @@ def test_bad_cluster_arguments(args, message, capsys):
 RIGID = list(published_rates("rigid-body", "continuous"))
 STARTS = (RIGID, [10.0, -9.9], [9.5, -9.4])  # corrected at their rate 1: 3 families
 CONTINUE = ["--param", "rate:1", "--to", "9.7", "--strides", "1", "--max-points", "6"]
+CONTINUE += ["--start-anyway"]  # two of STARTS are corrected at their rate 1: no gaits yet
 SIM_GRID = ["--grid", "energy=-1e-3:1e-3:2", "--grid", "rate=2:0:0.002:2", "--strides", "1"]
 
 

@@ -112,12 +112,12 @@ def continue_one(path, args, label, on_point=None, show_progress=None):
     try:
         return continue_gait(
             model, gait, point, args.param, args.to, fix_rates=fixed, settings=settings,
-            on_point=bar,
+            on_point=bar, check=not args.start_anyway,
         )  # fmt: skip
     except NotAGait as e:  # in the flags' words: the command that makes it a gait
         release = math.degrees(point[model.n]) if gait.ricochet else None
         hint = solve_hint(model, gait, point[: model.n], release)
-        raise BadInput(f"{path}: {e.what}; {hint}") from None
+        raise BadInput(f"{path}: {e.what}; {hint}, or give --start-anyway") from None
     except ValueError as e:
         raise BadInput(f"{path}: {e}") from None
     except RuntimeError as e:  # the start is no solution here: a result, not bad input
@@ -410,6 +410,12 @@ def add_parser(sub) -> None:
         action="store_true",
         help="several files: one vmapped corrector for all families per step (for GPUs; on "
         "a CPU one family at a time is faster)",
+    )
+    sp.add_argument(
+        "--start-anyway",
+        action="store_true",
+        help="follow the family from wherever Newton corrects FILE's start (refused when that "
+        "moves it by more than 1e-6: FILE is then no gait)",
     )
     sp.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     sp.add_argument("--no-figures", action="store_true", help="no figures")
