@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from pathlib import Path
@@ -24,12 +23,9 @@ from .progress import homotopy_bar
 def _solve_style(model, gait, point, strides):
     """The solve-style object of a target-model gait, verified (by a fresh solve)."""
     from ..judge.report import solution_report
-    from ..solver.solve import solve
+    from ..solver.solve import solve_point
 
-    n = model.n
-    release = math.degrees(point[n]) if gait.ricochet else None
-    sol = solve(model, gait, list(point[:n]), release_deg=release)
-    return solution_report(model, gait, sol, strides)
+    return solution_report(model, gait, solve_point(model, gait, point), strides)
 
 
 def _doc(h, strides) -> dict:

@@ -31,7 +31,7 @@ from ..gait.inputs import as_gait, as_model
 from ..gait.problem import RELEASE
 from ..model.builders import get_model
 from ..model.chain import Chain
-from ..solver.solve import solve
+from ..solver.solve import solve_point
 from .family import Family
 from .points import Branch, Continuation, Interrupted
 from .run import continue_gait, switch_branch
@@ -87,11 +87,7 @@ class Homotopy:
             integrator: the solve's `Integrator` (default: `jaxbrach.solve`'s)."""
         if self.final is None:
             return None
-        model, gait, point = self.final
-        n = model.n
-        release = float(np.degrees(point[n])) if gait.ricochet else None
-        kw = {} if integrator is None else {"integrator": integrator}
-        return solve(model, gait, list(np.asarray(point[:n], float)), release_deg=release, **kw)
+        return solve_point(*self.final, integrator)
 
 
 def check_path(source: str, target: str) -> None:

@@ -25,7 +25,7 @@ from ..judge.report import solution_report
 from ..model.builders import get_model
 from ..searcher.guesses import energy_phase_grid
 from ..searcher.run import search
-from ..solver.solve import solve
+from ..solver.solve import solve_point
 from .published import PUBLISHED, digits_matched
 
 GRID = 1000  # two-link search at the target release angle
@@ -46,7 +46,7 @@ def _row(model, gait, point, published, route: str, t0: float, strides: int):
 
     n = model.n
     release = math.degrees(point[n]) if gait.ricochet else None
-    sol = solve(model, gait, list(point[:n]), release_deg=release, integrator=precise())
+    sol = solve_point(model, gait, point, precise())
     report = solution_report(model, gait, sol, strides)
     row = {
         "model": model.name,

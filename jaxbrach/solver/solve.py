@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..gait.angles import ReleaseUnitWarning, radians_in_degrees_slot
+from ..gait.angles import warn_radians_in_degrees_slot
 from ..gait.gaits import Gait
 from ..gait.inputs import as_gait, as_model
 from ..gait.problem import ShootingProblem, unknowns_from_mask
@@ -184,10 +183,18 @@ def _release_rad(release_deg):
         raise ValueError(f"release_deg must be a number of degrees, got {release_deg!r}") from None
     if not (math.isfinite(deg) and 0.0 < deg < 180.0):
         raise ValueError(f"release_deg must be in (0, 180) degrees, got {release_deg}")
-    hint = radians_in_degrees_slot(deg, "release_deg")
-    if hint is not None:
-        warnings.warn(hint, ReleaseUnitWarning, stacklevel=4)
+    warn_radians_in_degrees_slot(deg, "release_deg", stacklevel=5)
     return math.radians(deg)
+
+
+def solve_point(model: Chain, gait: Gait, point, integrator: Integrator | None = None) -> Solution:
+    """`solve` from a gait's point (rates..., then for ricochet the release in rad): the
+    Newton polish of a point another computation reached (a homotopy's final gait), as a
+    `Solution` that knows its model and gait."""
+    n = model.n
+    release = math.degrees(point[n]) if gait.ricochet else None
+    kw = {} if integrator is None else {"integrator": integrator}
+    return solve(model, gait, list(np.asarray(point[:n], float)), release_deg=release, **kw)
 
 
 def jacobian(model, gait, params, integ: Integrator = Integrator(), mode: str = "fwd"):

@@ -412,11 +412,11 @@ def simulate_many(
     return sims
 
 
-def _stride_rows(model, ys, holds, active, strategy, settings, integ, kw, workers=None) -> list:
+def _stride_rows(model, ys, holds, active, strategy, settings, integ, kw) -> list:
     """One stride of every member of a chunk: a NumPy StrideResult per member (None where
-    "map" skipped an inactive one; "vmap" runs them all).  "map" runs `workers` strides at
-    once (default: the cores this process may use; `infra.pool`), after the first alone
-    (it loads or builds the program)."""
+    "map" skipped an inactive one; "vmap" runs them all).  "map" runs as many strides at
+    once as the process has cores (`infra.pool`), after the first alone (it loads or
+    builds the program)."""
     if strategy == "vmap":
         r = stride_map_batch(model, ys, holds, settings=settings, integ=integ, **kw)
         r = jax.tree_util.tree_map(np.asarray, r)
@@ -431,7 +431,7 @@ def _stride_rows(model, ys, holds, active, strategy, settings, integ, kw, worker
     rows: list = [None] * ys.shape[0]
     if len(todo):
         rows[todo[0]] = one(0)
-        workers = max(1, min(cpu_cores() if workers is None else workers, len(todo) - 1))
+        workers = max(1, min(cpu_cores(), len(todo) - 1))
         for i, r in run_pool(lambda i: one(i + 1), len(todo) - 1, workers):
             rows[todo[i + 1]] = r
     return rows
